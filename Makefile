@@ -1,0 +1,52 @@
+# bistable_sim: two commands do everything.
+#   make run    set up (once) and start the sim node with its default scenario
+#   make test   set up (once) and run lint plus the whole test suite
+
+PYTHON ?= python3.11
+VENV   := .venv
+PY     := $(VENV)/bin/python
+MSGS   := $(wildcard msg_schemas/msg/*.msg) msg_schemas/CMakeLists.txt msg_schemas/package.xml msg_schemas/pyproject.toml
+
+export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: setup run test lint paper demo bench clean
+
+setup: $(VENV)/.stamp-package
+
+$(VENV)/.stamp-deps: requirements.lock
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip==26.3
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.lock
+	@touch $@
+
+$(VENV)/.stamp-msgs: $(VENV)/.stamp-deps $(MSGS)
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-build-isolation --no-deps ./msg_schemas
+	@touch $@
+
+$(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-build-isolation --no-deps -e .
+	@touch $@
+
+run: setup
+	$(VENV)/bin/sim_node --ros-args --params-file config/default.yaml
+
+lint: setup
+	$(VENV)/bin/ruff check .
+
+test: setup lint
+	$(PY) -m pytest
+
+paper: setup
+	$(VENV)/bin/reproduce_paper --out paper_out
+
+demo: setup
+	$(PY) scripts/demo.py
+
+bench: setup
+	$(PY) bench/integrator.py
+	$(PY) bench/bag.py
+	$(PY) bench/node.py
+
+clean:
+	rm -rf $(VENV) build install log paper_out demo_out
