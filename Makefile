@@ -24,8 +24,16 @@ $(VENV)/.stamp-msgs: $(VENV)/.stamp-deps $(MSGS)
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-build-isolation --no-deps ./msg_schemas
 	@touch $@
 
-$(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg
+# The editable install leaves setup.py's data_files out: register the package in the venv's ament
+# index by hand, with links to the working tree so edits need no reinstall.
+SHARE := $(VENV)/share/bistable_sim
+$(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg package.xml
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-build-isolation --no-deps -e .
+	mkdir -p $(SHARE) $(VENV)/share/ament_index/resource_index/packages
+	cp resource/bistable_sim $(VENV)/share/ament_index/resource_index/packages/bistable_sim
+	ln -sfn $(CURDIR)/package.xml $(SHARE)/package.xml
+	ln -sfn $(CURDIR)/config $(SHARE)/config
+	ln -sfn $(CURDIR)/msg_schemas/msg $(SHARE)/msg_schemas
 	@touch $@
 
 run: setup
