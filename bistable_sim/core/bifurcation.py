@@ -1,0 +1,280 @@
+"""
+Bifurcations of the slip equilibria: Hopf points in the belt speed, folds in ``n`` and ``alpha``.
+
+All quantities are dimensionless. A Hopf point is a belt speed ``V`` where the trace of the
+Jacobian at a spiral (``left``, ``right`` or ``single``, see ``label_equilibria``) crosses zero
+while its determinant is positive; it is bracketed on a grid in ``V`` and refined with
+``brentq``. A fold is a parameter value where two equilibria merge: ``g(z) = 0`` and
+``g'(z) = 0`` together (``g`` is eq. 7, see ``core.equilibria``). Folds are located without
+sweeps, from the structure of ``g``:
+
+- in ``n``: the critical points ``z_c`` of ``g`` do not depend on ``n`` and ``g`` is linear in
+  ``n``, so ``n_fold = s(z_c)*(1 + z_c/mu0)`` with ``s = 1 - alpha/sqrt(z^2+1)``;
+- in ``alpha``: eliminating ``alpha = r^3/(1 - mu0*z)`` (from ``g' = 0``) from ``g = 0`` leaves
+  the cubic ``z^3 + 2*mu0*z^2 - mu0^2*(n-1)*z + mu0*n = 0``; each real root with ``1 - mu0*z > 0``
+  gives one fold ``alpha = (z^2+1)^(3/2)/(1 - mu0*z)``.
+
+Roots come from ``brentq`` on monotone brackets, so both are exact to a few ulps.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import brentq
+
+from bistable_sim.core.equilibria import (
+    Equilibrium,
+    critical_points,
+    equilibrium_friction,
+    find_equilibria,
+    label_equilibria,
+)
+from bistable_sim.core.model import spring_factor
+from bistable_sim.core.params import Params
+
+FOLD_PARAMS = ("n", "alpha")
+# Default search ranges of find_folds (low, high).
+FOLD_RANGES: dict[str, tuple[float, float]] = {"n": (0.0, 50.0), "alpha": (1.0, 20.0)}
+
+_XTOL = 1.0e-14
+_RTOL = 4.0 * np.finfo(float).eps
+
+
+@dataclass(frozen=True)
+class HopfPoint:
+    """
+    A belt speed ``V`` where the spiral ``equilibrium`` changes stability.
+
+    ``frequency`` is the imaginary part of the eigenvalue there, a dimensionless angular
+    frequency (radians per unit of ``tau = omega*t``). ``z`` is the equilibrium's position;
+    ``direction`` is ``stabilizing`` when the spiral goes from source to sink as ``V`` grows.
+    """
+
+    equilibrium: str
+    V: float
+    frequency: float
+    z: float
+    direction: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the fields as a JSON-able dict."""
+        return {
+            "equilibrium": self.equilibrium,
+            "V": self.V,
+            "frequency": self.frequency,
+            "z": self.z,
+            "direction": self.direction,
+        }
+
+
+@dataclass(frozen=True)
+class FoldPoint:
+    """
+    A value of parameter ``param`` where two equilibria merge at position ``z``.
+
+    ``merging`` is ``left+saddle`` or ``saddle+right``: which pair meets (the third survives).
+    """
+
+    param: str
+    value: float
+    z: float
+    merging: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the fields as a JSON-able dict."""
+        return {"param": self.param, "value": self.value, "z": self.z, "merging": self.merging}
+
+
+def _trace(eq: Equilibrium) -> float:
+    return float(eq.jacobian[0, 0] + eq.jacobian[1, 1])
+
+
+def _det(eq: Equilibrium) -> float:
+    J = eq.jacobian
+    return float(J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
+
+
+class _BranchLostError(Exception):
+    """The tracked equilibrium vanished inside a Hopf bracket (a fold in ``V``)."""
+
+
+def find_hopf(
+    params: Params, *, V_min: float = 0.01, V_max: float = 5.0, samples: int = 400
+) -> list[HopfPoint]:
+    """
+    Return the Hopf points of every spiral for ``V`` in ``[V_min, V_max]``, sorted by ``V``.
+
+    The trace of the Jacobian is sampled at ``samples`` speeds (uniform in ``V``); a sign change
+    between neighbours that have the same number of equilibria and the same named spiral with
+    ``det J > 0`` is refined with ``brentq`` to ``|dV| < 1e-13``. Two crossings closer than the
+    grid step may be missed.
+    """
+    if not (math.isfinite(V_min) and math.isfinite(V_max)) or not 0.0 <= V_min < V_max:
+        raise ValueError(f"need 0 <= V_min < V_max, got V_min={V_min!r}, V_max={V_max!r}")
+    if V_max > 50.0:
+        raise ValueError(f"V_max must be in [0, 50], got {V_max!r}")
+    if samples < 2:
+        raise ValueError(f"samples must be >= 2, got {samples!r}")
+
+    def labelled(V: float) -> tuple[int, dict[str, Equilibrium]]:
+        eqs = find_equilibria(params.replace(V=V))
+        return len(eqs), label_equilibria(eqs)
+
+    grid = np.linspace(V_min, V_max, samples)
+    states = [labelled(float(V)) for V in grid]
+    points: list[HopfPoint] = []
+    for i in range(samples - 1):
+        (count_a, named_a), (count_b, named_b) = states[i], states[i + 1]
+        if count_a != count_b:
+            continue
+        for name in ("left", "right", "single"):
+            if name not in named_a or name not in named_b:
+                continue
+            ta, tb = _trace(named_a[name]), _trace(named_b[name])
+            if ta * tb > 0.0 or (ta == 0.0 and tb == 0.0):
+                continue
+            if _det(named_a[name]) <= 0.0 or _det(named_b[name]) <= 0.0:
+                continue
+
+            def trace_at(V: float, name: str = name, count: int = count_a) -> float:
+                n_eq, named = labelled(V)
+                if n_eq != count:
+                    raise _BranchLostError
+                return _trace(named[name])
+
+            try:
+                V_h = brentq(trace_at, float(grid[i]), float(grid[i + 1]), xtol=_XTOL, rtol=_RTOL)
+            except _BranchLostError:
+                continue
+            eq = labelled(V_h)[1][name]
+            points.append(
+                HopfPoint(
+                    equilibrium=name,
+                    V=V_h,
+                    frequency=math.sqrt(_det(eq)),
+                    z=eq.z,
+                    direction="stabilizing" if ta > 0.0 else "destabilizing",
+                )
+            )
+    # A zero exactly on a grid node is found from both sides.
+    unique: list[HopfPoint] = []
+    for p in sorted(points, key=lambda p: (p.equilibrium, p.V)):
+        if unique and unique[-1].equilibrium == p.equilibrium and abs(unique[-1].V - p.V) < 1e-12:
+            continue
+        unique.append(p)
+    return sorted(unique, key=lambda p: p.V)
+
+
+def _cubic_real_roots(coeffs: Sequence[float]) -> list[float]:
+    """Return the real roots of the monic cubic ``z^3 + c2*z^2 + c1*z + c0``, by bracketing."""
+    c2, c1, c0 = coeffs
+
+    def f(z: float) -> float:
+        return ((z + c2) * z + c1) * z + c0
+
+    bound = 1.0 + max(abs(c2), abs(c1), abs(c0))
+    breaks = [-bound]
+    disc = 4.0 * c2 * c2 - 12.0 * c1
+    if disc > 0.0:
+        sq = math.sqrt(disc)
+        breaks += sorted(((-2.0 * c2 - sq) / 6.0, (-2.0 * c2 + sq) / 6.0))
+    breaks.append(bound)
+    roots = [b for b in breaks[1:-1] if f(b) == 0.0]
+    for a, b in itertools.pairwise(breaks):
+        if f(a) * f(b) < 0.0:
+            roots.append(brentq(f, a, b, xtol=1e-15, rtol=_RTOL))
+    return sorted(roots)
+
+
+def _merging(z: float, alpha: float, mu0: float) -> str:
+    # h(z) = r^3 - alpha*(1 - mu0*z) falls through its left zero (g's local minimum, between the
+    # left spiral and the saddle) and rises through its right one (g's local maximum).
+    h_slope = 3.0 * z * math.sqrt(z * z + 1.0) + alpha * mu0
+    return "left+saddle" if h_slope < 0.0 else "saddle+right"
+
+
+def find_folds(
+    params: Params, param: str, *, low: float | None = None, high: float | None = None
+) -> list[FoldPoint]:
+    """
+    Return the folds in ``param`` (``n`` or ``alpha``) within ``[low, high]``, sorted by value.
+
+    The other parameters are those of ``params``. Defaults: ``n`` in [0, 50], ``alpha`` in
+    (1, 20]. With ``mu0 = mu(V) = 0`` eq. 7 does not depend on ``n`` and the only fold in
+    ``alpha`` is the pitchfork at ``alpha = 1``, outside the valid range: both give no folds.
+    """
+    if param not in FOLD_PARAMS:
+        raise ValueError(f"param must be one of {', '.join(FOLD_PARAMS)}, got {param!r}")
+    default_low, default_high = FOLD_RANGES[param]
+    low = default_low if low is None else low
+    high = default_high if high is None else high
+    if not (math.isfinite(low) and math.isfinite(high)) or low > high:
+        raise ValueError(f"need a finite range low <= high for {param}, got [{low!r}, {high!r}]")
+    mu0 = equilibrium_friction(params)
+    if mu0 == 0.0:
+        return []
+    folds: list[FoldPoint] = []
+    if param == "n":
+        alpha = params.alpha
+        for z in critical_points(alpha, mu0):
+            value = spring_factor(z, alpha) * (1.0 + z / mu0)
+            if low <= value <= high:
+                folds.append(FoldPoint("n", value, z, _merging(z, alpha, mu0)))
+    else:
+        n = params.n
+        for z in _cubic_real_roots((2.0 * mu0, -mu0 * mu0 * (n - 1.0), mu0 * n)):
+            lever = 1.0 - mu0 * z
+            if lever <= 0.0:
+                continue
+            value = (z * z + 1.0) ** 1.5 / lever
+            if value > 1.0 and low < value <= high:
+                folds.append(FoldPoint("alpha", value, z, _merging(z, value, mu0)))
+    return sorted(folds, key=lambda f: f.value)
+
+
+def equilibrium_branches(params: Params, param: str, values: Sequence[float]) -> dict[str, np.ndarray]:
+    """
+    Return the equilibria versus one parameter (the paper's Fig. 2).
+
+    ``param`` is any ``Params`` field (Fig. 2 uses ``V``, ``n``, ``alpha``). Returns arrays of
+    shape ``(len(values),)``: ``values``, and the position ``z`` of ``left``, ``saddle``,
+    ``right`` and ``single`` (NaN where that equilibrium does not exist), and ``count``.
+    """
+    names = ("left", "saddle", "right", "single")
+    out = {name: np.full(len(values), np.nan) for name in names}
+    count = np.zeros(len(values), dtype=int)
+    for i, value in enumerate(values):
+        eqs = find_equilibria(params.replace(**{param: float(value)}))
+        count[i] = len(eqs)
+        for name, eq in label_equilibria(eqs).items():
+            out[name][i] = eq.z
+    out["values"] = np.asarray(values, dtype=float)
+    out["count"] = count
+    return out
+
+
+def eigenvalue_real_parts(
+    params: Params, V_values: Sequence[float], zetas: Sequence[float]
+) -> dict[float, dict[str, np.ndarray]]:
+    """
+    Return the real parts of the eigenvalues at each spiral versus ``V`` (the paper's Fig. 3).
+
+    For every damping ratio in ``zetas``: a dict from ``left``, ``right``, ``single`` to an array
+    of shape ``(len(V_values), 2)`` (both eigenvalues, larger first; NaN where absent).
+    """
+    result: dict[float, dict[str, np.ndarray]] = {}
+    for zeta in zetas:
+        per = {name: np.full((len(V_values), 2), np.nan) for name in ("left", "right", "single")}
+        for i, V in enumerate(V_values):
+            eqs = find_equilibria(params.replace(zeta=float(zeta), V=float(V)))
+            for name, eq in label_equilibria(eqs).items():
+                if name in per:
+                    per[name][i] = [eq.eigenvalues[0].real, eq.eigenvalues[1].real]
+        result[float(zeta)] = per
+    return result
