@@ -1,0 +1,109 @@
+"""
+Shared pieces of the command-line tools: parameter options, conversion to ``Params``, output.
+
+Every CLI of the package parses the model parameters with :func:`params_parent` and
+:func:`params_from_args`, prints with :func:`emit`, and reports user mistakes as one line
+``error: ...`` with exit code 2 (:class:`CliParser` turns argparse's own errors into
+:class:`UsageError` so that the caller decides how to print them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any, NoReturn
+
+from bistable_sim.core.params import Params, describe_range
+
+# Command-line option -> Params field.
+PARAM_OPTIONS: dict[str, str] = {
+    "--zeta": "zeta",
+    "--alpha": "alpha",
+    "--n": "n",
+    "--V": "V",
+    "--mu-s": "mu_s",
+    "--mu-k": "mu_k",
+    "--d": "d",
+}
+
+_HELP = {
+    "zeta": "damping ratio c/(m*omega)",
+    "alpha": "spring pre-compression ratio a0/h (> 1)",
+    "n": "dimensionless normal load N/(k*h)",
+    "V": "dimensionless belt speed v_b/(omega*h)",
+    "mu_s": "static friction coefficient",
+    "mu_k": "kinetic friction coefficient (<= mu_s)",
+    "d": "Stribeck decay rate of the friction coefficient",
+}
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A user mistake on the command line; the message is printed as ``error: <message>``."""
+
+
+class CliParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` that raises :class:`UsageError` instead of printing usage and exiting."""
+
+    def error(self, message: str) -> NoReturn:
+        """Raise :class:`UsageError` with argparse's message."""
+        raise UsageError(message)
+
+
+def finite_float(text: str) -> float:
+    """Parse a float option that must be finite (argparse ``type``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def params_parent() -> argparse.ArgumentParser:
+    """
+    Return a parent parser with the model parameter options and ``--json``.
+
+    Options default to ``None`` so that :func:`params_from_args` falls back to the ``Params``
+    defaults. Values are parsed as floats (NaN and inf included) and validated by ``Params``.
+    """
+    parent = CliParser(add_help=False)
+    group = parent.add_argument_group("model parameters (dimensionless; defaults are the paper's)")
+    defaults = Params()
+    for option, name in PARAM_OPTIONS.items():
+        group.add_argument(
+            option,
+            dest=name,
+            type=float,
+            default=None,
+            metavar="X",
+            help=f"{_HELP[name]}, in {describe_range(name)} (default {getattr(defaults, name):g})",
+        )
+    parent.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    return parent
+
+
+def params_from_args(args: argparse.Namespace) -> Params:
+    """Build validated ``Params`` from parsed options (``ValueError`` names a bad value)."""
+    given = {
+        name: getattr(args, name) for name in PARAM_OPTIONS.values() if getattr(args, name, None) is not None
+    }
+    return Params(**given)
+
+
+def emit(data: dict[str, Any], text: str, as_json: bool) -> None:
+    """Print ``data`` as JSON (``as_json``) or the human-readable ``text`` on stdout."""
+    if as_json:
+        print(json.dumps(data, indent=2, allow_nan=False))
+    else:
+        print(text.rstrip("\n"))
+
+
+def report_error(message: str) -> int:
+    """Print ``error: <message>`` (one line) on stderr and return the usage exit code."""
+    print(f"error: {' '.join(str(message).split())}", file=sys.stderr)
+    return EXIT_USAGE
