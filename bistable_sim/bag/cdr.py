@@ -1,0 +1,224 @@
+"""
+Vectorised CDR encoding and decoding of ``bistable_sim_msgs/msg/SliderState`` payloads.
+
+A SliderState has a fixed layout once its ``header.frame_id`` is known, so a batch of
+messages that share a frame_id is one numpy structured array whose rows are the CDR payloads,
+byte for byte what rosbags' ``serialize_cdr`` (and rclpy's ``serialize_message``) produce.
+
+The layout (little-endian CDR, XCDR1): a 4-byte encapsulation header ``00 01 00 00``, then,
+with alignment counted from the end of that header, ``int32 sec``, ``uint32 nanosec``,
+``uint32`` string length ``L`` (including the NUL), the frame_id bytes and a NUL, ``uint32
+segment`` aligned to 4, ten ``float64`` aligned to 8 (``tau`` ... ``normal_load``), then
+``uint8 phase`` and ``bool stick``. Padding bytes are zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import cache
+
+import numpy as np
+
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.schemas import SLIDER_STATE
+
+FLOAT_FIELDS = (
+    "tau",
+    "z",
+    "z_dot",
+    "x",
+    "x_dot",
+    "contact_force",
+    "friction_force",
+    "friction_coefficient",
+    "belt_speed",
+    "normal_load",
+)
+
+STATE_DTYPE = np.dtype(
+    [("stamp_ns", np.int64), ("segment", np.uint32)]
+    + [(name, np.float64) for name in FLOAT_FIELDS]
+    + [("phase", np.uint8), ("stick", np.bool_)]
+)
+"""
+One SliderState per row, its header stamp as integer nanoseconds.
+
+``stamp_ns`` (int64): ``header.stamp`` as ``sec * 10**9 + nanosec``, simulated time on the
+``/clock`` time line [ns]; ``segment`` (uint32); ``tau``, ``z``, ``z_dot`` (dimensionless
+time, position, velocity); ``x`` [m], ``x_dot`` [m/s]; ``contact_force``, ``friction_force``
+(units of k*h), ``friction_coefficient``, ``belt_speed``, ``normal_load`` (dimensionless), all
+float64; ``phase`` (uint8, a ``core.model.Phase`` value) and ``stick`` (bool). The
+``header.frame_id`` is not kept.
+"""
+
+ENCAPSULATION_LE = b"\x00\x01\x00\x00"
+_NS_PER_S = 1_000_000_000
+_INT32 = (-(2**31), 2**31 - 1)
+
+
+def _align(offset: int, size: int) -> int:
+    return (offset + size - 1) // size * size
+
+
+@cache
+def wire_dtype(frame_id_size: int, itemsize: int | None = None) -> np.dtype:
+    """
+    Return the structured dtype of one SliderState payload whose frame_id has ``frame_id_size`` bytes.
+
+    ``frame_id_size`` excludes the NUL; ``itemsize`` (default: the minimal size) lets a
+    batch of payloads with trailing padding be viewed too. Offsets include the 4-byte
+    encapsulation header.
+    """
+    base = 4
+    names: list[str] = ["encapsulation", "sec", "nanosec", "frame_id_len", "frame_id"]
+    formats: list = [("u1", 4), "<i4", "<u4", "<u4", ("u1", frame_id_size + 1)]
+    offsets = [0, base + 0, base + 4, base + 8, base + 12]
+    pos = _align(12 + frame_id_size + 1, 4)
+    names.append("segment")
+    formats.append("<u4")
+    offsets.append(base + pos)
+    pos = _align(pos + 4, 8)
+    for name in FLOAT_FIELDS:
+        names.append(name)
+        formats.append("<f8")
+        offsets.append(base + pos)
+        pos += 8
+    names += ["phase", "stick"]
+    formats += ["u1", "u1"]
+    offsets += [base + pos, base + pos + 1]
+    minimal = base + pos + 2
+    if itemsize is None:
+        itemsize = minimal
+    if itemsize < minimal:
+        raise BagError(
+            f"itemsize must be at least {minimal} for a {frame_id_size}-byte frame_id, got {itemsize}"
+        )
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": itemsize})
+
+
+def _frame_id_bytes(frame_id: str) -> bytes:
+    raw = frame_id.encode("utf-8")
+    if b"\x00" in raw:
+        raise BagError(f"frame_id must not contain NUL characters, got {frame_id!r}")
+    return raw
+
+
+def encode_buffer(states: np.ndarray, frame_id: str = "belt") -> tuple[bytes, int]:
+    """
+    Encode ``states`` (shape (n,), fields of ``STATE_DTYPE``) into one buffer of n payloads.
+
+    Returns ``(buffer, size)``: payload ``i`` is ``buffer[i*size:(i+1)*size]``. Extra fields
+    of ``states`` are ignored; a missing field or a stamp outside ROS time's int32 seconds
+    raises ``BagError``.
+    """
+    states = np.asarray(states)
+    if states.ndim != 1 or states.dtype.names is None:
+        raise BagError(
+            f"states must be a 1-d structured array with STATE_DTYPE fields, got {states.dtype} {states.shape}"
+        )
+    missing = [name for name in STATE_DTYPE.names if name not in states.dtype.names]
+    if missing:
+        raise BagError(f"states lacks the fields {', '.join(missing)}")
+    raw_id = _frame_id_bytes(frame_id)
+    dtype = wire_dtype(len(raw_id))
+    out = np.zeros(states.shape[0], dtype=dtype)
+    stamp = states["stamp_ns"].astype(np.int64)
+    sec, nanosec = np.divmod(stamp, _NS_PER_S)
+    if sec.size and (sec.min() < _INT32[0] or sec.max() > _INT32[1]):
+        raise BagError(f"stamp_ns must be within int32 seconds, got range [{stamp.min()}, {stamp.max()}] ns")
+    out["encapsulation"] = np.frombuffer(ENCAPSULATION_LE, np.uint8)
+    out["sec"] = sec
+    out["nanosec"] = nanosec
+    out["frame_id_len"] = len(raw_id) + 1
+    out["frame_id"] = np.frombuffer(raw_id + b"\x00", np.uint8)
+    out["segment"] = states["segment"]
+    for name in FLOAT_FIELDS:
+        out[name] = states[name]
+    out["phase"] = states["phase"]
+    out["stick"] = states["stick"].astype(bool)
+    return out.tobytes(), dtype.itemsize
+
+
+def encode_states(states: np.ndarray, frame_id: str = "belt") -> list[bytes]:
+    """
+    Encode ``states`` (shape (n,), fields of ``STATE_DTYPE``) into n CDR payloads.
+
+    All share ``frame_id``; the bytes equal rosbags' ``serialize_cdr`` of the same messages.
+    """
+    buffer, size = encode_buffer(states, frame_id)
+    view = memoryview(buffer)
+    return [bytes(view[i : i + size]) for i in range(0, len(buffer), size)]
+
+
+def _from_wire(rows: np.ndarray) -> np.ndarray:
+    out = np.empty(rows.shape[0], dtype=STATE_DTYPE)
+    out["stamp_ns"] = rows["sec"].astype(np.int64) * _NS_PER_S + rows["nanosec"].astype(np.int64)
+    out["segment"] = rows["segment"]
+    for name in FLOAT_FIELDS:
+        out[name] = rows[name]
+    out["phase"] = rows["phase"]
+    out["stick"] = rows["stick"] != 0
+    return out
+
+
+def _decode_uniform(payloads: Sequence[bytes | memoryview]) -> np.ndarray | None:
+    """Decode a batch sharing size, encapsulation and frame_id length; None if it does not."""
+    first = bytes(payloads[0][:16])
+    if len(first) < 16 or first[:4] != ENCAPSULATION_LE:
+        return None
+    size = len(payloads[0])
+    frame_id_len = int.from_bytes(first[12:16], "little")
+    if frame_id_len < 1:
+        return None
+    try:
+        dtype = wire_dtype(frame_id_len - 1, size)
+    except BagError:
+        return None
+    if any(len(p) != size for p in payloads):
+        return None
+    rows = np.frombuffer(b"".join(payloads), dtype=dtype)
+    encaps = rows["encapsulation"]
+    if not (
+        np.all(encaps == np.frombuffer(ENCAPSULATION_LE, np.uint8))
+        and np.all(rows["frame_id_len"] == frame_id_len)
+        and np.all(rows["frame_id"][:, -1] == 0)
+    ):
+        return None
+    return _from_wire(rows)
+
+
+def _decode_each(payloads: Sequence[bytes | memoryview]) -> np.ndarray:
+    from bistable_sim.bag.schemas import typestore
+
+    store = typestore()
+    out = np.empty(len(payloads), dtype=STATE_DTYPE)
+    for i, payload in enumerate(payloads):
+        try:
+            msg = store.deserialize_cdr(bytes(payload), SLIDER_STATE)
+        except Exception as err:  # rosbags raises several exception types for malformed CDR
+            raise BagError(f"payload {i} is not a valid SliderState CDR message: {err}") from err
+        stamp = msg.header.stamp
+        out[i] = (
+            stamp.sec * _NS_PER_S + stamp.nanosec,
+            msg.segment,
+            *(getattr(msg, name) for name in FLOAT_FIELDS),
+            msg.phase,
+            msg.stick,
+        )
+    return out
+
+
+def decode_states(payloads: Sequence[bytes | memoryview]) -> np.ndarray:
+    """
+    Decode SliderState CDR payloads into a ``STATE_DTYPE`` array of shape (n,).
+
+    A batch whose payloads share size and frame_id length is decoded in one numpy view; any
+    other batch (mixed frame_ids, big-endian CDR) is deserialised message by message with
+    rosbags, giving the same result more slowly. Malformed payloads raise ``BagError``.
+    """
+    if len(payloads) == 0:
+        return np.empty(0, dtype=STATE_DTYPE)
+    fast = _decode_uniform(payloads)
+    if fast is not None:
+        return fast
+    return _decode_each(payloads)

@@ -1,0 +1,414 @@
+"""
+A rosbag2 bag recorder (MCAP storage) fed with already-serialised CDR messages.
+
+The caller's loop only appends to a queue; a writer thread moves the messages into small
+zstd chunks of an MCAP file and closes the open chunk and flushes the file at least every
+``flush_interval_s`` of wall time, so a recording killed with SIGKILL loses at most that much
+(plus one wake-up period) and stays recoverable with ``bag.recover.recover_bag``. ``close()``
+writes the MCAP summary and footer, then ``metadata.yaml`` as rosbag2 (format version 9)
+does, with the true message counts.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, mcap_schema, type_hash
+
+ROSBAG2_VERSION = 9
+ROS_DISTRO = "kilted"
+METADATA_NAME = "bistable_sim"
+_COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+_WAKE_S = 0.01
+
+
+def _library() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ours = version("bistable_sim")
+    except PackageNotFoundError:
+        ours = "unknown"
+    return f"bistable_sim-{ours}; mcap-python-{version('mcap')}"
+
+
+def qos_profile_yaml(
+    *,
+    history: str = "keep_last",
+    depth: int = 10,
+    reliability: str = "reliable",
+    durability: str = "volatile",
+) -> str:
+    """
+    Return one offered QoS profile as the YAML text rosbag2 (Jazzy and later) stores per topic.
+
+    Deadline, lifespan and liveliness lease are "infinite" (rosbag2's ``2147483647 s +
+    4294967295 ns``), liveliness automatic.
+    """
+    infinite = {"sec": 2147483647, "nsec": 4294967295}
+    profile = {
+        "history": history,
+        "depth": depth,
+        "reliability": reliability,
+        "durability": durability,
+        "deadline": dict(infinite),
+        "lifespan": dict(infinite),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(infinite),
+        "avoid_ros_namespace_conventions": False,
+    }
+    return yaml.safe_dump([profile], sort_keys=False).strip()
+
+
+def _parse_qos(qos_profile: str) -> list[dict[str, Any]]:
+    if not qos_profile:
+        return []
+    try:
+        parsed = yaml.safe_load(qos_profile)
+    except yaml.YAMLError as err:
+        raise BagError(f"qos_profile must be rosbag2 QoS YAML (a list of profiles): {err}") from err
+    if not isinstance(parsed, list) or not all(isinstance(p, dict) for p in parsed):
+        raise BagError(f"qos_profile must be YAML for a list of QoS profile mappings, got {qos_profile!r}")
+    return parsed
+
+
+@dataclass
+class _Topic:
+    name: str
+    msgtype: str
+    channel_id: int
+    qos_profile: str
+    type_hash: str
+    count: int = 0
+
+
+class BagRecorder:
+    """
+    Record serialised ROS 2 messages into a rosbag2 bag folder with one MCAP file.
+
+    ``folder`` must not exist yet, or be empty; the MCAP file is ``<folder>/<name>_0.mcap``.
+    ``custom_data`` (str to str) goes to ``metadata.yaml`` and to an MCAP metadata record named
+    ``bistable_sim`` written at the start of the file. ``chunk_size`` is the uncompressed chunk
+    size in bytes at which a chunk is closed; ``flush_interval_s`` the longest wall time the
+    open chunk stays in memory; ``max_queued`` the queue length beyond which ``write`` drops
+    messages (counted in ``status()``) rather than grow without bound.
+
+    Use it as a context manager or call ``close()``; without it the file has no footer and
+    needs ``recover_bag``, exactly as after SIGKILL.
+    """
+
+    def __init__(
+        self,
+        folder: str | os.PathLike[str],
+        *,
+        custom_data: Mapping[str, str] | None = None,
+        chunk_size: int = 32 * 1024,
+        compression: str = "zstd",
+        flush_interval_s: float = 0.05,
+        max_queued: int = 1_000_000,
+    ) -> None:
+        self.folder = Path(folder)
+        if compression not in _COMPRESSIONS:
+            raise BagError(f"compression must be one of {', '.join(_COMPRESSIONS)}, got {compression!r}")
+        if not 1024 <= chunk_size <= 64 * 1024 * 1024:
+            raise BagError(f"chunk_size must be in [1024, 67108864] bytes, got {chunk_size}")
+        if not 0.001 <= flush_interval_s <= 10.0:
+            raise BagError(f"flush_interval_s must be in [0.001, 10], got {flush_interval_s}")
+        if max_queued < 1:
+            raise BagError(f"max_queued must be at least 1, got {max_queued}")
+        self.custom_data = dict(custom_data or {})
+        bad = {k: v for k, v in self.custom_data.items() if not (isinstance(k, str) and isinstance(v, str))}
+        if bad:
+            raise BagError(f"custom_data keys and values must be str, got {bad!r}")
+        if self.folder.exists() and (not self.folder.is_dir() or any(self.folder.iterdir())):
+            raise BagError(f"bag folder {self.folder} already exists and is not an empty folder")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.path = self.folder / f"{self.folder.name}_0.mcap"
+        self.compression = compression
+        self.flush_interval_s = flush_interval_s
+        self.max_queued = max_queued
+
+        self._stream = self.path.open("xb")
+        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSIONS[compression])
+        self._writer.start(profile="ros2", library=_library())
+        if self.custom_data:
+            self._writer.add_metadata(METADATA_NAME, self.custom_data)
+        self._writer.flush()
+
+        self._lock = threading.Lock()
+        self._queue: collections.deque[tuple[str, bytes, int, int]] = collections.deque()
+        self._wake = threading.Event()
+        self._topics: dict[str, _Topic] = {}
+        self._schemas: dict[str, int] = {}
+        self._written = 0
+        self._flushed = 0
+        self._bytes = 0
+        self._dropped = 0
+        self._errors = 0
+        self._last_error = ""
+        self._start_ns: int | None = None
+        self._end_ns: int | None = None
+        self._stopping = False
+        self._closed = False
+        self._count_lock = threading.Lock()
+        self._thread = threading.Thread(
+            target=self._run, name=f"BagRecorder({self.folder.name})", daemon=True
+        )
+        self._thread.start()
+
+    def __enter__(self) -> BagRecorder:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def add_topic(self, topic: str, msgtype: str, *, qos_profile: str = "") -> None:
+        """
+        Declare ``topic`` carrying ``msgtype`` (e.g. ``std_msgs/msg/Float64``) before writing to it.
+
+        ``qos_profile`` is the offered QoS as rosbag2 YAML (see ``qos_profile_yaml``); empty
+        means unknown. Adding a topic again with the same type does nothing; with another
+        type, or an unknown type, raises ``BagError``.
+        """
+        if not topic.startswith("/"):
+            raise BagError(f"topic must be an absolute name starting with '/', got {topic!r}")
+        _parse_qos(qos_profile)
+        with self._lock:
+            if self._closed or self._stopping:
+                raise BagError(f"recorder of {self.folder} is closed")
+            known = self._topics.get(topic)
+            if known is not None:
+                if known.msgtype != msgtype:
+                    raise BagError(f"topic {topic} already recorded as {known.msgtype}, got {msgtype}")
+                return
+            schema_text = mcap_schema(msgtype)
+            digest = type_hash(msgtype)
+            schema_id = self._schemas.get(msgtype)
+            if schema_id is None:
+                schema_id = self._writer.register_schema(
+                    msgtype, SCHEMA_ENCODING, schema_text.encode("utf-8")
+                )
+                self._schemas[msgtype] = schema_id
+            channel_id = self._writer.register_channel(
+                topic,
+                MESSAGE_ENCODING,
+                schema_id,
+                {"offered_qos_profiles": qos_profile, "topic_type_hash": digest},
+            )
+            self._topics[topic] = _Topic(topic, msgtype, channel_id, qos_profile, digest)
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """
+        Queue one serialised message (CDR bytes, not to be mutated afterwards) for ``topic``.
+
+        Never blocks and never raises: an unknown topic, a closed recorder, a full queue or
+        an earlier write error count the message as dropped in ``status()``. ``log_time_ns``
+        is the bag's time line (receive time); ``publish_time_ns`` defaults to it.
+        """
+        if (
+            self._stopping
+            or topic not in self._topics
+            or len(self._queue) >= self.max_queued
+            or self._last_error
+        ):
+            self._drop(topic)
+            return
+        self._queue.append(
+            (topic, data, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns)
+        )
+
+    def _drop(self, topic: str) -> None:
+        with self._count_lock:
+            self._dropped += 1
+            if topic not in self._topics and not self._stopping:
+                self._errors += 1
+                self._last_error = self._last_error or f"write to undeclared topic {topic}"
+
+    def status(self) -> dict[str, Any]:
+        """
+        Report the recorder's state for diagnostics.
+
+        Keys: ``path`` (MCAP file), ``messages_written`` (handed to the MCAP writer),
+        ``messages_flushed`` (in closed chunks, in the file), ``messages_queued``,
+        ``messages_dropped``, ``bytes_written`` (payload bytes), ``file_bytes``, ``errors``,
+        ``last_error`` ("" if none), ``closed``, ``topics`` (message count per topic).
+        """
+        with self._count_lock:
+            return {
+                "path": str(self.path),
+                "messages_written": self._written,
+                "messages_flushed": self._flushed,
+                "messages_queued": len(self._queue),
+                "messages_dropped": self._dropped,
+                "bytes_written": self._bytes,
+                "file_bytes": self.path.stat().st_size if self.path.exists() else 0,
+                "errors": self._errors,
+                "last_error": self._last_error,
+                "closed": self._closed,
+                "topics": {t.name: t.count for t in self._topics.values()},
+            }
+
+    def _fail(self, err: BaseException) -> None:
+        with self._count_lock:
+            self._errors += 1
+            self._last_error = self._last_error or f"writing {self.path} failed: {err}"
+
+    def _drain(self) -> int:
+        """Move every queued message into the MCAP writer; return how many."""
+        moved = 0
+        queue, topics, writer = self._queue, self._topics, self._writer
+        while queue:
+            try:
+                topic, data, log_ns, pub_ns = queue.popleft()
+            except IndexError:
+                break
+            if self._last_error:
+                with self._count_lock:
+                    self._dropped += 1
+                continue
+            entry = topics[topic]
+            try:
+                writer.add_message(entry.channel_id, log_ns, data, pub_ns, entry.count)
+            except Exception as err:  # disk full, bad timestamp: a status, never the caller's crash
+                self._fail(err)
+                with self._count_lock:
+                    self._dropped += 1
+                continue
+            entry.count += 1
+            moved += 1
+            self._bytes += len(data)
+            if self._start_ns is None or log_ns < self._start_ns:
+                self._start_ns = log_ns
+            if self._end_ns is None or log_ns > self._end_ns:
+                self._end_ns = log_ns
+        with self._count_lock:
+            self._written += moved
+        return moved
+
+    def _flush(self) -> None:
+        try:
+            self._writer.flush()
+        except Exception as err:
+            self._fail(err)
+            return
+        with self._count_lock:
+            self._flushed = self._written
+
+    def _run(self) -> None:
+        last_flush = time.monotonic()
+        while True:
+            self._wake.wait(_WAKE_S)
+            self._wake.clear()
+            with self._lock:
+                self._drain()
+                now = time.monotonic()
+                if now - last_flush >= self.flush_interval_s and self._flushed != self._written:
+                    self._flush()
+                    last_flush = now
+                if self._stopping and not self._queue:
+                    return
+
+    def close(self) -> dict[str, Any]:
+        """
+        Drain the queue, finish the MCAP file (summary, indexes, footer), write ``metadata.yaml``.
+
+        Idempotent; returns ``status()``. A write error is reported there, not raised.
+        """
+        with self._lock:
+            if self._closed:
+                return self.status()
+            self._stopping = True
+        self._wake.set()
+        self._thread.join()
+        with self._lock:
+            self._drain()
+            if not self._last_error:
+                try:
+                    self._writer.add_metadata(
+                        "rosbag2", {"serialized_metadata": self._metadata_text(inner=True)}
+                    )
+                    self._writer.finish()
+                    self._stream.flush()
+                    os.fsync(self._stream.fileno())
+                except Exception as err:
+                    self._fail(err)
+            with self._count_lock:
+                self._flushed = self._written
+            try:
+                self._stream.close()
+            except OSError as err:
+                self._fail(err)
+            if not self._last_error:
+                try:
+                    tmp = self.folder / "metadata.yaml.tmp"
+                    tmp.write_text(self._metadata_text(inner=False), encoding="utf-8")
+                    tmp.replace(self.folder / "metadata.yaml")
+                except OSError as err:
+                    self._fail(err)
+            self._closed = True
+        return self.status()
+
+    def metadata(self) -> dict[str, Any]:
+        """Return the ``rosbag2_bagfile_information`` mapping for the messages written so far."""
+        start = self._start_ns or 0
+        duration = (
+            (self._end_ns - self._start_ns) if self._start_ns is not None and self._end_ns is not None else 0
+        )
+        total = sum(t.count for t in self._topics.values())
+        return {
+            "version": ROSBAG2_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": total,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": t.name,
+                        "type": t.msgtype,
+                        "serialization_format": MESSAGE_ENCODING,
+                        "offered_qos_profiles": _parse_qos(t.qos_profile),
+                        "type_description_hash": t.type_hash,
+                    },
+                    "message_count": t.count,
+                }
+                for t in self._topics.values()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.path.name],
+            "files": [
+                {
+                    "path": self.path.name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": total,
+                }
+            ],
+            "custom_data": dict(self.custom_data),
+            "ros_distro": ROS_DISTRO,
+        }
+
+    def _metadata_text(self, *, inner: bool) -> str:
+        info = self.metadata()
+        return yaml.safe_dump(info if inner else {"rosbag2_bagfile_information": info}, sort_keys=False)
+
+
+def params_custom_data(params: Mapping[str, Any], version: str) -> dict[str, str]:
+    """Return the ``custom_data`` entries for a run: ``bistable_sim.params`` (JSON) and ``bistable_sim.version``."""
+    return {"bistable_sim.params": json.dumps(dict(params), sort_keys=True), "bistable_sim.version": version}

@@ -1,0 +1,142 @@
+"""Tests of bistable_sim.bag.cdr against rosbags' (and, if built, rclpy's) CDR serialisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bistable_sim.bag import cdr, schemas
+from bistable_sim.bag.errors import BagError
+
+
+def random_states(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    states = np.zeros(n, dtype=cdr.STATE_DTYPE)
+    states["stamp_ns"] = rng.integers(-(2**31) * 10**9, (2**31 - 1) * 10**9, n)
+    states["segment"] = rng.integers(0, 2**32, n, dtype=np.uint64)
+    for name in cdr.FLOAT_FIELDS:
+        states[name] = rng.normal(scale=10.0 ** rng.integers(-5, 5), size=n)
+    states["phase"] = rng.integers(0, 4, n)
+    states["stick"] = states["phase"] == 1
+    return states
+
+
+def rosbags_message(store, row, frame_id):
+    types = store.types
+    sec, nanosec = divmod(int(row["stamp_ns"]), 10**9)
+    header = types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id
+    )
+    fields = {name: float(row[name]) for name in cdr.FLOAT_FIELDS}
+    return types[schemas.SLIDER_STATE](
+        header=header,
+        segment=int(row["segment"]),
+        phase=int(row["phase"]),
+        stick=bool(row["stick"]),
+        **fields,
+    )
+
+
+@pytest.mark.parametrize("frame_id", ["belt", "", "a", "ab", "abc", "abcd", "abcdefgh", "gürtel"])
+def test_encode_equals_rosbags_serialize(frame_id):
+    store = schemas.typestore()
+    states = random_states(40, seed=len(frame_id))
+    payloads = cdr.encode_states(states, frame_id)
+    assert len(payloads) == len(states)
+    for row, payload in zip(states, payloads, strict=True):
+        expected = bytes(store.serialize_cdr(rosbags_message(store, row, frame_id), schemas.SLIDER_STATE))
+        assert payload == expected
+
+
+@pytest.mark.parametrize("frame_id", ["belt", "", "abc", "gürtel"])
+def test_decode_inverts_encode_and_equals_rosbags(frame_id):
+    store = schemas.typestore()
+    states = random_states(300, seed=7)
+    payloads = cdr.encode_states(states, frame_id)
+    decoded = cdr.decode_states(payloads)
+    assert decoded.dtype == cdr.STATE_DTYPE
+    np.testing.assert_array_equal(decoded, states)
+    msg = store.deserialize_cdr(payloads[5], schemas.SLIDER_STATE)
+    assert msg.header.frame_id == frame_id
+    assert msg.z_dot == states["z_dot"][5] and msg.segment == states["segment"][5]
+    assert msg.stick == bool(states["stick"][5])
+
+
+def test_encode_buffer_slices_are_the_payloads():
+    states = random_states(10)
+    buffer, size = cdr.encode_buffer(states)
+    assert len(buffer) == 10 * size
+    assert [buffer[i * size : (i + 1) * size] for i in range(10)] == cdr.encode_states(states)
+
+
+def test_mixed_frame_ids_and_big_endian_fall_back_to_rosbags():
+    store = schemas.typestore()
+    states = random_states(6, seed=3)
+    payloads = cdr.encode_states(states[:3], "belt") + cdr.encode_states(states[3:], "ab")
+    msg = rosbags_message(store, states[5], "ab")
+    payloads[5] = bytes(store.serialize_cdr(msg, schemas.SLIDER_STATE, little_endian=False))
+    assert payloads[5][:4] == b"\x00\x00\x00\x00"
+    np.testing.assert_array_equal(cdr.decode_states(payloads), states)
+
+
+def test_trailing_padding_is_accepted():
+    states = random_states(4)
+    payloads = [p + b"\x00\x00" for p in cdr.encode_states(states)]
+    np.testing.assert_array_equal(cdr.decode_states(payloads), states)
+
+
+def test_bad_input_raises_bag_error():
+    with pytest.raises(BagError, match="lacks the fields"):
+        cdr.encode_states(np.zeros(3, dtype=[("stamp_ns", np.int64)]))
+    with pytest.raises(BagError, match="NUL"):
+        cdr.encode_states(random_states(1), "a\x00b")
+    late = random_states(1)
+    late["stamp_ns"] = 2**31 * 10**9
+    with pytest.raises(BagError, match="int32 seconds"):
+        cdr.encode_states(late)
+    with pytest.raises(BagError, match="not a valid SliderState"):
+        cdr.decode_states([b"\x00\x01\x00\x00\x01"])
+    assert cdr.decode_states([]).shape == (0,)
+
+
+def padding_mask(frame_id: str) -> np.ndarray:
+    """Return True for the payload bytes no field covers (alignment padding)."""
+    dtype = cdr.wire_dtype(len(frame_id.encode()))
+    covered = np.zeros(dtype.itemsize, dtype=bool)
+    for name in dtype.names:
+        field, offset = dtype.fields[name][:2]
+        covered[offset : offset + field.itemsize] = True
+    return ~covered
+
+
+def test_encode_equals_rclpy_serialize_message():
+    msgs = pytest.importorskip(
+        "bistable_sim_msgs.msg",
+        reason="interface package bistable_sim_msgs is not built/installed in this venv",
+    )
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+
+    states = random_states(20, seed=11)
+    pad = padding_mask("belt")
+    assert pad.sum() == 3
+    payloads = cdr.encode_states(states, "belt")
+    from_rclpy = []
+    for row in states:
+        msg = msgs.SliderState()
+        sec, nanosec = divmod(int(row["stamp_ns"]), 10**9)
+        msg.header.stamp = Time(sec=sec, nanosec=nanosec)
+        msg.header.frame_id = "belt"
+        msg.segment = int(row["segment"])
+        for name in cdr.FLOAT_FIELDS:
+            setattr(msg, name, float(row[name]))
+        msg.phase = int(row["phase"])
+        msg.stick = bool(row["stick"])
+        from_rclpy.append(serialize_message(msg))
+    for ours, theirs in zip(payloads, from_rclpy, strict=True):
+        assert len(ours) == len(theirs)
+        # Fast CDR leaves alignment padding uninitialised, so only the field bytes can match.
+        ours_arr, theirs_arr = np.frombuffer(ours, np.uint8), np.frombuffer(theirs, np.uint8)
+        np.testing.assert_array_equal(ours_arr[~pad], theirs_arr[~pad])
+        assert not ours_arr[pad].any()
+    np.testing.assert_array_equal(cdr.decode_states(from_rclpy), states)

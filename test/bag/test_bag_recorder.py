@@ -1,0 +1,221 @@
+"""Tests of bistable_sim.bag.recorder: the bag it writes reads back with rosbags and mcap."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from bistable_sim.bag import cdr, schemas
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.recorder import BagRecorder, qos_profile_yaml
+
+REPO = Path(__file__).resolve().parents[2]
+N_STATES = 3000
+
+
+def make_states(n: int) -> np.ndarray:
+    states = np.zeros(n, dtype=cdr.STATE_DTYPE)
+    states["stamp_ns"] = np.arange(n, dtype=np.int64) * 1_000_000
+    states["tau"] = np.arange(n) * 0.01
+    states["z"] = np.sin(states["tau"])
+    states["z_dot"] = np.cos(states["tau"])
+    states["phase"] = np.arange(n) % 4
+    states["stick"] = states["phase"] == 1
+    states["segment"] = np.arange(n) // 1000
+    return states
+
+
+def record_run(folder: Path, store, *, chunk_size: int = 32 * 1024) -> tuple[np.ndarray, list[float]]:
+    states = make_states(N_STATES)
+    speeds = [0.5, 0.75, 1.25]
+    custom = {"bistable_sim.params": json.dumps({"V": 0.5}), "bistable_sim.version": "0.1.0"}
+    with BagRecorder(folder, custom_data=custom, chunk_size=chunk_size) as rec:
+        rec.add_topic("/state", schemas.SLIDER_STATE, qos_profile=qos_profile_yaml(depth=100))
+        rec.add_topic("/cmd/belt_speed", schemas.FLOAT64)
+        rec.add_topic("/state", schemas.SLIDER_STATE)
+        float64 = store.types[schemas.FLOAT64]
+        for i, payload in enumerate(cdr.encode_states(states)):
+            rec.write("/state", payload, 10**9 + int(states["stamp_ns"][i]))
+            if i % 1000 == 0:
+                value = speeds[i // 1000]
+                data = bytes(store.serialize_cdr(float64(data=value), schemas.FLOAT64))
+                rec.write("/cmd/belt_speed", data, 10**9 + int(states["stamp_ns"][i]), publish_time_ns=5)
+    return states, speeds
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rec") / "run"
+    store = schemas.typestore()
+    states, speeds = record_run(folder, store)
+    return folder, states, speeds, store
+
+
+def test_folder_layout_and_metadata_yaml(recorded):
+    folder, states, speeds, _ = recorded
+    assert sorted(p.name for p in folder.iterdir()) == ["metadata.yaml", "run_0.mcap"]
+    info = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap" and info["ros_distro"] == "kilted"
+    assert info["relative_file_paths"] == ["run_0.mcap"]
+    assert info["message_count"] == N_STATES + len(speeds)
+    assert info["files"] == [
+        {
+            "path": "run_0.mcap",
+            "starting_time": {"nanoseconds_since_epoch": 10**9},
+            "duration": {"nanoseconds": int(states["stamp_ns"][-1])},
+            "message_count": N_STATES + len(speeds),
+        }
+    ]
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert topics["/state"]["message_count"] == N_STATES
+    assert topics["/cmd/belt_speed"]["message_count"] == len(speeds)
+    meta = topics["/state"]["topic_metadata"]
+    assert meta["type"] == schemas.SLIDER_STATE and meta["serialization_format"] == "cdr"
+    assert meta["offered_qos_profiles"][0]["depth"] == 100
+    assert meta["type_description_hash"] == schemas.type_hash(schemas.SLIDER_STATE)
+    assert topics["/cmd/belt_speed"]["topic_metadata"]["offered_qos_profiles"] == []
+    assert json.loads(info["custom_data"]["bistable_sim.params"]) == {"V": 0.5}
+
+
+def test_rosbags_reads_the_folder(recorded):
+    folder, states, speeds, store = recorded
+    with AnyReader([folder], default_typestore=store) as reader:
+        assert reader.message_count == N_STATES + len(speeds)
+        topics = reader.topics
+        assert topics["/state"].msgtype == schemas.SLIDER_STATE and topics["/state"].msgcount == N_STATES
+        conns = [c for c in reader.connections if c.topic == "/state"]
+        assert conns[0].ext.offered_qos_profiles[0].depth == 100
+        got = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=conns)]
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got]
+        assert stamps == states["stamp_ns"].tolist()
+        assert [m.z for m in got] == states["z"].tolist()
+        assert {m.header.frame_id for m in got} == {"belt"}
+        cmd = [c for c in reader.connections if c.topic == "/cmd/belt_speed"]
+        values = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages(connections=cmd)]
+        assert values == speeds
+
+
+def test_mcap_reader_reads_the_file(recorded):
+    folder, states, speeds, _ = recorded
+    with (folder / "run_0.mcap").open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == "ros2" and header.library.startswith("bistable_sim-")
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == N_STATES + len(speeds)
+        assert len(summary.chunk_indexes) > 5
+        assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        assert max(c.uncompressed_size for c in summary.chunk_indexes) < 40 * 1024
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert meta["bistable_sim"]["bistable_sim.version"] == "0.1.0"
+        assert yaml.safe_load(meta["rosbag2"]["serialized_metadata"])["message_count"] == N_STATES + len(
+            speeds
+        )
+        decoded = list(reader.iter_decoded_messages(topics=["/state"]))
+        assert [d.decoded_message.segment for d in decoded] == states["segment"].tolist()
+        assert [d.message.sequence for d in decoded] == list(range(N_STATES))
+        cmd = list(reader.iter_decoded_messages(topics=["/cmd/belt_speed"]))
+        assert [d.decoded_message.data for d in cmd] == speeds
+        assert {d.message.publish_time for d in cmd} == {5}
+
+
+def test_concurrent_writers_lose_nothing(tmp_path):
+    states = make_states(4000)
+    payloads = cdr.encode_states(states)
+    rec = BagRecorder(tmp_path / "mt")
+    rec.add_topic("/state", schemas.SLIDER_STATE)
+
+    def feed(part: int) -> None:
+        for i in range(part, len(payloads), 4):
+            rec.write("/state", payloads[i], int(states["stamp_ns"][i]))
+
+    threads = [threading.Thread(target=feed, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    status = rec.close()
+    assert status["messages_written"] == 4000 and status["messages_dropped"] == 0 and status["errors"] == 0
+    assert rec.close() == status
+    with AnyReader([tmp_path / "mt"], default_typestore=schemas.typestore()) as reader:
+        raws = [raw for _, _, raw in reader.messages()]
+    np.testing.assert_array_equal(cdr.decode_states(raws), states)
+
+
+def test_bad_writes_are_counted_not_raised(tmp_path):
+    rec = BagRecorder(tmp_path / "bad", max_queued=10)
+    rec.add_topic("/state", schemas.SLIDER_STATE)
+    rec.write("/nope", b"x", 0)
+    status = rec.status()
+    assert status["messages_dropped"] == 1 and status["errors"] == 1
+    assert "undeclared topic /nope" in status["last_error"]
+    rec.close()
+    rec.write("/state", b"x", 0)
+    assert rec.status()["messages_dropped"] == 2
+
+
+def test_bad_setup_raises(tmp_path):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("x")
+    with pytest.raises(BagError, match="already exists"):
+        BagRecorder(tmp_path / "full")
+    with pytest.raises(BagError, match="compression must be"):
+        BagRecorder(tmp_path / "c", compression="gzip")
+    with pytest.raises(BagError, match="custom_data"):
+        BagRecorder(tmp_path / "d", custom_data={"a": 1})
+    with BagRecorder(tmp_path / "e") as rec:
+        rec.add_topic("/state", schemas.SLIDER_STATE)
+        with pytest.raises(BagError, match="already recorded as"):
+            rec.add_topic("/state", schemas.FLOAT64)
+        with pytest.raises(BagError, match="unknown message type"):
+            rec.add_topic("/x", "nope_msgs/msg/Nope")
+        with pytest.raises(BagError, match="qos_profile"):
+            rec.add_topic("/y", schemas.FLOAT64, qos_profile="history: [")
+    with pytest.raises(BagError, match="closed"):
+        rec.add_topic("/z", schemas.FLOAT64)
+
+
+FULL_DISK_CHILD = """
+import resource, signal, sys
+import numpy as np
+from bistable_sim.bag import cdr, schemas
+from bistable_sim.bag.recorder import BagRecorder
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+states = np.zeros(50_000, dtype=cdr.STATE_DTYPE)
+states["z"] = np.random.default_rng(0).normal(size=states.size)
+rec = BagRecorder(sys.argv[1], flush_interval_s=0.01)
+rec.add_topic("/state", schemas.SLIDER_STATE)
+for i, p in enumerate(cdr.encode_states(states)):
+    rec.write("/state", p, i)
+status = rec.close()
+print(status["errors"], status["messages_written"], status["messages_dropped"], status["last_error"])
+"""
+
+
+def test_full_disk_is_a_status_not_a_crash(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-c", FULL_DISK_CHILD, str(tmp_path / "full")],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        check=False,
+        timeout=60,
+    )
+    assert result.returncode == 0, result.stderr
+    errors, written, dropped, message = result.stdout.split(maxsplit=3)
+    assert int(errors) >= 1 and int(dropped) > 0 and int(written) + int(dropped) == 50_000
+    assert "File too large" in message
+    assert not (tmp_path / "full" / "metadata.yaml").exists()
