@@ -1,0 +1,659 @@
+"""
+Event-driven integrator of the stick-slip dynamics (a Filippov system), exact in its events.
+
+The motion is a sequence of phases (``model.Phase``): slip (``z_dot < V``, friction ``+mu*R``),
+stick (``z_dot = V`` exactly, ``z = z0 + V*(tau - tau0)`` in closed form), overshoot
+(``z_dot > V``, friction ``-mu*R``) and detachment (``R <= 0``, no friction). Inside a smooth
+phase the state is advanced by adaptive DOP853 steps (``core.rk``, rtol = atol = 1e-12); each
+phase boundary is an event function whose sign is checked at every accepted step, its root
+bracketed on the step's dense output, found by Brent's method and then polished by Newton
+iterations on exact Runge-Kutta re-steps from the start of the step, so that event times are
+correct to about 1e-12 whatever the step or tick length. Stick is not integrated: its end is
+the first root, along ``z = z0 + V*(tau - tau0)``, of ``net_force_slip`` (stick-to-slip),
+``net_force_overshoot`` (overshoot) or ``-R`` (detachment).
+
+Filippov's sliding condition on the switching line ``z_dot = V``: with ``F_req`` the force that
+holds the slider (``model.required_stick_force``) the slip field there is
+``z'' = -F_req + mu_s*R`` and the overshoot field is ``z'' = -F_req - mu_s*R`` (the Stribeck
+coefficient is ``mu_s`` on both sides at zero relative speed). Sliding (stick) needs the slip
+field to point up and the overshoot field down, i.e. ``|F_req| < mu_s*R``: exactly
+``model.stick_holds``. A slip trajectory reaching ``z_dot = V`` therefore sticks if
+``stick_holds(z)``, crosses into overshoot if ``net_force_overshoot(z) > 0`` and loses contact if
+``R <= 0``; an overshoot trajectory coming down to ``V`` sticks if ``stick_holds(z)`` and
+crosses into slip if ``net_force_slip(z) > 0``.
+
+Each transition is one ``Event``; its kind names what happened: ``STICK_ONSET`` (into stick,
+from slip, overshoot or a parameter change), ``STICK_TO_SLIP``, ``OVERSHOOT_START`` (into
+overshoot from slip or stick), ``OVERSHOOT_END`` (overshoot to slip), ``DETACHMENT`` (into
+detached from any phase) and ``CONTACT_REGAINED`` (detached to any phase; ``phase_after`` says
+which). The number of events per call is bounded (``max_events``); reaching the bound is a
+status on the result, not a hang, so a chattering (Zeno) sequence is reported.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+from scipy.optimize import brentq
+
+from bistable_sim.core import rk
+from bistable_sim.core.model import (
+    Phase,
+    contact_force,
+    net_force_overshoot,
+    net_force_slip,
+    stick_contact_force,
+    stick_holds,
+)
+from bistable_sim.core.params import Params
+
+RTOL = 1e-12
+ATOL = 1e-12
+# Tolerance of the phase-consistency checks in ``reclassify``: states put on a phase boundary by
+# an event (z_dot = V, R = 0, net force = 0) sit there to rounding and must keep their phase.
+PHASE_TOL = 1e-12
+# Spacing in z of the sign scan of the stick-exit functions; two roots closer than this (a
+# stick window narrower than 0.01) could be missed.
+STICK_SCAN_DZ = 0.01
+DEFAULT_MAX_EVENTS = 10000
+_FIRST_STEP = 0.05
+_NEWTON_ITERATIONS = 3
+_MAX_STALLED = 50
+
+STATUS_OK = "ok"
+STATUS_EVENT_LIMIT = "event_limit"
+STATUS_STEP_FAILURE = "step_failure"
+
+
+class EventKind(IntEnum):
+    """Kind of an event; values equal the ``KIND_*`` constants of ``StickSlipEvent.msg``."""
+
+    STICK_ONSET = 0
+    STICK_TO_SLIP = 1
+    OVERSHOOT_START = 2
+    OVERSHOOT_END = 3
+    DETACHMENT = 4
+    CONTACT_REGAINED = 5
+    COMMAND_APPLIED = 6
+    RESET = 7
+    STATUS = 8
+
+
+@dataclass(frozen=True)
+class State:
+    """
+    Dimensionless state of the slider: time ``tau``, position ``z``, velocity ``z_dot``, phase.
+
+    ``step_hint`` is the integrator's proposed next step size (0 when unknown); it carries the
+    step-size controller across calls and takes no part in comparisons.
+    """
+
+    tau: float
+    z: float
+    z_dot: float
+    phase: Phase
+    step_hint: float = field(default=0.0, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Event:
+    """A phase transition at dimensionless time ``tau`` with the state and contact force ``R`` there."""
+
+    kind: EventKind
+    tau: float
+    z: float
+    z_dot: float
+    contact_force: float
+    phase_before: Phase
+    phase_after: Phase
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """
+    Result of ``advance``.
+
+    ``samples`` has shape (k, 4), columns tau, z, z_dot, phase, one row per requested sample
+    time (exact there; at an event time the state just after it). ``status`` is ``"ok"``,
+    ``"event_limit"`` (``max_events`` reached: ``state.tau`` is then the last event's time,
+    before the requested end) or ``"step_failure"``; ``message`` explains.
+    """
+
+    state: State
+    events: list[Event]
+    samples: np.ndarray
+    status: str = STATUS_OK
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """
+    Result of ``simulate``: arrays of shape (k,) ``tau``, ``z``, ``z_dot``, ``phase``.
+
+    The rows are at ``t_eval`` when given, else at the start, every accepted integrator step,
+    both ends of each stick interval and every event (with the phase after it). ``sol`` is a
+    ``DenseSolution`` when ``dense=True`` was asked, else None. ``status``/``message`` as in
+    ``StepResult``.
+    """
+
+    tau: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+    phase: np.ndarray
+    events: list[Event]
+    status: str
+    message: str
+    sol: DenseSolution | None = None
+
+    @property
+    def final_state(self) -> State:
+        """Return the state at the last row."""
+        return State(float(self.tau[-1]), float(self.z[-1]), float(self.z_dot[-1]), Phase(int(self.phase[-1])))
+
+
+class DenseSolution:
+    """
+    Continuous trajectory over ``[tau_start, tau_end]``: the dense output of every step.
+
+    Calling it with times (any shape) returns an array of shape (..., 2): ``z``, ``z_dot``.
+    Between events it is the 7th-order DOP853 interpolant, in stick the exact line.
+    """
+
+    def __init__(self, segments: list[tuple[float, float, object]]) -> None:
+        self._segments = segments
+        self._starts = np.array([s[0] for s in segments])
+
+    @property
+    def tau_start(self) -> float:
+        """Return the first time covered."""
+        return self._segments[0][0]
+
+    @property
+    def tau_end(self) -> float:
+        """Return the last time covered."""
+        return self._segments[-1][1]
+
+    def __call__(self, tau: float | np.ndarray) -> np.ndarray:
+        """Return ``(z, z_dot)`` at the given times (clipped to the covered interval)."""
+        taus = np.asarray(tau, dtype=float)
+        flat = taus.ravel()
+        idx = np.clip(np.searchsorted(self._starts, flat, side="right") - 1, 0, len(self._segments) - 1)
+        out = np.empty((flat.size, 2))
+        for k, (t, i) in enumerate(zip(flat.tolist(), idx.tolist(), strict=True)):
+            t0, t1, seg = self._segments[i]
+            t = min(max(t, t0), t1)
+            if isinstance(seg, rk.Dense):
+                out[k] = seg(t)
+            else:
+                z0, v0 = seg
+                out[k] = (z0 + v0 * (t - t0), v0)
+        return out.reshape((*taus.shape, 2))
+
+
+def _event_kind(before: Phase, after: Phase) -> EventKind:
+    if before is Phase.DETACHED:
+        return EventKind.CONTACT_REGAINED
+    if after is Phase.DETACHED:
+        return EventKind.DETACHMENT
+    if after is Phase.STICK:
+        return EventKind.STICK_ONSET
+    if after is Phase.OVERSHOOT:
+        return EventKind.OVERSHOOT_START
+    if before is Phase.OVERSHOOT:
+        return EventKind.OVERSHOOT_END
+    return EventKind.STICK_TO_SLIP
+
+
+def _phase_at_belt_speed(z: float, params: Params) -> Phase:
+    """Return the phase a slider at ``z`` with ``z_dot = V`` takes (the Filippov rule)."""
+    if stick_contact_force(z, params) <= 0.0:
+        return Phase.DETACHED
+    if stick_holds(z, params):
+        return Phase.STICK
+    if net_force_slip(z, params) > 0.0:
+        return Phase.SLIP
+    return Phase.OVERSHOOT
+
+
+def classify(z: float, z_dot: float, params: Params) -> Phase:
+    """
+    Return the phase of a fresh state ``(z, z_dot)``.
+
+    Detached when ``R <= 0``; else slip below the belt speed, overshoot above it, and on
+    ``z_dot = V`` the Filippov rule (stick when static friction holds, else the side the net
+    force pushes to).
+    """
+    if contact_force(z, z_dot, params) <= 0.0:
+        return Phase.DETACHED
+    if z_dot < params.V:
+        return Phase.SLIP
+    if z_dot > params.V:
+        return Phase.OVERSHOOT
+    return _phase_at_belt_speed(z, params)
+
+
+def initial_state(z0: float, z_dot0: float, params: Params, *, tau0: float = 0.0) -> State:
+    """Return the state at ``(z0, z_dot0)`` and time ``tau0`` with its phase classified."""
+    for name, value in (("z0", z0), ("z_dot0", z_dot0), ("tau0", tau0)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    return State(float(tau0), float(z0), float(z_dot0), classify(z0, z_dot0, params))
+
+
+def _consistent(state: State, params: Params) -> bool:
+    z, v, V = state.z, state.z_dot, params.V
+    R = contact_force(z, v, params)
+    if state.phase is Phase.STICK:
+        return (
+            v == V
+            and net_force_slip(z, params) <= PHASE_TOL
+            and net_force_overshoot(z, params) <= PHASE_TOL
+            and R > -PHASE_TOL
+        )
+    if state.phase is Phase.SLIP:
+        return v <= V + PHASE_TOL and R > -PHASE_TOL
+    if state.phase is Phase.OVERSHOOT:
+        return v >= V - PHASE_TOL and R > -PHASE_TOL
+    return R <= PHASE_TOL
+
+
+def reclassify(state: State, params: Params) -> tuple[State, list[Event]]:
+    """
+    Re-evaluate the phase of ``state`` under (possibly new) parameters.
+
+    A state whose phase still holds (to ``PHASE_TOL``) is returned unchanged with no event.
+    Otherwise the velocity is kept (a slider stuck at an old belt speed moves at that speed and
+    is now slipping or overshooting relative to the new one) and the phase is classified
+    afresh, with one event at ``state.tau``.
+    """
+    if _consistent(state, params):
+        return state, []
+    if state.phase is Phase.STICK and state.z_dot == params.V:
+        after = _phase_at_belt_speed(state.z, params)
+    else:
+        after = classify(state.z, state.z_dot, params)
+    if after is state.phase:
+        return state, []
+    new = State(state.tau, state.z, state.z_dot, after, state.step_hint)
+    event = Event(
+        _event_kind(state.phase, after), state.tau, state.z, state.z_dot,
+        contact_force(state.z, state.z_dot, params), state.phase, after,
+    )
+    return new, [event]
+
+
+class _Field:
+    """The vector field, event functions and transitions of each phase for fixed parameters."""
+
+    def __init__(self, p: Params) -> None:
+        self.p = p
+        zeta, alpha, n, V = p.zeta, p.alpha, p.n, p.V
+        mu_k, dmu, d = p.mu_k, p.mu_s - p.mu_k, p.d
+        sqrt, exp = math.sqrt, math.exp
+
+        def make(sign: float) -> Callable[[float, float], float]:
+            def accel(z: float, v: float) -> float:
+                zz = z * z
+                q = zz + 1.0
+                sf = 1.0 - alpha / sqrt(q)
+                a = -(zeta * zz / q * v + sf * z)
+                if sign == 0.0:
+                    return a
+                R = n - sf - zeta * z / q * v
+                w = V - v
+                mu = mu_k + dmu * exp(-d * (w if w >= 0.0 else -w))
+                return a + sign * mu * R
+
+            return accel
+
+        self.accel = {Phase.SLIP: make(1.0), Phase.OVERSHOOT: make(-1.0), Phase.DETACHED: make(0.0)}
+
+        def R(z: float, v: float) -> float:
+            q = z * z + 1.0
+            return n - (1.0 - alpha / sqrt(q)) - zeta * z / q * v
+
+        def dR(z: float, v: float, a: float) -> float:
+            zz = z * z
+            q = zz + 1.0
+            return -alpha * z / (q * sqrt(q)) * v - zeta * ((1.0 - zz) / (q * q) * v * v + z / q * a)
+
+        # Each phase's boundaries: (g, dg/dtau, which), g < 0 inside the phase.
+        self.guards = {
+            Phase.SLIP: (
+                (lambda z, v: v - V, lambda z, v, a: a, "v"),
+                (lambda z, v: -R(z, v), lambda z, v, a: -dR(z, v, a), "R"),
+            ),
+            Phase.OVERSHOOT: (
+                (lambda z, v: V - v, lambda z, v, a: -a, "v"),
+                (lambda z, v: -R(z, v), lambda z, v, a: -dR(z, v, a), "R"),
+            ),
+            Phase.DETACHED: ((R, dR, "R"),),
+        }
+        self.R = R
+
+    def transition(self, phase: Phase, which: str, z: float, v: float) -> tuple[Phase, float]:
+        """Return the phase after crossing boundary ``which`` of ``phase`` at ``(z, v)``, and the velocity."""
+        p = self.p
+        if phase is Phase.DETACHED:
+            if v == p.V:
+                return _phase_at_belt_speed(z, p), v
+            return (Phase.SLIP if v < p.V else Phase.OVERSHOOT), v
+        if which == "R":
+            return Phase.DETACHED, v
+        v = p.V
+        after = _phase_at_belt_speed(z, p)
+        if (after is Phase.SLIP and phase is Phase.SLIP) or (after is Phase.OVERSHOOT and phase is Phase.OVERSHOOT):
+            # Grazing the switching line from the side the field points back to: no transition.
+            return phase, v
+        return after, v
+
+    def stick_exit(self, t0: float, z0: float, t_end: float) -> tuple[float, Phase] | None:
+        """
+        Return ``(tau, phase_after)`` of the end of a stick interval started at ``(t0, z0)``.
+
+        None when stick lasts at least until ``t_end``. The roots are found in time along the
+        exact stick motion.
+        """
+        p = self.p
+        V = p.V
+        if V == 0.0 or t_end <= t0:
+            return None
+        funcs = (
+            (lambda z: net_force_slip(z, p), Phase.SLIP),
+            (lambda z: net_force_overshoot(z, p), Phase.OVERSHOOT),
+            (lambda z: -stick_contact_force(z, p), Phase.DETACHED),
+        )
+        pieces = max(1, math.ceil(V * (t_end - t0) / STICK_SCAN_DZ))
+        dt = (t_end - t0) / pieces
+        ta = t0
+        for k in range(1, pieces + 1):
+            tb = t_end if k == pieces else t0 + k * dt
+            zb = z0 + V * (tb - t0)
+            best: tuple[float, Phase] | None = None
+            for f, after in funcs:
+                if f(zb) < 0.0:
+                    continue
+                za = z0 + V * (ta - t0)
+                if f(za) >= 0.0:
+                    root = ta
+                else:
+                    root = brentq(
+                        lambda t, f=f: f(z0 + V * (t - t0)), ta, tb, xtol=1e-14, rtol=1e-15
+                    )
+                if best is None or root < best[0]:
+                    best = (root, after)
+            if best is not None:
+                return best
+            ta = tb
+        return None
+
+
+class _Engine:
+    """The shared machinery of ``advance`` and ``simulate``: one run from a state to an end time."""
+
+    def __init__(
+        self,
+        params: Params,
+        *,
+        sample_taus: Sequence[float] | np.ndarray | None = None,
+        record_steps: bool = False,
+        dense: bool = False,
+        max_events: int = DEFAULT_MAX_EVENTS,
+    ) -> None:
+        self.field = _Field(params)
+        self.params = params
+        self.samples_at = [] if sample_taus is None else [float(s) for s in np.asarray(sample_taus).ravel()]
+        self.sample_index = 0
+        self.samples: list[tuple[float, float, float, float]] = []
+        self.record_steps = record_steps
+        self.rows: list[tuple[float, float, float, float]] = []
+        self.dense = dense
+        self.segments: list[tuple[float, float, object]] = []
+        self.max_events = max_events
+        self.events: list[Event] = []
+        self.status = STATUS_OK
+        self.message = ""
+
+    def _emit_samples(self, t1: float, at: Callable[[float], tuple[float, float]], phase: Phase) -> None:
+        """Write the samples with time < ``t1`` (from the current segment's evaluator ``at``)."""
+        s = self.samples_at
+        i = self.sample_index
+        while i < len(s) and s[i] < t1:
+            z, v = at(s[i])
+            self.samples.append((s[i], z, v, float(phase)))
+            i += 1
+        self.sample_index = i
+
+    def _row(self, t: float, z: float, v: float, phase: Phase) -> None:
+        if self.record_steps:
+            self.rows.append((t, z, v, float(phase)))
+
+    def run(self, state: State, tau_end: float) -> State:
+        """Advance ``state`` to ``tau_end`` (or to the event bound) and return the final state."""
+        p = self.params
+        V = p.V
+        state, ev = reclassify(state, p)
+        self.events.extend(ev)
+        t, z, v, phase = state.tau, state.z, state.z_dot, state.phase
+        h = state.step_hint if state.step_hint > 0.0 else _FIRST_STEP
+        self._row(t, z, v, phase)
+        # Samples before the start (e.g. a t_eval that begins at tau0 exactly) come first.
+        while self.sample_index < len(self.samples_at) and self.samples_at[self.sample_index] < t:
+            self.sample_index += 1
+        fld = self.field
+        last_t = t
+        stalled = 0
+        while t < tau_end:
+            stalled = stalled + 1 if t == last_t else 0
+            last_t = t
+            if stalled > _MAX_STALLED:
+                self.status = STATUS_EVENT_LIMIT
+                self.message = f"no progress at tau={t!r} in phase {phase.name}: grazing a phase boundary"
+                break
+            if len(self.events) >= self.max_events:
+                self.status = STATUS_EVENT_LIMIT
+                self.message = (
+                    f"stopped at tau={t!r} after {len(self.events)} events (max_events={self.max_events}):"
+                    " chattering or a Zeno sequence near a phase boundary"
+                )
+                break
+            if phase is Phase.STICK:
+                exit_ = fld.stick_exit(t, z, tau_end)
+                t1 = tau_end if exit_ is None else exit_[0]
+                t0, z0 = t, z
+                self._emit_samples(t1, lambda s, t0=t0, z0=z0: (z0 + V * (s - t0), V), phase)
+                if self.dense:
+                    self.segments.append((t0, t1, (z0, V)))
+                z = z0 + V * (t1 - t0)
+                t = t1
+                v = V
+                if exit_ is not None:
+                    after = exit_[1]
+                    self.events.append(Event(
+                        _event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after
+                    ))
+                    phase = after
+                self._row(t, z, v, phase)
+                continue
+            accel = fld.accel[phase]
+            a = accel(z, v)
+            while True:
+                hh = min(h, tau_end - t)
+                s = rk.step(accel, z, v, a, hh, RTOL, ATOL)
+                if s.error <= 1.0:
+                    if hh == h:
+                        h = hh * rk.step_factor(s.error)
+                    break
+                h = hh * rk.step_factor(s.error)
+                if h < 1e-14 * max(1.0, abs(t)):
+                    self.status = STATUS_STEP_FAILURE
+                    self.message = f"step size underflow at tau={t!r} in phase {phase.name}"
+                    return State(t, z, v, phase, h)
+            t1 = tau_end if hh == tau_end - t else t + hh
+            hit = self._first_event(accel, phase, t, s, t1)
+            dense_out: rk.Dense | None = None
+            if self.dense or (
+                self.sample_index < len(self.samples_at) and self.samples_at[self.sample_index] < t1
+            ):
+                dense_out = rk.Dense(accel, t, s)
+            if hit is None:
+                if dense_out is not None:
+                    self._emit_samples(t1, dense_out, phase)
+                    if self.dense:
+                        self.segments.append((t, t1, dense_out))
+                t, z, v = t1, s.z1, s.v1
+                self._row(t, z, v, phase)
+                continue
+            te, ze, ve, which = hit
+            if dense_out is not None:
+                self._emit_samples(te, dense_out, phase)
+                if self.dense:
+                    self.segments.append((t, te, dense_out))
+            after, ve = fld.transition(phase, which, ze, ve)
+            t, z, v = te, ze, ve
+            if after is not phase:
+                self.events.append(Event(
+                    _event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after
+                ))
+                phase = after
+            self._row(t, z, v, phase)
+        final = State(t, z, v, phase, h)
+        if self.status == STATUS_OK:
+            self._emit_samples(math.nextafter(tau_end, math.inf), lambda _s: (z, v), phase)
+        return final
+
+    def _first_event(
+        self, accel: Callable[[float, float], float], phase: Phase, t: float, s: rk.RKStep, t1: float
+    ) -> tuple[float, float, float, str] | None:
+        """Return the earliest boundary crossing ``(tau, z, z_dot, which)`` inside the accepted step ``s``."""
+        best: tuple[float, float, float, str] | None = None
+        dense_out: rk.Dense | None = None
+        for g, dg, which in self.field.guards[phase]:
+            g1 = g(s.z1, s.v1)
+            if g1 < 0.0 or (phase is Phase.DETACHED and g1 == 0.0):
+                continue
+            g0 = g(s.z0, s.v0)
+            if g0 >= 0.0:
+                te, ze, ve = t, s.z0, s.v0
+            else:
+                if dense_out is None:
+                    dense_out = rk.Dense(accel, t, s)
+                d = dense_out
+                if g1 == 0.0:
+                    root = t1
+                else:
+                    root = brentq(lambda tau, g=g, d=d: g(*d(tau)), t, t1, xtol=1e-13, rtol=1e-15)
+                te, ze, ve = self._polish(accel, g, dg, t, s, root, t1)
+            if best is None or te < best[0]:
+                best = (te, ze, ve, which)
+        return best
+
+    def _polish(
+        self, accel: Callable[[float, float], float], g: Callable, dg: Callable,
+        t: float, s: rk.RKStep, root: float, t1: float,
+    ) -> tuple[float, float, float]:
+        """Refine an event time by Newton iterations on exact RK re-steps from the step start."""
+        te = root
+        ze, ve = self._restep(accel, s, te - t)
+        for _ in range(_NEWTON_ITERATIONS):
+            slope = dg(ze, ve, accel(ze, ve))
+            if slope == 0.0 or not math.isfinite(slope):
+                break
+            tn = te - g(ze, ve) / slope
+            if not t <= tn <= t1:
+                break
+            converged = abs(tn - te) <= 1e-15 * max(1.0, abs(te))
+            te = tn
+            ze, ve = self._restep(accel, s, te - t)
+            if converged:
+                break
+        return te, ze, ve
+
+    @staticmethod
+    def _restep(accel: Callable[[float, float], float], s: rk.RKStep, dt: float) -> tuple[float, float]:
+        if dt <= 0.0:
+            return s.z0, s.v0
+        r = rk.step(accel, s.z0, s.v0, s.a0, dt, RTOL, ATOL)
+        return r.z1, r.v1
+
+
+def _check_duration(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+
+
+def advance(
+    state: State,
+    dtau: float,
+    params: Params,
+    *,
+    sample_taus: Sequence[float] | np.ndarray | None = None,
+    max_events: int = DEFAULT_MAX_EVENTS,
+) -> StepResult:
+    """
+    Advance ``state`` by ``dtau`` (dimensionless) under ``params``, exactly, whatever ``dtau``.
+
+    The phase is re-evaluated first (``reclassify``: parameters may have changed since the
+    previous call; its event, if any, comes first). ``sample_taus`` (ascending) are the times in
+    ``(state.tau, state.tau + dtau]`` where the state is wanted; ``samples`` holds them, shape
+    (k, 4). All events inside the interval are returned in order with their exact times.
+    """
+    _check_duration("dtau", dtau)
+    engine = _Engine(params, sample_taus=sample_taus, max_events=max_events)
+    final = engine.run(state, state.tau + dtau)
+    samples = np.array(engine.samples, dtype=float).reshape(-1, 4)
+    return StepResult(final, engine.events, samples, engine.status, engine.message)
+
+
+def step(state: State, dtau: float, params: Params) -> tuple[State, list[Event]]:
+    """
+    Advance ``state`` by ``dtau`` and return the new state and the events on the way.
+
+    The node's real-time tick: ``advance`` without samples. When the event bound is hit the
+    returned state is the last event's (earlier than ``state.tau + dtau``); use ``advance`` to
+    see the status.
+    """
+    result = advance(state, dtau, params)
+    return result.state, result.events
+
+
+def simulate(
+    state0: State,
+    tau_end: float,
+    params: Params,
+    *,
+    t_eval: Sequence[float] | np.ndarray | None = None,
+    dense: bool = False,
+    max_events: int = 100000,
+) -> Trajectory:
+    """
+    Integrate from ``state0`` to the absolute time ``tau_end`` (dimensionless) and return the trajectory.
+
+    With ``t_eval`` (ascending, within ``[state0.tau, tau_end]``) the rows are exactly there;
+    otherwise at the internal steps and events. ``dense=True`` adds a ``DenseSolution``.
+    """
+    if not math.isfinite(tau_end) or tau_end < state0.tau:
+        raise ValueError(f"tau_end must be finite and >= state0.tau = {state0.tau!r}, got {tau_end!r}")
+    if t_eval is not None:
+        t_eval = np.asarray(t_eval, dtype=float)
+        if t_eval.size and (np.any(np.diff(t_eval) < 0) or t_eval[0] < state0.tau or t_eval[-1] > tau_end):
+            raise ValueError("t_eval must be ascending and within [state0.tau, tau_end]")
+    engine = _Engine(
+        params, sample_taus=t_eval, record_steps=t_eval is None, dense=dense, max_events=max_events
+    )
+    if t_eval is not None and t_eval.size and t_eval[0] == state0.tau:
+        start, _ = reclassify(state0, params)
+        engine.samples.append((start.tau, start.z, start.z_dot, float(start.phase)))
+        engine.sample_index = 1
+    engine.run(state0, tau_end)
+    rows = np.array(engine.samples if t_eval is not None else engine.rows, dtype=float).reshape(-1, 4)
+    sol = DenseSolution(engine.segments) if dense and engine.segments else None
+    return Trajectory(
+        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3].astype(np.int64), engine.events,
+        engine.status, engine.message, sol,
+    )

@@ -1,0 +1,240 @@
+"""Tests of the event-driven stick-slip integrator (core.hybrid) and its DOP853 core (core.rk)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from bistable_sim.core import hybrid, model, rk
+from bistable_sim.core.hybrid import EventKind, State
+from bistable_sim.core.model import Phase
+from bistable_sim.core.params import Params
+
+PAPER = Params()  # V = 0.1, n = 1, alpha = 3, zeta = 0.01
+
+
+def run_in_ticks(state: State, t_end: float, dtau: float, p: Params, taus: np.ndarray):
+    """Advance in ticks of ``dtau`` as the node does, collecting samples and events."""
+    samples, events = [], []
+    k = 0
+    while state.tau < t_end:
+        k += 1
+        end = min(k * dtau, t_end)
+        want = taus[(taus > state.tau) & (taus <= end)]
+        r = hybrid.advance(state, end - state.tau, p, sample_taus=want)
+        assert r.status == "ok"
+        samples.append(r.samples)
+        events.extend(r.events)
+        state = r.state
+    return np.vstack(samples), events
+
+
+def test_dop853_step_matches_harmonic_oscillator_closed_form():
+    z, v, t, h = 1.0, 0.0, 0.0, 0.1
+    accel = lambda z, v: -z  # noqa: E731
+    while t < 10.0:
+        h = min(h, 10.0 - t)
+        s = rk.step(accel, z, v, -z, h, 1e-12, 1e-12)
+        if s.error <= 1.0:
+            dense = rk.Dense(accel, t, s)
+            tm = t + 0.37 * h
+            assert dense(tm)[0] == pytest.approx(math.cos(tm), abs=1e-10)
+            assert dense(t + h) == pytest.approx((s.z1, s.v1), abs=1e-15)
+            t, z, v = t + h, s.z1, s.v1
+        h *= rk.step_factor(s.error)
+    assert z == pytest.approx(math.cos(10.0), abs=1e-10)
+    assert v == pytest.approx(-math.sin(10.0), abs=1e-10)
+
+
+@pytest.mark.parametrize(
+    ("z", "z_dot", "params", "phase"),
+    [
+        (2.5, 0.0, PAPER, Phase.SLIP),
+        (2.5, 0.5, PAPER, Phase.OVERSHOOT),
+        (2.9, 0.1, PAPER, Phase.STICK),  # |F_req| < mu_s R there
+        (3.6, 0.1, PAPER, Phase.SLIP),  # past the stick-to-slip point: net_force_slip > 0
+        (4.0, 0.0, Params(n=0.0), Phase.DETACHED),  # R = alpha/sqrt(z^2+1) - 1 < 0
+    ],
+)
+def test_initial_state_classifies_phase(z, z_dot, params, phase):
+    assert hybrid.initial_state(z, z_dot, params).phase is phase
+
+
+def test_initial_state_rejects_non_finite():
+    with pytest.raises(ValueError, match="z0 must be finite"):
+        hybrid.initial_state(math.nan, 0.0, PAPER)
+
+
+def test_event_kinds_match_message_constants():
+    msg = (Path(__file__).resolve().parents[2] / "msg_schemas/msg/StickSlipEvent.msg").read_text()
+    for kind in EventKind:
+        assert f"KIND_{kind.name}={kind.value}" in msg.replace(" ", "")
+
+
+def test_stick_intervals_are_exactly_on_the_belt():
+    p = PAPER
+    s0 = hybrid.initial_state(2.5, 0.0, p)
+    taus = np.linspace(0.0, 40.0, 4001)
+    tr = hybrid.simulate(s0, 40.0, p, t_eval=taus)
+    onsets = [e for e in tr.events if e.kind is EventKind.STICK_ONSET]
+    exits = [e for e in tr.events if e.kind is EventKind.STICK_TO_SLIP]
+    assert len(onsets) >= 3 and len(exits) >= 3
+    stick = tr.phase == Phase.STICK
+    assert np.all(tr.z_dot[stick] == p.V)
+    for on in onsets:
+        assert model.stick_holds(on.z, p)
+        inside = stick & (tr.tau >= on.tau) & (tr.tau < on.tau + 1.0)
+        np.testing.assert_allclose(tr.z[inside], on.z + p.V * (tr.tau[inside] - on.tau), rtol=0, atol=1e-13)
+    for ex in exits:
+        assert abs(model.net_force_slip(ex.z, p)) < 1e-12
+        assert ex.z_dot == p.V
+    # Slip in between: strictly below the belt speed.
+    assert np.all(tr.z_dot[tr.phase == Phase.SLIP] < p.V)
+
+
+def test_step_independence_of_ticks():
+    p = PAPER
+    s0 = hybrid.initial_state(2.5, 0.0, p)
+    t_end = 30.0
+    common = np.arange(1, 300) * 0.1
+    ref = hybrid.simulate(s0, t_end, p, t_eval=common)
+    for dtau in (1e-3, 1e-2, 0.1):
+        samples, events = run_in_ticks(s0, t_end, dtau, p, common)
+        np.testing.assert_array_equal(samples[:, 0], common)
+        np.testing.assert_allclose(samples[:, 1], ref.z, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(samples[:, 2], ref.z_dot, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(samples[:, 3], ref.phase)
+        assert [e.kind for e in events] == [e.kind for e in ref.events]
+        np.testing.assert_allclose([e.tau for e in events], [e.tau for e in ref.events], rtol=0, atol=1e-9)
+
+
+def test_one_long_tick_reports_all_events_in_order():
+    p = PAPER
+    s0 = hybrid.initial_state(2.5, 0.0, p)
+    r = hybrid.advance(s0, 25.0, p, sample_taus=[5.0, 25.0])
+    fine, events = run_in_ticks(s0, 25.0, 0.05, p, np.array([5.0, 25.0]))
+    assert len(r.events) >= 3
+    assert [e.kind for e in r.events] == [e.kind for e in events]
+    taus = [e.tau for e in r.events]
+    assert taus == sorted(taus)
+    np.testing.assert_allclose(taus, [e.tau for e in events], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(r.samples, fine, rtol=0, atol=1e-10)
+    assert r.state.tau == 25.0
+
+
+def test_converges_to_tanh_regularisation():
+    """A second method: friction mu*R*tanh((V - z')/eps) with a stiff solver, as eps -> 0."""
+    p = PAPER
+    t_end = 25.0
+    te = np.linspace(0.0, t_end, 251)
+    exact = hybrid.simulate(hybrid.initial_state(2.5, 0.0, p), t_end, p, t_eval=te)
+    errors = []
+    for eps in (1e-3, 1e-4):
+        def f(_t, y, eps=eps):
+            z, v = y
+            mu = model.friction_coefficient(p.V - v, p)
+            R = model.contact_force(z, v, p)
+            return [v, -model.tangential_force(z, v, p) + mu * R * math.tanh((p.V - v) / eps)]
+
+        sol = solve_ivp(f, (0.0, t_end), [2.5, 0.0], method="Radau", t_eval=te, rtol=1e-9, atol=1e-11)
+        assert sol.status == 0
+        errors.append(np.max(np.abs(sol.y[0] - exact.z)))
+    # O(eps) convergence: ten times smaller eps, at least four times smaller error.
+    assert errors[1] < errors[0] / 4
+    assert errors[1] < 0.03
+
+
+def test_energy_conserved_without_friction_and_damping():
+    p = Params(zeta=0.0, mu_s=0.0, mu_k=0.0)
+    tr = hybrid.simulate(hybrid.initial_state(2.0, 0.0, p), 60.0, p)
+    kinds = {e.kind for e in tr.events}
+    assert kinds == {EventKind.OVERSHOOT_START, EventKind.OVERSHOOT_END}
+    energy = np.array([model.energy(z, v, p.alpha) for z, v in zip(tr.z, tr.z_dot, strict=True)])
+    assert np.ptp(energy) < 1e-10
+
+
+def test_detached_flight_conserves_energy_and_contact_is_regained():
+    p = Params(zeta=0.0, n=0.0)
+    tr = hybrid.simulate(hybrid.initial_state(1.0, 0.0, p), 40.0, p, dense=True)
+    det = [e for e in tr.events if e.kind is EventKind.DETACHMENT]
+    reg = [e for e in tr.events if e.kind is EventKind.CONTACT_REGAINED]
+    assert len(det) >= 2 and len(reg) >= 2
+    for e in det + reg:
+        assert abs(e.contact_force) < 1e-12
+    for a, b in zip(det, reg, strict=False):
+        assert b.tau > a.tau
+        inside = np.linspace(a.tau, b.tau, 50)
+        zv = tr.sol(inside)
+        energy = [model.energy(z, v, p.alpha) for z, v in zv]
+        assert np.ptp(energy) < 1e-10  # along the 7th-order dense output
+        assert all(model.contact_force(z, v, p) <= 1e-12 for z, v in zv)
+
+
+def test_overshoot_with_weak_friction():
+    p = Params(mu_s=0.1, mu_k=0.05)
+    taus = np.linspace(0.0, 30.0, 3001)
+    tr = hybrid.simulate(hybrid.initial_state(0.2, 0.0, p), 30.0, p, t_eval=taus)
+    starts = [e for e in tr.events if e.kind is EventKind.OVERSHOOT_START]
+    assert starts
+    for e in starts:
+        assert e.z_dot == p.V and model.net_force_overshoot(e.z, p) > 0
+    assert np.all(tr.z_dot[tr.phase == Phase.OVERSHOOT] > p.V)
+    assert np.all(tr.z_dot[tr.phase == Phase.SLIP] < p.V)
+
+
+def test_parameter_change_releases_a_stuck_slider():
+    p = PAPER
+    stuck = hybrid.initial_state(2.9, 0.1, p)
+    assert stuck.phase is Phase.STICK
+    faster, ev = hybrid.reclassify(stuck, p.replace(V=0.2))
+    assert faster.phase is Phase.SLIP and faster.z_dot == 0.1
+    assert [e.kind for e in ev] == [EventKind.STICK_TO_SLIP]
+    slower, ev = hybrid.reclassify(stuck, p.replace(V=0.05))
+    assert slower.phase is Phase.OVERSHOOT
+    assert [e.kind for e in ev] == [EventKind.OVERSHOOT_START]
+    same, ev = hybrid.reclassify(stuck, p)
+    assert same == stuck and ev == []
+    # advance re-evaluates by itself: the command's event comes first, at the step boundary.
+    r = hybrid.advance(stuck, 1.0, p.replace(V=0.2))
+    assert r.events[0].kind is EventKind.STICK_TO_SLIP and r.events[0].tau == stuck.tau
+
+
+def test_load_change_detaches():
+    p = PAPER
+    s = hybrid.initial_state(2.9, 0.1, p)
+    lifted, ev = hybrid.reclassify(s, p.replace(n=0.0))
+    assert lifted.phase is Phase.DETACHED and ev[0].kind is EventKind.DETACHMENT
+
+
+def test_event_bound_is_a_status_not_a_hang():
+    p = PAPER
+    s0 = hybrid.initial_state(2.5, 0.0, p)
+    r = hybrid.advance(s0, 100.0, p, max_events=3)
+    assert r.status == "event_limit"
+    assert len(r.events) == 3
+    assert r.state.tau == r.events[-1].tau < 100.0
+    assert "max_events" in r.message
+
+
+def test_samples_exact_at_requested_times():
+    p = PAPER
+    s0 = hybrid.initial_state(2.5, 0.0, p)
+    want = np.array([0.0125, 1.0, 3.3, 7.77, 10.0])
+    r = hybrid.advance(s0, 10.0, p, sample_taus=want)
+    assert r.samples.shape == (5, 4)
+    np.testing.assert_array_equal(r.samples[:, 0], want)
+    assert tuple(r.samples[-1, 1:3]) == (r.state.z, r.state.z_dot)
+    ref = hybrid.simulate(s0, 10.0, p, dense=True)
+    np.testing.assert_allclose(r.samples[:, 1:3], ref.sol(want), rtol=0, atol=1e-10)
+
+
+def test_simulate_validates_arguments():
+    s0 = hybrid.initial_state(2.5, 0.0, PAPER)
+    with pytest.raises(ValueError, match="tau_end"):
+        hybrid.simulate(s0, -1.0, PAPER)
+    with pytest.raises(ValueError, match="dtau"):
+        hybrid.advance(s0, math.inf, PAPER)
