@@ -12,7 +12,10 @@ sweeps, from the structure of ``g``:
   ``n``, so ``n_fold = s(z_c)*(1 + z_c/mu0)`` with ``s = 1 - alpha/sqrt(z^2+1)``;
 - in ``alpha``: eliminating ``alpha = r^3/(1 - mu0*z)`` (from ``g' = 0``) from ``g = 0`` leaves
   the cubic ``z^3 + 2*mu0*z^2 - mu0^2*(n-1)*z + mu0*n = 0``; each real root with ``1 - mu0*z > 0``
-  gives one fold ``alpha = (z^2+1)^(3/2)/(1 - mu0*z)``.
+  gives one fold ``alpha = (z^2+1)^(3/2)/(1 - mu0*z)``;
+- in ``V`` (through ``mu0 = mu(V)``, monotone in ``V``): ``g' = 0`` gives
+  ``mu0 = (1 - r^3/alpha)/z``, and ``g = 0`` then reads ``-s*z^2 + (1 - r^3/alpha)*(n - s) = 0``,
+  bracketed on a grid (step <= 2e-3) of the interval holding every equilibrium.
 
 Roots come from ``brentq`` on monotone brackets, so both are exact to a few ulps.
 """
@@ -35,12 +38,12 @@ from bistable_sim.core.equilibria import (
     find_equilibria,
     label_equilibria,
 )
-from bistable_sim.core.model import spring_factor
+from bistable_sim.core.model import friction_coefficient, spring_factor
 from bistable_sim.core.params import Params
 
-FOLD_PARAMS = ("n", "alpha")
+FOLD_PARAMS = ("n", "alpha", "V")
 # Default search ranges of find_folds (low, high).
-FOLD_RANGES: dict[str, tuple[float, float]] = {"n": (0.0, 50.0), "alpha": (1.0, 20.0)}
+FOLD_RANGES: dict[str, tuple[float, float]] = {"n": (0.0, 50.0), "alpha": (1.0, 20.0), "V": (0.0, 50.0)}
 
 _XTOL = 1.0e-14
 _RTOL = 4.0 * np.finfo(float).eps
@@ -199,15 +202,46 @@ def _merging(z: float, alpha: float, mu0: float) -> str:
     return "left+saddle" if h_slope < 0.0 else "saddle+right"
 
 
+def _folds_in_speed(params: Params) -> list[FoldPoint]:
+    """Return the folds in ``V`` over its whole valid range [0, 50] (see the module docstring)."""
+    alpha, n = params.alpha, params.n
+    mu_hi, mu_lo = params.mu_s, friction_coefficient(50.0, params)
+    if mu_hi == mu_lo:
+        return []
+
+    def phi(z: float) -> float:
+        s = spring_factor(z, alpha)
+        return -s * z * z + (1.0 - (z * z + 1.0) ** 1.5 / alpha) * (n - s)
+
+    bound = alpha + mu_hi * (n + 1.0) + 1.0
+    grid = np.linspace(-bound, bound, math.ceil(2.0 * bound / 2.0e-3) + 1)
+    values = [phi(float(z)) for z in grid]
+    folds = []
+    for i in range(len(grid) - 1):
+        if values[i] * values[i + 1] >= 0.0 and values[i] != 0.0:
+            continue
+        z = float(grid[i]) if values[i] == 0.0 else brentq(phi, grid[i], grid[i + 1], xtol=_XTOL, rtol=_RTOL)
+        if z == 0.0:
+            continue
+        mu0 = (1.0 - (z * z + 1.0) ** 1.5 / alpha) / z
+        if not mu_lo <= mu0 <= mu_hi:
+            continue
+        ratio = (mu0 - params.mu_k) / (params.mu_s - params.mu_k)
+        V = 0.0 if ratio >= 1.0 else -math.log(ratio) / params.d
+        folds.append(FoldPoint("V", V, z, _merging(z, alpha, mu0)))
+    return sorted(folds, key=lambda f: f.value)
+
+
 def find_folds(
     params: Params, param: str, *, low: float | None = None, high: float | None = None
 ) -> list[FoldPoint]:
     """
-    Return the folds in ``param`` (``n`` or ``alpha``) within ``[low, high]``, sorted by value.
+    Return the folds in ``param`` (``n``, ``alpha`` or ``V``) within ``[low, high]``, sorted by value.
 
     The other parameters are those of ``params``. Defaults: ``n`` in [0, 50], ``alpha`` in
-    (1, 20]. With ``mu0 = mu(V) = 0`` eq. 7 does not depend on ``n`` and the only fold in
-    ``alpha`` is the pitchfork at ``alpha = 1``, outside the valid range: both give no folds.
+    (1, 20], ``V`` in [0, 50]. With ``mu0 = mu(V) = 0`` eq. 7 does not depend on ``n`` and the
+    only fold in ``alpha`` is the pitchfork at ``alpha = 1``, outside the valid range: both give
+    no folds. With ``mu_s = mu_k`` eq. 7 does not depend on ``V``: no folds in ``V``.
     """
     if param not in FOLD_PARAMS:
         raise ValueError(f"param must be one of {', '.join(FOLD_PARAMS)}, got {param!r}")
@@ -216,6 +250,8 @@ def find_folds(
     high = default_high if high is None else high
     if not (math.isfinite(low) and math.isfinite(high)) or low > high:
         raise ValueError(f"need a finite range low <= high for {param}, got [{low!r}, {high!r}]")
+    if param == "V":
+        return [f for f in _folds_in_speed(params) if low <= f.value <= high]
     mu0 = equilibrium_friction(params)
     if mu0 == 0.0:
         return []
