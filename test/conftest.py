@@ -25,7 +25,7 @@ def _claim_domain() -> int:
     start = os.getpid() % 100
     for offset in range(100):
         domain = 1 + (start + offset) % 100
-        handle = open(lock_dir / f"{domain}.lock", "w")  # noqa: SIM115 - held for the run
+        handle = open(lock_dir / f"{domain}.lock", "w")  # held open for the whole run
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -45,3 +45,10 @@ def pytest_configure(config) -> None:
     log_dir = Path(tempfile.gettempdir()) / f"bistable_sim_ros_log_{os.getpid()}"
     os.environ.setdefault("ROS_LOG_DIR", str(log_dir))
     os.environ.setdefault("HOME", tempfile.gettempdir())
+
+
+def pytest_unconfigure(config) -> None:
+    global _domain_lock
+    if _domain_lock is not None:
+        _domain_lock.close()  # releases the domain; closing also avoids a ResourceWarning at exit
+        _domain_lock = None
