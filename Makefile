@@ -9,6 +9,9 @@ MSGS   := $(wildcard msg_schemas/msg/*.msg) msg_schemas/CMakeLists.txt msg_schem
 
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+# Set by the ros-wheels-bootstrapper of whichever venv python started make; inherited, it stops
+# this venv's python from setting up its own library path (ImportError in rclpy).
+unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
 .PHONY: setup run test lint paper demo bench clean
 
