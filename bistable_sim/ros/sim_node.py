@@ -1,0 +1,641 @@
+"""
+Simulate the stick-slip vibration of the bi-stable mechanism in real time over ROS 2.
+
+The node ``bistable_sim`` advances ``core.hybrid`` in ticks locked to the wall clock
+(``real_time_factor``: 1 real time, k k-times faster, 0 as fast as possible) and publishes
+``state`` (SliderState, ``sample_rate`` samples per simulated second, each exact at its
+stamp), ``events`` (StickSlipEvent: every phase change and applied command), ``/clock`` and
+``diagnostics``. It takes ``cmd/belt_speed`` and ``cmd/normal_load`` (std_msgs/Float64),
+the services ``reset`` (std_srvs/Trigger) and ``pause`` (std_srvs/SetBool) and records
+everything to a rosbag2 MCAP bag. Run it with
+``sim_node --ros-args --params-file config/default.yaml``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import datetime
+import math
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from bistable_sim_msgs.msg import SliderState, StickSlipEvent
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, Header
+from std_srvs.srv import SetBool, Trigger
+
+from bistable_sim import __version__
+from bistable_sim.bag import schemas
+from bistable_sim.bag.cdr import encode_states
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
+from bistable_sim.core import hybrid
+from bistable_sim.core.hybrid import Event, EventKind, State
+from bistable_sim.core.model import contact_force
+from bistable_sim.core.params import PARAM_RANGES, Params, check_value
+from bistable_sim.ros.conversions import FRAME_ID, event_message, ros_time, state_row, state_rows
+from bistable_sim.ros.pacing import NS_PER_S, Pacer
+from bistable_sim.ros.timeline import Timeline
+
+NODE_NAME = "bistable_sim"
+TICK_PERIOD_S = 0.01
+DIAGNOSTICS_PERIOD_S = 1.0
+DIAGNOSTIC_NAME = "bistable_sim: simulation"
+# Falling behind the wall clock by more than this (wall time) turns diagnostics to WARN.
+LAG_WARN_S = 0.1
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+DEFAULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = DEFAULT_QOS
+
+# ROS parameter -> Params field, for the two the paper varies by command.
+COMMANDED = {"belt_speed": "V", "normal_load": "n"}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: default, meaning, allowed interval (floats) and whether it is fixed at start."""
+
+    default: float | bool | str
+    description: str
+    low: float = -math.inf
+    high: float = math.inf
+    low_inclusive: bool = True
+    high_inclusive: bool = True
+    read_only: bool = False
+
+    def interval(self) -> str:
+        """Return the allowed interval in interval notation."""
+        return (f"{'[' if self.low_inclusive else '('}{self.low:g}, {self.high:g}"
+                f"{']' if self.high_inclusive else ')'}")
+
+
+def _model_spec(field: str, description: str) -> ParamSpec:
+    low, high, low_in, high_in = PARAM_RANGES[field]
+    return ParamSpec(getattr(Params(), field), description, low, high, low_in, high_in)
+
+
+PARAM_SPECS: dict[str, ParamSpec] = {
+    "zeta": _model_spec("zeta", "damping ratio c/(m*omega) [-]"),
+    "alpha": _model_spec("alpha", "spring pre-compression ratio a0/h [-]"),
+    "mu_s": _model_spec("mu_s", "static friction coefficient [-]"),
+    "mu_k": _model_spec("mu_k", "kinetic friction coefficient, at most mu_s [-]"),
+    "d": _model_spec("d", "Stribeck decay rate [-]"),
+    "omega": _model_spec("omega", "natural frequency sqrt(k/m) [rad/s]; tau = omega*t"),
+    "h": _model_spec("h", "pivot height above the contact line [m]; x = h*z"),
+    "belt_speed": _model_spec("V", "belt speed V = v_b/(omega*h) [-], at start and after reset"),
+    "normal_load": _model_spec("n", "normal load n = N/(k*h) [-], at start and after reset"),
+    "z0": ParamSpec(3.2, "initial position z = x/h [-] (near the right equilibrium)", -100.0, 100.0),
+    "z_dot0": ParamSpec(0.0, "initial velocity dz/dtau [-]", -100.0, 100.0),
+    "sample_rate": ParamSpec(200.0, "state samples per second of simulated time [Hz]", 0.0, 10000.0,
+                             low_inclusive=False),
+    "real_time_factor": ParamSpec(1.0, "simulated seconds per wall second; 0 = as fast as possible",
+                                  0.0, 10000.0),
+    "publish_clock": ParamSpec(True, "publish /clock (rosgraph_msgs/Clock) for nodes on use_sim_time"),
+    "record": ParamSpec(True, "record a rosbag2 MCAP bag of everything published and received"),
+    "bag_dir": ParamSpec("bags", "folder that receives the bag folders", read_only=True),
+    "bag_name": ParamSpec("", "bag folder name; empty: bistable_sim_YYYYmmdd_HHMMSS", read_only=True),
+}
+
+
+def check_parameter(name: str, value: Any) -> Any:
+    """
+    Validate one ROS parameter value of ``PARAM_SPECS`` and return it.
+
+    Raises ``ValueError`` naming the parameter, the value and the allowed range or type.
+    """
+    spec = PARAM_SPECS[name]
+    if isinstance(spec.default, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} must be a bool, got {value!r}")
+        return value
+    if isinstance(spec.default, str):
+        if not isinstance(value, str):
+            raise ValueError(f"{name} must be a string, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, float):
+        hint = f" (write {float(value)!r})" if isinstance(value, int) and not isinstance(value, bool) else ""
+        raise ValueError(f"{name} must be a floating-point number in {spec.interval()}{hint}, "
+                         f"got {type(value).__name__} {value!r}")
+    inside = (math.isfinite(value)
+              and (value >= spec.low if spec.low_inclusive else value > spec.low)
+              and (value <= spec.high if spec.high_inclusive else value < spec.high))
+    if not inside:
+        raise ValueError(f"{name} must be finite and in {spec.interval()}, got {value!r}")
+    return value
+
+
+def model_params(values: dict[str, Any]) -> Params:
+    """Build ``Params`` from ROS parameter values (``belt_speed`` -> V, ``normal_load`` -> n)."""
+    fields = {name: values[name] for name in ("zeta", "alpha", "mu_s", "mu_k", "d", "omega", "h")}
+    fields.update({field: values[name] for name, field in COMMANDED.items()})
+    return Params(**fields)
+
+
+def _descriptor(name: str, spec: ParamSpec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if isinstance(spec.default, float):
+        descriptor.additional_constraints = f"finite, in {spec.interval()}"
+        descriptor.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
+    return descriptor
+
+
+class SimNode(Node):
+    """The simulation node: parameters in, ``core.hybrid`` ticks, messages and a bag out."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(kwargs.pop("node_name", NODE_NAME), **kwargs)
+        self._rejected_parameters = 0
+        self._rejected_commands = 0
+        self._values = self._declare_parameters()
+        self._params = model_params(self._values)
+
+        self._state_pub = self.create_publisher(SliderState, "state", STATE_QOS)
+        self._event_pub = self.create_publisher(StickSlipEvent, "events", EVENT_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
+        self._clock_pub = None
+        self._command_subs = {
+            name: self.create_subscription(Float64, f"cmd/{name}",
+                                           lambda data, name=name: self._on_command(name, data),
+                                           COMMAND_QOS, raw=True)
+            for name in COMMANDED
+        }
+        self.create_service(Trigger, "reset", self._on_reset)
+        self.create_service(SetBool, "pause", self._on_pause)
+
+        self._segment = 0
+        self._sim_ns = 0
+        self._paused = False
+        self._state = hybrid.initial_state(self._values["z0"], self._values["z_dot0"], self._params)
+        self._timeline = Timeline(base_ns=0, base_tau=self._state.tau, omega=self._params.omega,
+                                  sample_rate=self._values["sample_rate"])
+        self._pacer = Pacer(self._values["real_time_factor"], sample_period_ns=self._sample_period_ns())
+        self._lateness: collections.deque[int] = collections.deque(maxlen=10000)
+        self._integrator_status = hybrid.STATUS_OK
+        self._integrator_message = ""
+        self._published_states = 0
+        self._published_events = 0
+        self._recorder: BagRecorder | None = None
+        self._recorder_final: dict[str, Any] | None = None
+        if self._values["publish_clock"]:
+            self._start_clock()
+        if self._values["record"]:
+            self._start_recording()
+
+        self.add_pre_set_parameters_callback(self._on_pre_set_parameters)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+
+        self._publish_first_state()
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        now = time.monotonic_ns()
+        self._pacer.anchor(now, self._sim_ns)
+        self._diag_wall_ns = now
+        self.create_timer(TICK_PERIOD_S, self._on_tick, clock=steady)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._on_diagnostics, clock=steady)
+        self.get_logger().info(
+            f"simulating at real_time_factor {self._values['real_time_factor']:g}, "
+            f"sample_rate {self._values['sample_rate']:g} Hz, V={self._params.V:g}, n={self._params.n:g}")
+
+    # -- parameters -------------------------------------------------------------------------
+
+    def _declare_parameters(self) -> dict[str, Any]:
+        """Declare every parameter; an invalid override is rejected (warned, counted) for its default."""
+        values: dict[str, Any] = {}
+        for name, spec in PARAM_SPECS.items():
+            descriptor = _descriptor(name, spec)
+            try:
+                value = self.declare_parameter(name, spec.default, descriptor).value
+                check_parameter(name, value)
+            except (InvalidParameterTypeException, InvalidParameterValueException, ValueError) as err:
+                self._reject_parameter(f"{err}; using the default {spec.default!r}")
+                if not self.has_parameter(name):
+                    self.declare_parameter(name, spec.default, descriptor, ignore_override=True)
+                else:
+                    self.set_parameters([Parameter(name, value=spec.default)])
+                value = spec.default
+            values[name] = value
+        try:
+            model_params(values)
+        except ValueError as err:
+            self._reject_parameter(f"{err}; using the default mu_s and mu_k")
+            for name in ("mu_s", "mu_k"):
+                values[name] = PARAM_SPECS[name].default
+                self.set_parameters([Parameter(name, value=values[name])])
+        return values
+
+    def _reject_parameter(self, message: str) -> None:
+        self._rejected_parameters += 1
+        self.get_logger().warning(f"rejected parameter: {message}")
+
+    def _validate(self, parameters: Sequence[Parameter]) -> str | None:
+        """Return why the parameter change is invalid, or None if it may be applied."""
+        candidate = dict(self._values)
+        for parameter in parameters:
+            spec = PARAM_SPECS.get(parameter.name)
+            if spec is None:
+                continue
+            if spec.read_only:
+                return (f"{parameter.name} is read-only after start (give it with --ros-args -p "
+                        f"{parameter.name}:=...), got {parameter.value!r}")
+            try:
+                candidate[parameter.name] = check_parameter(parameter.name, parameter.value)
+            except ValueError as err:
+                return str(err)
+        try:
+            model_params(candidate)
+        except ValueError as err:
+            return str(err)
+        return None
+
+    def _on_pre_set_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
+        # Runs before rclpy's own type and range checks, so every rejection is warned and counted.
+        error = self._validate(parameters)
+        if error is not None:
+            self._reject_parameter(f"{error}; nothing changed")
+        return parameters
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        error = self._validate(parameters)
+        return SetParametersResult(successful=error is None, reason=error or "")
+
+    def _on_parameters_set(self, parameters: list[Parameter]) -> None:
+        # Callbacks of this node never run concurrently with a tick (one mutually exclusive
+        # callback group), so the change lands between two steps.
+        changed = {p.name: p.value for p in parameters if p.name in PARAM_SPECS}
+        self._values.update(changed)
+        for name, value in changed.items():
+            if name in COMMANDED:
+                self._apply_command(name, value)
+        model = {k: v for k, v in changed.items() if k in ("zeta", "alpha", "mu_s", "mu_k", "d", "omega", "h")}
+        if model:
+            before = self._state.phase
+            self._params = self._params.replace(**model)
+            self._state, events = hybrid.reclassify(self._state, self._params)
+            description = ", ".join(f"{k}={v!r}" for k, v in model.items())
+            self._emit(EventKind.STATUS, self._state, before, command=f"parameters set: {description}")
+            for event in events:
+                self._emit_event(event)
+        if "omega" in changed or "sample_rate" in changed:
+            self._timeline.rebase(base_ns=self._sim_ns, base_tau=self._state.tau, omega=self._params.omega,
+                                  sample_rate=self._values["sample_rate"], first_k=1)
+            self._pacer.set_sample_period(self._sample_period_ns())
+        if "real_time_factor" in changed:
+            self._pacer.set_real_time_factor(changed["real_time_factor"], time.monotonic_ns(), self._sim_ns)
+        if "publish_clock" in changed:
+            if changed["publish_clock"]:
+                self._start_clock()
+            elif self._clock_pub is not None:
+                self.destroy_publisher(self._clock_pub)
+                self._clock_pub = None
+        if "record" in changed:
+            if changed["record"] and self._recorder is None:
+                self._start_recording()
+            elif not changed["record"]:
+                self._stop_recording()
+        self.get_logger().info(f"parameters set: {changed}")
+
+    def _sample_period_ns(self) -> int:
+        return max(1, round(NS_PER_S / self._values["sample_rate"]))
+
+    # -- recording --------------------------------------------------------------------------
+
+    def _bag_folder(self) -> Path:
+        name = self._values["bag_name"] or f"bistable_sim_{datetime.datetime.now():%Y%m%d_%H%M%S}"
+        folder = Path(self._values["bag_dir"]) / name
+        suffix = 1
+        while folder.exists():
+            folder = Path(self._values["bag_dir"]) / f"{name}_{suffix}"
+            suffix += 1
+        return folder
+
+    def _recorded_topics(self) -> list[tuple[str, str, QoSProfile]]:
+        topics = [
+            (self._state_pub.topic_name, schemas.SLIDER_STATE, STATE_QOS),
+            (self._event_pub.topic_name, schemas.STICK_SLIP_EVENT, EVENT_QOS),
+            (self._diag_pub.topic_name, schemas.DIAGNOSTIC_ARRAY, DEFAULT_QOS),
+        ]
+        topics += [(sub.topic_name, schemas.FLOAT64, COMMAND_QOS) for sub in self._command_subs.values()]
+        if self._clock_pub is not None:
+            topics.append((self._clock_pub.topic_name, schemas.CLOCK, DEFAULT_QOS))
+        return topics
+
+    def _start_recording(self) -> None:
+        folder = self._bag_folder()
+        custom = params_custom_data(
+            {name: self.get_parameter(name).value for name in PARAM_SPECS}, __version__)
+        try:
+            recorder = BagRecorder(folder, custom_data=custom)
+            for topic, msgtype, qos in self._recorded_topics():
+                recorder.add_topic(topic, msgtype, qos_profile=_qos_yaml(qos))
+        except (BagError, OSError) as err:
+            self.get_logger().error(f"cannot record to {folder}: {err}; running without recording")
+            self._recorder_final = {"path": str(folder), "errors": 1, "last_error": str(err)}
+            return
+        self._recorder = recorder
+        self.get_logger().info(f"recording to {folder}")
+        print(f"bistable_sim: recording to {folder}", flush=True)
+
+    def _stop_recording(self) -> None:
+        if self._recorder is None:
+            return
+        status = self._recorder.close()
+        self._recorder_final = status
+        self._recorder = None
+        self.get_logger().info(
+            f"bag closed: {status['messages_written']} messages in {status['path']}, "
+            f"{status['messages_dropped']} dropped, {status['errors']} errors")
+
+    def _record(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        if self._recorder is not None:
+            self._recorder.write(topic, data, log_time_ns)
+
+    def _start_clock(self) -> None:
+        if self._clock_pub is None:
+            self._clock_pub = self.create_publisher(Clock, "/clock", DEFAULT_QOS)
+            if self._recorder is not None:
+                self._recorder.add_topic(self._clock_pub.topic_name, schemas.CLOCK,
+                                         qos_profile=_qos_yaml(DEFAULT_QOS))
+
+    # -- messages out -----------------------------------------------------------------------
+
+    def _publish_first_state(self) -> None:
+        """Publish sample 0 of a new segment: the current state, stamped now."""
+        stamps, _ = self._timeline.take_until(self._sim_ns)
+        s = self._state
+        self._publish_rows(state_row(s.tau, s.z, s.z_dot, s.phase, int(stamps[-1]) if len(stamps) else self._sim_ns,
+                                     segment=self._segment, params=self._params))
+
+    def _publish_rows(self, rows: np.ndarray) -> None:
+        if len(rows) == 0:
+            return
+        topic = self._state_pub.topic_name
+        publish = self._state_pub.publish
+        record = self._record
+        for payload, stamp in zip(encode_states(rows, FRAME_ID), rows["stamp_ns"].tolist(), strict=True):
+            publish(payload)
+            record(topic, payload, stamp)
+        self._published_states += len(rows)
+
+    def _publish_message(self, publisher: Any, msg: Any, stamp: int) -> None:
+        data = serialize_message(msg)
+        publisher.publish(data)
+        self._record(publisher.topic_name, data, stamp)
+
+    def _emit(self, kind: EventKind, state: State, phase_before: int, *, command: str = "",
+              value: float = 0.0) -> None:
+        """Publish and record an event the node itself makes (command, reset, status) at ``state``, now."""
+        stamp = self._sim_ns
+        msg = event_message(kind, tau=state.tau, z=state.z, z_dot=state.z_dot,
+                            contact_force=contact_force(state.z, state.z_dot, self._params),
+                            phase_before=phase_before, phase_after=state.phase, stamp=stamp,
+                            segment=self._segment, params=self._params, command=command, value=value)
+        self._publish_message(self._event_pub, msg, stamp)
+        self._published_events += 1
+
+    def _emit_event(self, event: Event) -> None:
+        stamp = self._timeline.ns_at(event.tau)
+        msg = event_message(event.kind, tau=event.tau, z=event.z, z_dot=event.z_dot,
+                            contact_force=event.contact_force, phase_before=event.phase_before,
+                            phase_after=event.phase_after, stamp=stamp, segment=self._segment,
+                            params=self._params)
+        self._publish_message(self._event_pub, msg, stamp)
+        self._published_events += 1
+
+    # -- the tick ---------------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        start = time.monotonic_ns()
+        if self._paused:
+            return
+        target = self._pacer.target(start, self._sim_ns)
+        if target <= self._sim_ns:
+            return
+        stamps, taus = self._timeline.take_until(target)
+        dtau = max(0.0, self._timeline.tau_at(target) - self._state.tau)
+        result = hybrid.advance(self._state, dtau, self._params, sample_taus=taus)
+        for event in result.events:
+            self._emit_event(event)
+        advanced_from = self._sim_ns
+        self._state = result.state
+        self._integrator_status = result.status
+        if result.status == hybrid.STATUS_OK:
+            self._sim_ns = target
+        else:
+            self._integrator_message = result.message
+            kept = len(result.samples)
+            self._timeline.next_k -= len(stamps) - kept
+            stamps = stamps[:kept]
+            self._sim_ns = max(self._sim_ns, min(target, self._timeline.ns_at(self._state.tau)))
+            self._emit(EventKind.STATUS, self._state, self._state.phase, command=result.message)
+            self.get_logger().warning(f"integrator: {result.message}", throttle_duration_sec=5.0)
+        self._publish_rows(state_rows(result.samples, stamps, segment=self._segment, params=self._params))
+        if self._clock_pub is not None:
+            self._publish_message(self._clock_pub, Clock(clock=ros_time(self._sim_ns)), self._sim_ns)
+        end = time.monotonic_ns()
+        lateness = self._pacer.record_tick(
+            start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self._sim_ns - advanced_from,
+            newest_sample_ns=int(stamps[-1]) if len(stamps) else None, events=len(result.events))
+        self._lateness.append(lateness)
+
+    # -- commands and services --------------------------------------------------------------
+
+    def _on_command(self, name: str, data: bytes) -> None:
+        topic = self._command_subs[name].topic_name
+        self._record(topic, data, self._sim_ns)
+        try:
+            value = deserialize_message(data, Float64).data
+            check_value(COMMANDED[name], value)
+            self._params.replace(**{COMMANDED[name]: value})
+        except Exception as err:  # a malformed payload is as much bad input as a bad value
+            self._rejected_commands += 1
+            current = getattr(self._params, COMMANDED[name])
+            self.get_logger().warning(f"rejected command on {topic}: {err}; {name} stays {current!r}")
+            return
+        self._apply_command(name, value)
+
+    def _apply_command(self, name: str, value: float) -> None:
+        """Apply a belt-speed or normal-load change now (between steps) and report it as events."""
+        before = self._state.phase
+        self._params = self._params.replace(**{COMMANDED[name]: float(value)})
+        self._state, events = hybrid.reclassify(self._state, self._params)
+        self._emit(EventKind.COMMAND_APPLIED, self._state, before, command=name, value=value)
+        for event in events:
+            self._emit_event(event)
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        before = self._state.phase
+        self._segment += 1
+        self._params = self._params.replace(V=self._values["belt_speed"], n=self._values["normal_load"])
+        self._state = hybrid.initial_state(self._values["z0"], self._values["z_dot0"], self._params,
+                                           tau0=self._state.tau)
+        self._timeline.rebase(base_ns=self._sim_ns, base_tau=self._state.tau, omega=self._params.omega,
+                              sample_rate=self._values["sample_rate"], first_k=0)
+        self._emit(EventKind.RESET, self._state, before)
+        self._publish_first_state()
+        response.success = True
+        response.message = f"reset to z={self._state.z!r}, z_dot={self._state.z_dot!r}: segment {self._segment}"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        if request.data != self._paused:
+            self._paused = request.data
+            if not self._paused:
+                self._pacer.anchor(time.monotonic_ns(), self._sim_ns)
+        response.success = True
+        response.message = f"{'paused' if self._paused else 'running'} at t={self._sim_ns / NS_PER_S:.9f} s"
+        self.get_logger().info(response.message)
+        return response
+
+    # -- diagnostics ------------------------------------------------------------------------
+
+    def _on_diagnostics(self) -> None:
+        now = time.monotonic_ns()
+        window = self._pacer.take_window(now - self._diag_wall_ns)
+        self._diag_wall_ns = now
+        wall_s = max(window.wall_ns, 1) / NS_PER_S
+        lateness = np.array(self._lateness, dtype=np.float64) / 1e6
+        self._lateness.clear()
+        rtf = self._pacer.real_time_factor
+        achieved = window.sim_ns / max(window.wall_ns, 1)
+        lag_s = self._pacer.lag_ns / NS_PER_S
+        problems = []
+        if not self._paused and rtf > 0.0 and lag_s > LAG_WARN_S:
+            problems.append(f"falling behind the wall clock by {lag_s:.3f} s")
+        if self._pacer.resyncs:
+            problems.append(f"{self._pacer.resyncs} resyncs lost {self._pacer.lost_sim_ns / NS_PER_S:.3f} s "
+                            "of simulated time")
+        if self._integrator_status != hybrid.STATUS_OK:
+            problems.append(f"integrator: {self._integrator_message}")
+        rec = self.recording_status()
+        if rec.get("errors"):
+            problems.append(f"recording: {rec.get('last_error', '')}")
+        values = {
+            "real_time_factor_target": f"{rtf:g}",
+            "real_time_factor_achieved": f"{achieved:.4f}",
+            "lag_s": f"{lag_s:.6f}",
+            "resyncs": str(self._pacer.resyncs),
+            "tick_lateness_mean_ms": f"{lateness.mean() if lateness.size else 0.0:.3f}",
+            "tick_lateness_max_ms": f"{lateness.max() if lateness.size else 0.0:.3f}",
+            "tick_lateness_p50_ms": f"{np.percentile(lateness, 50) if lateness.size else 0.0:.3f}",
+            "tick_lateness_p99_ms": f"{np.percentile(lateness, 99) if lateness.size else 0.0:.3f}",
+            "ticks": str(window.ticks),
+            "tick_compute_mean_ms": f"{window.compute_ns / max(window.ticks, 1) / 1e6:.3f}",
+            "events_per_second": f"{window.events / wall_s:.3f}",
+            "states_published": str(self._published_states),
+            "events_published": str(self._published_events),
+            "rejected_commands": str(self._rejected_commands),
+            "rejected_parameters": str(self._rejected_parameters),
+            "paused": str(self._paused).lower(),
+            "segment": str(self._segment),
+            "sim_time_s": f"{self._sim_ns / NS_PER_S:.9f}",
+            "tau": repr(self._state.tau),
+            "phase": self._state.phase.name,
+            "belt_speed": repr(self._params.V),
+            "normal_load": repr(self._params.n),
+            "integrator_status": self._integrator_status,
+            "recording": "on" if self._recorder is not None else "off",
+            "recording_path": str(rec.get("path", "")),
+            "recording_messages_written": str(rec.get("messages_written", 0)),
+            "recording_messages_queued": str(rec.get("messages_queued", 0)),
+            "recording_messages_dropped": str(rec.get("messages_dropped", 0)),
+            "recording_errors": str(rec.get("errors", 0)),
+        }
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
+            name=DIAGNOSTIC_NAME,
+            message="; ".join(problems) if problems else "running" if not self._paused else "paused",
+            hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+        msg = DiagnosticArray(header=Header(stamp=ros_time(self._sim_ns), frame_id=""), status=[status])
+        self._publish_message(self._diag_pub, msg, self._sim_ns)
+        if problems and not self._paused:
+            self.get_logger().warning("; ".join(problems), throttle_duration_sec=10.0)
+
+    def recording_status(self) -> dict[str, Any]:
+        """Return the recorder's status (or the last one's final status, or {} when never recording)."""
+        if self._recorder is not None:
+            return self._recorder.status()
+        return dict(self._recorder_final or {})
+
+    def close(self) -> None:
+        """Close the bag (writes metadata.yaml with the true counts); call once the spinning stopped."""
+        self._stop_recording()
+
+
+def _qos_yaml(qos: QoSProfile) -> str:
+    return qos_profile_yaml(
+        history="keep_last" if qos.history == HistoryPolicy.KEEP_LAST else "keep_all",
+        depth=qos.depth,
+        reliability="reliable" if qos.reliability == ReliabilityPolicy.RELIABLE else "best_effort",
+        durability="transient_local" if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    lines = [f"  {name} (default {spec.default!r}{', in ' + spec.interval() if isinstance(spec.default, float) else ''}"
+             f"): {spec.description}" for name, spec in PARAM_SPECS.items()]
+    return argparse.ArgumentParser(
+        prog="sim_node",
+        description=__doc__.strip().splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="ROS parameters (--ros-args -p NAME:=VALUE or --params-file FILE):\n" + "\n".join(lines)
+        + "\n\nSIGINT and SIGTERM finish the current step and close the bag.",
+    )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the node until SIGINT or SIGTERM; ``args`` are the command line (default ``sys.argv``)."""
+    argv = list(sys.argv if args is None else args)
+    _parser().parse_args(remove_ros_args(args=argv)[1:])
+    stop = []
+
+    def request_stop(signum: int, _frame: object) -> None:
+        # Only a flag: the step in progress completes and the bag is closed by the main loop.
+        stop.append(signum)
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = SimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
