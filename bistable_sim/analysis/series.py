@@ -1,0 +1,183 @@
+"""
+Recorded time series as plain numpy arrays: the slider's samples and the discrete events.
+
+These are the analysis layer's inputs. They are built from the bag reader's output
+(``bag.reader.read_states`` / ``read_events``) or directly from arrays in tests; nothing here
+reads files. Times at the boundary are integer nanoseconds of simulated time (the header
+stamps, ``t = tau/omega``); the dynamics use the dimensionless ``tau`` carried in each record.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+
+
+class AnalysisError(Exception):
+    """A recording cannot be analysed (missing data, inconsistent events, empty segment)."""
+
+
+class EventKind(IntEnum):
+    """Event kinds; values equal the ``KIND_*`` constants of ``StickSlipEvent.msg``."""
+
+    STICK_ONSET = 0
+    STICK_TO_SLIP = 1
+    OVERSHOOT_START = 2
+    OVERSHOOT_END = 3
+    DETACHMENT = 4
+    CONTACT_REGAINED = 5
+    COMMAND_APPLIED = 6
+    RESET = 7
+    STATUS = 8
+
+
+PHASE_SLIP = 0
+PHASE_STICK = 1
+PHASE_OVERSHOOT = 2
+PHASE_DETACHED = 3
+
+STATE_FIELDS = (
+    "stamp_ns", "segment", "tau", "z", "z_dot", "contact_force", "friction_force",
+    "friction_coefficient", "belt_speed", "normal_load", "phase",
+)
+EVENT_FIELDS = (
+    "stamp_ns", "segment", "kind", "tau", "z", "z_dot", "contact_force", "phase_before",
+    "phase_after", "belt_speed", "normal_load", "value",
+)
+
+
+@dataclass(frozen=True)
+class StateSeries:
+    """
+    Samples of ``SliderState``, sorted by time; every array has shape (k,).
+
+    ``stamp_ns`` header stamp [ns of simulated time], ``segment`` reset counter, ``tau``
+    dimensionless time, ``z``/``z_dot`` dimensionless position and velocity, ``contact_force``
+    R, ``friction_force`` and ``friction_coefficient`` in effect, ``belt_speed`` V and
+    ``normal_load`` n in effect, ``phase`` (``PHASE_*`` of ``SliderState.msg``).
+    """
+
+    stamp_ns: np.ndarray
+    segment: np.ndarray
+    tau: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+    contact_force: np.ndarray
+    friction_force: np.ndarray
+    friction_coefficient: np.ndarray
+    belt_speed: np.ndarray
+    normal_load: np.ndarray
+    phase: np.ndarray
+
+    def __post_init__(self) -> None:
+        _check_lengths(self)
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def slice(self, start: int, stop: int) -> StateSeries:
+        """Return the samples ``start:stop`` (views, no copy)."""
+        return StateSeries(**{f.name: getattr(self, f.name)[start:stop] for f in fields(self)})
+
+
+@dataclass(frozen=True)
+class EventSeries:
+    """
+    ``StickSlipEvent`` records, sorted by time; arrays have shape (k,), ``command`` is a tuple.
+
+    Fields follow the message; ``stamp_ns`` is the header stamp and ``tau`` the exact event time.
+    """
+
+    stamp_ns: np.ndarray
+    segment: np.ndarray
+    kind: np.ndarray
+    tau: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+    contact_force: np.ndarray
+    phase_before: np.ndarray
+    phase_after: np.ndarray
+    belt_speed: np.ndarray
+    normal_load: np.ndarray
+    value: np.ndarray
+    command: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        _check_lengths(self)
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def slice(self, start: int, stop: int) -> EventSeries:
+        """Return the events ``start:stop``."""
+        values = {f.name: getattr(self, f.name)[start:stop] for f in fields(self)}
+        values["command"] = tuple(values["command"])
+        return EventSeries(**values)
+
+    def of_kind(self, kind: EventKind) -> np.ndarray:
+        """Return the indices (shape (j,)) of the events of one kind."""
+        return np.flatnonzero(self.kind == int(kind))
+
+
+def _check_lengths(series: StateSeries | EventSeries) -> None:
+    lengths = {f.name: len(getattr(series, f.name)) for f in fields(series)}
+    if len(set(lengths.values())) > 1:
+        raise AnalysisError(f"{type(series).__name__} fields differ in length: {lengths}")
+
+
+_STATE_DTYPES = {"stamp_ns": np.int64, "segment": np.int64, "phase": np.int64}
+_EVENT_DTYPES = {"stamp_ns": np.int64, "segment": np.int64, "kind": np.int64,
+                 "phase_before": np.int64, "phase_after": np.int64}
+
+
+def _column(records: Any, name: str, dtype: Any) -> np.ndarray:
+    try:
+        column = records[name]
+    except (KeyError, ValueError, IndexError) as err:
+        raise AnalysisError(f"recorded data has no field {name!r}") from err
+    return np.asarray(column, dtype=dtype)
+
+
+def states_from_records(records: Any) -> StateSeries:
+    """
+    Build a ``StateSeries`` from a structured array or a mapping of columns.
+
+    The records must have the fields of ``STATE_FIELDS`` (``stamp_ns`` the header stamp in ns);
+    they are sorted by ``stamp_ns`` (stable, so equal stamps keep their recorded order).
+    """
+    columns = {name: _column(records, name, _STATE_DTYPES.get(name, np.float64)) for name in STATE_FIELDS}
+    order = np.argsort(columns["stamp_ns"], kind="stable")
+    if np.any(order != np.arange(order.size)):
+        columns = {name: column[order] for name, column in columns.items()}
+    return StateSeries(**columns)
+
+
+def events_from_records(records: Any) -> EventSeries:
+    """
+    Build an ``EventSeries`` from a structured array, a mapping of columns or a list of dicts.
+
+    The records must have the fields of ``EVENT_FIELDS`` and ``command``; sorted by ``stamp_ns``
+    then ``tau`` (events within one step share a stamp only if they share a time).
+    """
+    if isinstance(records, Sequence) and not isinstance(records, np.ndarray):
+        if records and not isinstance(records[0], Mapping):
+            raise AnalysisError("event records must be mappings of field name to value")
+        records = {name: [r[name] for r in records] for name in (*EVENT_FIELDS, "command")} if records else {
+            name: [] for name in (*EVENT_FIELDS, "command")}
+    columns = {name: _column(records, name, _EVENT_DTYPES.get(name, np.float64)) for name in EVENT_FIELDS}
+    try:
+        command = [c.decode() if isinstance(c, bytes) else str(c) for c in records["command"]]
+    except (KeyError, ValueError, IndexError) as err:
+        raise AnalysisError("recorded data has no field 'command'") from err
+    order = np.lexsort((columns["tau"], columns["stamp_ns"]))
+    columns = {name: column[order] for name, column in columns.items()}
+    return EventSeries(**columns, command=tuple(command[i] for i in order))
+
+
+def empty_events() -> EventSeries:
+    """Return an ``EventSeries`` with no events."""
+    return events_from_records([])
