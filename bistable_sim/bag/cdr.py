@@ -161,30 +161,42 @@ def _from_wire(rows: np.ndarray) -> np.ndarray:
     return out
 
 
-def _decode_uniform(payloads: Sequence[bytes | memoryview]) -> np.ndarray | None:
-    """Decode a batch sharing size, encapsulation and frame_id length; None if it does not."""
-    first = bytes(payloads[0][:16])
-    if len(first) < 16 or first[:4] != ENCAPSULATION_LE:
+def decode_matrix(rows: np.ndarray) -> np.ndarray | None:
+    """
+    Decode an (n, size) uint8 array, one SliderState payload per row, into ``STATE_DTYPE``.
+
+    Returns None (decode those payloads with ``decode_states`` instead) unless every row is
+    little-endian CDR with the same frame_id length.
+    """
+    if rows.ndim != 2 or rows.dtype != np.uint8 or rows.shape[0] == 0 or rows.shape[1] < 16:
         return None
-    size = len(payloads[0])
+    first = rows[0, :16].tobytes()
+    if first[:4] != ENCAPSULATION_LE:
+        return None
     frame_id_len = int.from_bytes(first[12:16], "little")
     if frame_id_len < 1:
         return None
     try:
-        dtype = wire_dtype(frame_id_len - 1, size)
+        dtype = wire_dtype(frame_id_len - 1, rows.shape[1])
     except BagError:
         return None
-    if any(len(p) != size for p in payloads):
-        return None
-    rows = np.frombuffer(b"".join(payloads), dtype=dtype)
-    encaps = rows["encapsulation"]
+    wire = np.ascontiguousarray(rows).view(dtype)[:, 0]
     if not (
-        np.all(encaps == np.frombuffer(ENCAPSULATION_LE, np.uint8))
-        and np.all(rows["frame_id_len"] == frame_id_len)
-        and np.all(rows["frame_id"][:, -1] == 0)
+        np.all(wire["encapsulation"] == np.frombuffer(ENCAPSULATION_LE, np.uint8))
+        and np.all(wire["frame_id_len"] == frame_id_len)
+        and np.all(wire["frame_id"][:, -1] == 0)
     ):
         return None
-    return _from_wire(rows)
+    return _from_wire(wire)
+
+
+def _decode_uniform(payloads: Sequence[bytes | memoryview]) -> np.ndarray | None:
+    """Decode a batch sharing size, encapsulation and frame_id length; None if it does not."""
+    size = len(payloads[0])
+    if any(len(p) != size for p in payloads):
+        return None
+    rows = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size)
+    return decode_matrix(rows)
 
 
 def _decode_each(payloads: Sequence[bytes | memoryview]) -> np.ndarray:

@@ -1,0 +1,459 @@
+"""
+Read bistable_sim bags: rosbag2 folders (``metadata.yaml`` + MCAP files) or bare ``.mcap`` files.
+
+Topics are found by message type, not by name. ``read_states`` has a fast path that reads
+the MCAP chunks itself, finds the state messages through the chunks' message indexes and
+decodes all of a chunk's SliderState payloads in one numpy view (``cdr.decode_matrix``);
+the slow path deserialises every message with rosbags. Both give the same array.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import struct
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+from mcap.records import Chunk, ChunkIndex
+from mcap.summary import Summary
+
+from bistable_sim.bag import cdr
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.schemas import SLIDER_STATE, STICK_SLIP_EVENT, typestore
+
+Progress = Callable[[int, int], None]
+"""Called as ``progress(done, total)`` in messages of the topics being read, once per chunk."""
+
+STATES_DTYPE = np.dtype([("log_time_ns", np.int64), *cdr.STATE_DTYPE.descr])
+"""``read_states`` rows: the bag's log time (receive time) [ns], then ``cdr.STATE_DTYPE``."""
+
+EVENTS_DTYPE = np.dtype(
+    [
+        ("log_time_ns", np.int64),
+        ("stamp_ns", np.int64),
+        ("segment", np.uint32),
+        ("kind", np.uint8),
+        ("tau", np.float64),
+        ("z", np.float64),
+        ("z_dot", np.float64),
+        ("contact_force", np.float64),
+        ("phase_before", np.uint8),
+        ("phase_after", np.uint8),
+        ("belt_speed", np.float64),
+        ("normal_load", np.float64),
+        ("value", np.float64),
+    ]
+)
+"""
+``read_events`` rows: log time and header stamp [ns], then the StickSlipEvent fields.
+
+``kind`` is a ``core.hybrid.EventKind`` value, ``phase_*`` ``core.model.Phase`` values; the
+``command`` strings come as a separate list, one per row.
+"""
+
+PARAMS_KEY = "bistable_sim.params"
+VERSION_KEY = "bistable_sim.version"
+MCAP_METADATA_NAME = "bistable_sim"
+_MAGIC = b"\x89MCAP0\r\n"
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8
+_RECOVER_HINT = "run `recover_bag {}` to rebuild a readable bag from its complete chunks"
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of a bag: name, message type and message count."""
+
+    name: str
+    msgtype: str
+    message_count: int
+
+
+@dataclass(frozen=True)
+class Bag:
+    """
+    An opened (validated) bag: its files, topics and metadata.
+
+    ``path`` is what was given (folder or ``.mcap``); ``files`` the MCAP files in order;
+    ``info`` the ``rosbag2_bagfile_information`` mapping of ``metadata.yaml`` (empty for a
+    bare ``.mcap``); ``custom_data`` from ``metadata.yaml``, else from the MCAP metadata
+    record ``bistable_sim``. Times are log times in integer nanoseconds.
+    """
+
+    path: Path
+    files: tuple[Path, ...]
+    topics: dict[str, TopicInfo]
+    message_count: int
+    start_ns: int
+    end_ns: int
+    custom_data: dict[str, str]
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def topics_of_type(self, msgtype: str) -> list[str]:
+        """Return the names of the topics carrying ``msgtype``, sorted."""
+        return sorted(t.name for t in self.topics.values() if t.msgtype == msgtype)
+
+    def require_type(self, msgtype: str) -> list[str]:
+        """Return the topics of ``msgtype``; raise ``BagError`` listing the bag's topics if none."""
+        names = self.topics_of_type(msgtype)
+        if not names:
+            have = ", ".join(f"{t.name} ({t.msgtype})" for t in self.topics.values()) or "none"
+            raise BagError(f"{self.path} has no topic of type {msgtype}; its topics: {have}")
+        return names
+
+
+def _summary(path: Path) -> tuple[Summary, dict[str, dict[str, str]]]:
+    """Read an MCAP file's summary and metadata records; BagError if it is not complete."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(_MAGIC))
+            if head != _MAGIC:
+                raise BagError(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
+            f.seek(-len(_MAGIC), io.SEEK_END)
+            if f.read(len(_MAGIC)) != _MAGIC:
+                raise BagError(
+                    f"{path} is truncated (no MCAP footer: the recording was cut off); "
+                    + _RECOVER_HINT.format(path)
+                )
+            f.seek(0)
+            reader = SeekingReader(f)
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                raise BagError(f"{path} has no MCAP summary; " + _RECOVER_HINT.format(path))
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except BagError:
+        raise
+    except (McapError, OSError, ValueError, struct.error) as err:
+        raise BagError(f"{path} is not a readable MCAP file ({err}); " + _RECOVER_HINT.format(path)) from err
+    return summary, metadata
+
+
+def _load_metadata_yaml(folder: Path) -> dict[str, Any]:
+    meta_path = folder / "metadata.yaml"
+    try:
+        loaded = yaml.safe_load(meta_path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as err:
+        raise BagError(f"{meta_path} cannot be read: {err}") from err
+    info = loaded.get("rosbag2_bagfile_information") if isinstance(loaded, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"{meta_path} has no rosbag2_bagfile_information mapping")
+    if info.get("storage_identifier") != "mcap":
+        raise BagError(
+            f"{meta_path}: storage_identifier must be mcap, got {info.get('storage_identifier')!r}"
+        )
+    return info
+
+
+def open_bag(path: str | os.PathLike[str]) -> Bag:
+    """
+    Open and validate a bag folder (with ``metadata.yaml``) or a bare ``.mcap`` file.
+
+    Raises ``BagError`` for a missing path, a folder without ``metadata.yaml`` or MCAP files,
+    a file that is not MCAP, and a truncated file (no footer: suggests ``recover_bag``).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"bag {path} does not exist")
+    info: dict[str, Any] = {}
+    if path.is_dir():
+        mcaps = sorted(path.glob("*.mcap"))
+        if not (path / "metadata.yaml").is_file():
+            if mcaps:
+                raise BagError(
+                    f"{path} has MCAP files but no metadata.yaml (the recording did not close); "
+                    + _RECOVER_HINT.format(path)
+                )
+            raise BagError(f"{path} is not a bag: no metadata.yaml and no .mcap file in it")
+        info = _load_metadata_yaml(path)
+        names = info.get("relative_file_paths") or [f.get("path") for f in info.get("files") or []]
+        if not names:
+            raise BagError(f"{path / 'metadata.yaml'} lists no files")
+        files = tuple(path / str(name) for name in names)
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            raise BagError(f"{path} lacks the files its metadata.yaml lists: {', '.join(missing)}")
+    else:
+        files = (path,)
+
+    topics: dict[str, list] = {}
+    total = 0
+    start, end = None, None
+    mcap_meta: dict[str, str] = {}
+    for file in files:
+        summary, metadata = _summary(file)
+        stats = summary.statistics
+        counts = stats.channel_message_counts
+        for cid, channel in summary.channels.items():
+            schema = summary.schemas.get(channel.schema_id)
+            msgtype = schema.name if schema is not None else ""
+            entry = topics.setdefault(channel.topic, [msgtype, 0])
+            entry[1] += counts.get(cid, 0)
+        total += stats.message_count
+        if stats.message_count:
+            start = stats.message_start_time if start is None else min(start, stats.message_start_time)
+            end = stats.message_end_time if end is None else max(end, stats.message_end_time)
+        mcap_meta.update(metadata.get(MCAP_METADATA_NAME, {}))
+    custom = info.get("custom_data") or mcap_meta
+    return Bag(
+        path=path,
+        files=files,
+        topics={name: TopicInfo(name, t, n) for name, (t, n) in topics.items()},
+        message_count=total,
+        start_ns=start or 0,
+        end_ns=end or 0,
+        custom_data={str(k): str(v) for k, v in custom.items()},
+        info=info,
+    )
+
+
+def _decompress(chunk: Chunk) -> bytes:
+    if chunk.compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    if chunk.compression == "lz4":
+        import lz4.frame  # only needed for lz4 bags
+
+        return lz4.frame.decompress(chunk.data)
+    if chunk.compression == "":
+        return chunk.data
+    raise BagError(f"unsupported chunk compression {chunk.compression!r}")
+
+
+def _index_offsets(f: io.BufferedReader, index: ChunkIndex, channel_ids: set[int]) -> np.ndarray | None:
+    """Message offsets in the chunk (uncompressed) of ``channel_ids``, from the message indexes."""
+    if not index.message_index_offsets:
+        return None
+    parts = []
+    for cid, offset in index.message_index_offsets.items():
+        if cid not in channel_ids:
+            continue
+        f.seek(offset)
+        head = f.read(1 + 8 + 2 + 4)
+        opcode, _length, _cid, size = struct.unpack("<BQHI", head)
+        if opcode != 0x07:
+            raise BagError(f"expected a message index record at offset {offset}, found opcode {opcode:#x}")
+        pairs = np.frombuffer(f.read(size), dtype="<u8").reshape(-1, 2)
+        parts.append(pairs[:, 1].astype(np.int64))
+    if not parts:
+        return np.empty(0, dtype=np.int64)
+    return np.sort(np.concatenate(parts))
+
+
+def _scan_offsets(data: bytes, channel_ids: set[int]) -> np.ndarray:
+    """Message offsets of ``channel_ids`` found by walking the chunk's records."""
+    found = []
+    pos, size = 0, len(data)
+    while pos + 9 <= size:
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        if opcode == _MESSAGE_OPCODE and struct.unpack_from("<H", data, pos + 9)[0] in channel_ids:
+            found.append(pos)
+        pos += 9 + length
+    return np.asarray(found, dtype=np.int64)
+
+
+def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    return buf[starts[:, None] + np.arange(width)]
+
+
+def _chunk_states(data: bytes, offsets: np.ndarray) -> np.ndarray:
+    """Decode the SliderState messages at ``offsets`` of one uncompressed chunk."""
+    out = np.empty(offsets.size, dtype=STATES_DTYPE)
+    if offsets.size == 0:
+        return out
+    buf = np.frombuffer(data, dtype=np.uint8)
+    if offsets.max() + _MESSAGE_HEADER > buf.size or np.any(buf[offsets] != _MESSAGE_OPCODE):
+        raise BagError("a message index points outside the chunk or not at a message record")
+    lengths = _gather(buf, offsets + 1, 8).copy().view("<u8")[:, 0].astype(np.int64)
+    sizes = lengths - (_MESSAGE_HEADER - 9)
+    log_times = _gather(buf, offsets + 15, 8).copy().view("<i8")[:, 0]
+    decoded = None
+    if np.all(sizes == sizes[0]) and offsets.max() + 9 + lengths[0] <= buf.size:
+        decoded = cdr.decode_matrix(_gather(buf, offsets + _MESSAGE_HEADER, int(sizes[0])))
+    if decoded is None:
+        payloads = [
+            data[o + _MESSAGE_HEADER : o + _MESSAGE_HEADER + s] for o, s in zip(offsets, sizes, strict=True)
+        ]
+        decoded = cdr.decode_states(payloads)
+    out["log_time_ns"] = log_times
+    for name in cdr.STATE_DTYPE.names:
+        out[name] = decoded[name]
+    return out
+
+
+def _iter_chunks(
+    file: Path, summary: Summary, channel_ids: set[int]
+) -> Iterator[tuple[bytes, ChunkIndex, Any]]:
+    with file.open("rb") as f:
+        for index in summary.chunk_indexes:
+            if index.message_index_offsets and not channel_ids & set(index.message_index_offsets):
+                continue
+            f.seek(index.chunk_start_offset + 1 + 8)
+            chunk = Chunk.read(ReadDataStream(f))
+            data = _decompress(chunk)
+            offsets = _index_offsets(f, index, channel_ids)
+            yield data, index, offsets
+
+
+def _sorted(rows: np.ndarray) -> np.ndarray:
+    return rows[np.argsort(rows["log_time_ns"], kind="stable")]
+
+
+def _read_states_fast(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
+    total = sum(bag.topics[t].message_count for t in topics)
+    done = 0
+    parts = []
+    for file in bag.files:
+        summary, _ = _summary(file)
+        channel_ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
+        for data, _index, offsets in _iter_chunks(file, summary, channel_ids):
+            if offsets is None:
+                offsets = _scan_offsets(data, channel_ids)
+            part = _chunk_states(data, offsets)
+            parts.append(part)
+            done += part.size
+            if progress is not None:
+                progress(done, total)
+    if not parts:
+        return np.empty(0, dtype=STATES_DTYPE)
+    return _sorted(np.concatenate(parts))
+
+
+def _rosbags_messages(bag: Bag, topics: list[str], progress: Progress | None) -> Iterator[tuple[int, Any]]:
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    total = sum(bag.topics[t].message_count for t in topics)
+    step = max(1, total // 100)
+    try:
+        with AnyReader([bag.path], default_typestore=typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic in topics]
+            for done, (conn, log_time, raw) in enumerate(reader.messages(connections=conns), start=1):
+                yield log_time, reader.deserialize(raw, conn.msgtype)
+                if progress is not None and (done % step == 0 or done == total):
+                    progress(done, total)
+    except AnyReaderError as err:
+        raise BagError(f"rosbags cannot read {bag.path}: {err}") from err
+
+
+def _read_states_slow(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
+    rows = []
+    for log_time, msg in _rosbags_messages(bag, topics, progress):
+        stamp = msg.header.stamp
+        rows.append(
+            (
+                log_time,
+                stamp.sec * 1_000_000_000 + stamp.nanosec,
+                msg.segment,
+                *(getattr(msg, name) for name in cdr.FLOAT_FIELDS),
+                msg.phase,
+                msg.stick,
+            )
+        )
+    return _sorted(np.array(rows, dtype=STATES_DTYPE))
+
+
+def read_states(
+    path: str | os.PathLike[str], *, fast: bool = True, progress: Progress | None = None
+) -> np.ndarray:
+    """
+    Read every SliderState of a bag, in log-time order, as an array of ``STATES_DTYPE`` (n,).
+
+    The states topic is found by type ``bistable_sim_msgs/msg/SliderState`` (all such topics
+    are merged). ``fast=False`` deserialises each message with rosbags instead of decoding
+    whole chunks with numpy; the result is identical.
+    """
+    bag = open_bag(path)
+    topics = bag.require_type(SLIDER_STATE)
+    if fast:
+        return _read_states_fast(bag, topics, progress)
+    return _read_states_slow(bag, topics, progress)
+
+
+def read_events(
+    path: str | os.PathLike[str], *, progress: Progress | None = None
+) -> tuple[np.ndarray, list[str]]:
+    """
+    Read every StickSlipEvent of a bag, in log-time order.
+
+    Returns ``(events, commands)``: an ``EVENTS_DTYPE`` array (n,) and the n ``command``
+    strings. The topic is found by type ``bistable_sim_msgs/msg/StickSlipEvent``.
+    """
+    bag = open_bag(path)
+    topics = bag.require_type(STICK_SLIP_EVENT)
+    rows, commands = [], []
+    for log_time, msg in _rosbags_messages(bag, topics, progress):
+        stamp = msg.header.stamp
+        rows.append(
+            (
+                log_time,
+                stamp.sec * 1_000_000_000 + stamp.nanosec,
+                msg.segment,
+                msg.kind,
+                msg.tau,
+                msg.z,
+                msg.z_dot,
+                msg.contact_force,
+                msg.phase_before,
+                msg.phase_after,
+                msg.belt_speed,
+                msg.normal_load,
+                msg.value,
+            )
+        )
+        commands.append(msg.command)
+    events = np.array(rows, dtype=EVENTS_DTYPE)
+    order = np.argsort(events["log_time_ns"], kind="stable")
+    return events[order], [commands[i] for i in order]
+
+
+def read_topic(
+    path: str | os.PathLike[str], topic: str, *, progress: Progress | None = None
+) -> list[tuple[int, Any]]:
+    """Return ``(log_time_ns, message)`` for every message of ``topic``, deserialised by rosbags."""
+    bag = open_bag(path)
+    if topic not in bag.topics:
+        raise BagError(
+            f"{bag.path} has no topic {topic}; its topics: {', '.join(sorted(bag.topics)) or 'none'}"
+        )
+    return list(_rosbags_messages(bag, [topic], progress))
+
+
+def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """
+    Describe a bag: its run parameters, version and topics.
+
+    Keys: ``custom_data`` (str to str, as stored), ``params`` (the JSON of
+    ``bistable_sim.params`` parsed, or None), ``version`` (``bistable_sim.version`` or None),
+    ``topics`` (name to ``{"type", "message_count"}``), ``message_count``, ``start_ns``,
+    ``end_ns``, ``duration_ns``, ``files`` (paths), ``ros_distro`` (None for a bare ``.mcap``).
+    """
+    bag = open_bag(path)
+    params = None
+    if PARAMS_KEY in bag.custom_data:
+        try:
+            params = json.loads(bag.custom_data[PARAMS_KEY])
+        except json.JSONDecodeError as err:
+            raise BagError(f"{bag.path}: custom_data {PARAMS_KEY} is not valid JSON: {err}") from err
+    return {
+        "custom_data": dict(bag.custom_data),
+        "params": params,
+        "version": bag.custom_data.get(VERSION_KEY),
+        "topics": {
+            t.name: {"type": t.msgtype, "message_count": t.message_count} for t in bag.topics.values()
+        },
+        "message_count": bag.message_count,
+        "start_ns": bag.start_ns,
+        "end_ns": bag.end_ns,
+        "duration_ns": bag.end_ns - bag.start_ns,
+        "files": [str(f) for f in bag.files],
+        "ros_distro": bag.info.get("ros_distro"),
+    }
