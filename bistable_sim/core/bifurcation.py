@@ -12,7 +12,8 @@ sweeps, from the structure of ``g``:
   ``n``, so ``n_fold = s(z_c)*(1 + z_c/mu0)`` with ``s = 1 - alpha/sqrt(z^2+1)``;
 - in ``alpha``: eliminating ``alpha = r^3/(1 - mu0*z)`` (from ``g' = 0``) from ``g = 0`` leaves
   the cubic ``z^3 + 2*mu0*z^2 - mu0^2*(n-1)*z + mu0*n = 0``; each real root with ``1 - mu0*z > 0``
-  gives one fold ``alpha = (z^2+1)^(3/2)/(1 - mu0*z)``;
+  gives one fold ``alpha = (z^2+1)^(3/2)/(1 - mu0*z)`` (double roots of the cubic are
+  transcritical crossings or cusps, not folds: the root count does not change there);
 - in ``V`` (through ``mu0 = mu(V)``, monotone in ``V``): ``g' = 0`` gives
   ``mu0 = (1 - r^3/alpha)/z``, and ``g = 0`` then reads ``-s*z^2 + (1 - r^3/alpha)*(n - s) = 0``,
   bracketed on a grid (step <= 2e-3) of the interval holding every equilibrium.
@@ -174,22 +175,34 @@ def find_hopf(
     return sorted(unique, key=lambda p: p.V)
 
 
-def _cubic_real_roots(coeffs: Sequence[float]) -> list[float]:
-    """Return the real roots of the monic cubic ``z^3 + c2*z^2 + c1*z + c0``, by bracketing."""
+def _cubic_simple_roots(coeffs: Sequence[float]) -> list[float]:
+    """
+    Return the simple real roots of the monic cubic ``z^3 + c2*z^2 + c1*z + c0``, by bracketing.
+
+    A double root (zero to rounding at a critical point of the cubic) is left out: on the fold
+    curve it marks a transcritical crossing (e.g. ``n = 0``) or a cusp, where the root count of
+    eq. 7 does not change.
+    """
     c2, c1, c0 = coeffs
 
     def f(z: float) -> float:
         return ((z + c2) * z + c1) * z + c0
 
+    def scale(z: float) -> float:
+        return abs(z) ** 3 + abs(c2) * z * z + abs(c1 * z) + abs(c0)
+
     bound = 1.0 + max(abs(c2), abs(c1), abs(c0))
-    breaks = [-bound]
+    crit: list[float] = []
     disc = 4.0 * c2 * c2 - 12.0 * c1
     if disc > 0.0:
         sq = math.sqrt(disc)
-        breaks += sorted(((-2.0 * c2 - sq) / 6.0, (-2.0 * c2 + sq) / 6.0))
-    breaks.append(bound)
-    roots = [b for b in breaks[1:-1] if f(b) == 0.0]
-    for a, b in itertools.pairwise(breaks):
+        crit = sorted(((-2.0 * c2 - sq) / 6.0, (-2.0 * c2 + sq) / 6.0))
+    eps = 64.0 * np.finfo(float).eps
+    double = [c for c in crit if abs(f(c)) <= eps * scale(c)]
+    roots = []
+    for a, b in itertools.pairwise([-bound, *crit, bound]):
+        if a in double or b in double:
+            continue
         if f(a) * f(b) < 0.0:
             roots.append(brentq(f, a, b, xtol=1e-15, rtol=_RTOL))
     return sorted(roots)
@@ -264,7 +277,7 @@ def find_folds(
                 folds.append(FoldPoint("n", value, z, _merging(z, alpha, mu0)))
     else:
         n = params.n
-        for z in _cubic_real_roots((2.0 * mu0, -mu0 * mu0 * (n - 1.0), mu0 * n)):
+        for z in _cubic_simple_roots((2.0 * mu0, -mu0 * mu0 * (n - 1.0), mu0 * n)):
             lever = 1.0 - mu0 * z
             if lever <= 0.0:
                 continue
