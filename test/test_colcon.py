@@ -106,8 +106,9 @@ def test_colcon_install_provides_the_executables(workspace: Path) -> None:
         assert path.is_file(), f"{path} missing; lib/bistable_sim has {sorted(p.name for p in lib.iterdir())}"
         assert os.access(path, os.X_OK), f"{path} is not executable"
 
-    # Guard while bistable_sim/ros/sim_node.py is being written (issue of the node): drop it then.
-    if (REPO / "bistable_sim" / "ros" / "sim_node.py").exists():
-        result = run_in(env, [str(lib / "sim_node"), "--help"], workspace)
-        assert result.returncode == 0, f"sim_node --help failed:\n{result.stdout}\n{result.stderr}"
-        assert "usage" in result.stdout.lower(), result.stdout
+    # Guards while the entry points' modules are being written (the node, the CLI): drop them then.
+    for executable, module in (("sim_node", "ros/sim_node.py"), ("bistable_model", "cli/model.py")):
+        if (REPO / "bistable_sim" / module).exists():
+            result = run_in(env, [str(lib / executable), "--help"], workspace)
+            assert result.returncode == 0, f"{executable} --help failed:\n{result.stdout}\n{result.stderr}"
+            assert "usage" in result.stdout.lower(), result.stdout
