@@ -28,7 +28,6 @@ from scipy.optimize import brentq, minimize_scalar
 from bistable_sim.core.model import (
     net_force_overshoot,
     net_force_slip,
-    stick_contact_force,
     stick_holds,
 )
 from bistable_sim.core.params import Params
@@ -91,9 +90,20 @@ def fnet_zeros(params: Params) -> dict[str, list[float]]:
 
 
 def contact_zeros_in_stick(params: Params) -> list[float]:
-    """Return the positions where the contact force ``R`` vanishes while stuck (``z_dot = V``)."""
-    bound = stick_force_bound(params)
-    return _zeros(lambda z: stick_contact_force(z, params), -bound, bound)
+    """
+    Return the positions where the contact force ``R`` vanishes while stuck (``z_dot = V``).
+
+    With ``z = tan(theta)``, ``R = n - 1 + cos(theta)*(alpha - zeta*V*sin(theta))`` is smooth on
+    the closed interval ``[-pi/2, pi/2]``, so zeros arbitrarily far out (``n`` just below 1) are
+    bracketed on a grid in ``theta``.
+    """
+    n, alpha, zv = params.n, params.alpha, params.zeta * params.V
+
+    def R(theta: float) -> float:
+        return n - 1.0 + math.cos(theta) * (alpha - zv * math.sin(theta))
+
+    half = 0.5 * math.pi * (1.0 - 1e-12)
+    return [math.tan(theta) for theta in _zeros(R, -half, half)]
 
 
 def hold_intervals(params: Params) -> list[tuple[float, float]]:
