@@ -106,9 +106,7 @@ def test_colcon_install_provides_the_executables(workspace: Path) -> None:
         assert path.is_file(), f"{path} missing; lib/bistable_sim has {sorted(p.name for p in lib.iterdir())}"
         assert os.access(path, os.X_OK), f"{path} is not executable"
 
-    # Guards while the entry points' modules are being written (the node, the CLI): drop them then.
-    for executable, module in (("sim_node", "ros/sim_node.py"), ("bistable_model", "cli/model.py")):
-        if (REPO / "bistable_sim" / module).exists():
-            result = run_in(env, [str(lib / executable), "--help"], workspace)
-            assert result.returncode == 0, f"{executable} --help failed:\n{result.stdout}\n{result.stderr}"
-            assert "usage" in result.stdout.lower(), result.stdout
+    for executable in ("sim_node", "bistable_model"):
+        result = run_in(env, [str(lib / executable), "--help"], workspace)
+        assert result.returncode == 0, f"{executable} --help failed:\n{result.stdout}\n{result.stderr}"
+        assert "usage" in result.stdout.lower(), result.stdout
