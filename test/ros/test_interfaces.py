@@ -27,6 +27,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 
+from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase
 
 pytestmark = pytest.mark.ros
@@ -169,13 +170,11 @@ def test_stick_slip_event_constants_and_round_trip() -> None:
     assert StickSlipEvent.KIND_COMMAND_APPLIED == 6
     assert StickSlipEvent.KIND_RESET == 7
     assert StickSlipEvent.KIND_STATUS == 8
-    try:
-        from bistable_sim.core.hybrid import EventKind
-    except ImportError:  # core.hybrid is issue 4; the .msg comparison above stands on its own
-        EventKind = None
-    if EventKind is not None:
-        for kind in EventKind:
-            assert getattr(StickSlipEvent, f"KIND_{kind.name}") == kind.value
+    assert [kind.name for kind in EventKind] == [
+        name.removeprefix("KIND_") for name in parse_msg(MSG_DIR / "StickSlipEvent.msg")[1]
+    ]
+    for kind in EventKind:
+        assert getattr(StickSlipEvent, f"KIND_{kind.name}") == kind.value
 
     event = StickSlipEvent(
         segment=7,
