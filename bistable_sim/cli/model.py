@@ -85,10 +85,10 @@ def run_hopf(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
 
 
 def run_fold(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
-    """List the values of ``n`` and/or ``alpha`` where two equilibria merge."""
+    """List the values of ``n``, ``alpha`` and/or ``V`` where two equilibria merge."""
     which = [args.param] if args.param else list(FOLD_PARAMS)
     if (args.min is not None or args.max is not None) and len(which) != 1:
-        raise ValueError("--min/--max need --param n or --param alpha")
+        raise ValueError("--min/--max need one --param (n, alpha or V)")
     folds = []
     lines = [_header(params)]
     for name in which:
@@ -108,24 +108,32 @@ def run_fnet(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
     """List the zeros of the stick-phase net force (where stick must end) on either side."""
     zeros = fnet_zeros(params)
     intervals = hold_intervals(params)
+    # The paper's candidate range for overshoot onset (Section 10); empty when mu_s is larger.
     low, high = params.mu_s, math.sqrt(params.alpha**2 - 1.0)
-    z_max, f_max = max_overshoot_force(params, low=low, high=high)
-    data = {
-        "params": params.as_dict(),
-        "stick_to_slip": zeros["stick_to_slip"],
-        "overshoot": zeros["overshoot"],
-        "hold_intervals": [[_json_float(a), _json_float(b)] for a, b in intervals],
-        "overshoot_max": {"range": [low, high], "z": z_max, "value": f_max},
-    }
     fmt = ", ".join
     lines = [
         _header(params),
         f"stick-to-slip (F_req - mu_s*R = 0) at z: {fmt(f'{z:.10f}' for z in zeros['stick_to_slip']) or 'none'}",
         f"overshoot (-F_req - mu_s*R = 0) at z:    {fmt(f'{z:.10f}' for z in zeros['overshoot']) or 'none'}",
         f"stick holds on: {fmt(f'[{a:.6f}, {b:.6f}]' for a, b in intervals) or 'nowhere'}",
-        f"max of -F_req - mu_s*R on [{low:g}, {high:.6f}]: {f_max:.8f} at z = {z_max:.8f}"
-        f" ({'overshoot possible' if f_max > 0.0 else 'no overshoot from stick'})",
     ]
+    overshoot_max = None
+    if low <= high:
+        z_max, f_max = max_overshoot_force(params, low=low, high=high)
+        overshoot_max = {"range": [low, high], "z": z_max, "value": f_max}
+        lines.append(
+            f"max of -F_req - mu_s*R on [{low:g}, {high:.6f}]: {f_max:.8f} at z = {z_max:.8f}"
+            f" ({'overshoot possible' if f_max > 0.0 else 'no overshoot from stick'})"
+        )
+    else:
+        lines.append(f"range [mu_s, sqrt(alpha^2-1)] = [{low:g}, {high:.6f}] is empty")
+    data = {
+        "params": params.as_dict(),
+        "stick_to_slip": zeros["stick_to_slip"],
+        "overshoot": zeros["overshoot"],
+        "hold_intervals": [[_json_float(a), _json_float(b)] for a, b in intervals],
+        "overshoot_max": overshoot_max,
+    }
     return data, "\n".join(lines)
 
 
@@ -202,10 +210,12 @@ def register(subparsers: argparse._SubParsersAction, parents: list[argparse.Argu
     sub.add_argument("--samples", type=int, default=400, help="grid points used to bracket (400)")
     sub.set_defaults(run=run_hopf)
 
-    sub = subparsers.add_parser("fold", parents=parents, help="values of n or alpha where equilibria merge")
-    sub.add_argument("--param", choices=FOLD_PARAMS, default=None, help="n or alpha (default: both)")
-    sub.add_argument("--min", type=finite_float, default=None, help="range start (n: 0, alpha: 1)")
-    sub.add_argument("--max", type=finite_float, default=None, help="range end (n: 50, alpha: 20)")
+    sub = subparsers.add_parser(
+        "fold", parents=parents, help="values of n, alpha or V where two equilibria merge"
+    )
+    sub.add_argument("--param", choices=FOLD_PARAMS, default=None, help="n, alpha or V (default: all three)")
+    sub.add_argument("--min", type=finite_float, default=None, help="range start (n: 0, alpha: 1, V: 0)")
+    sub.add_argument("--max", type=finite_float, default=None, help="range end (n: 50, alpha: 20, V: 50)")
     sub.set_defaults(run=run_fold)
 
     sub = subparsers.add_parser("fnet", parents=parents, help="zeros of the stick-phase net force")
