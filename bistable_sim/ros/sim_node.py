@@ -32,6 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -63,6 +64,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 DIAGNOSTIC_NAME = "bistable_sim: simulation"
 # Falling behind the wall clock by more than this (wall time) turns diagnostics to WARN.
 LAG_WARN_S = 0.1
+# How long a normal stop waits for subscribers to acknowledge the last messages.
+ACK_TIMEOUT_S = 1.0
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -583,7 +586,13 @@ class SimNode(Node):
         return dict(self._recorder_final or {})
 
     def close(self) -> None:
-        """Close the bag (writes metadata.yaml with the true counts); call once the spinning stopped."""
+        """
+        Finish a normal stop: let subscribers acknowledge what was sent, then close the bag.
+
+        Closing the bag writes metadata.yaml with the true counts; call this once spinning stopped.
+        """
+        for publisher in (self._state_pub, self._event_pub, self._diag_pub):
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()
 
 
