@@ -33,7 +33,7 @@ status on the result, not a hang, so a chattering (Zeno) sequence is reported.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -164,9 +164,14 @@ class DenseSolution:
     Between events it is the 7th-order DOP853 interpolant, in stick the exact line.
     """
 
-    def __init__(self, segments: list[tuple[float, float, object]]) -> None:
+    def __init__(self, segments: list[tuple[float, float, object, Phase]]) -> None:
         self._segments = segments
         self._starts = np.array([s[0] for s in segments])
+
+    @property
+    def segments(self) -> list[tuple[float, float, object, Phase]]:
+        """Return the pieces ``(tau0, tau1, interpolant, phase)``; in stick the interpolant is ``(z0, V)``."""
+        return self._segments
 
     @property
     def tau_start(self) -> float:
@@ -185,7 +190,7 @@ class DenseSolution:
         idx = np.clip(np.searchsorted(self._starts, flat, side="right") - 1, 0, len(self._segments) - 1)
         out = np.empty((flat.size, 2))
         for k, (t, i) in enumerate(zip(flat.tolist(), idx.tolist(), strict=True)):
-            t0, t1, seg = self._segments[i]
+            t0, t1, seg, _phase = self._segments[i]
             t = min(max(t, t0), t1)
             if isinstance(seg, rk.Dense):
                 out[k] = seg(t)
@@ -404,8 +409,11 @@ class _Engine:
         record_steps: bool = False,
         dense: bool = False,
         max_events: int = DEFAULT_MAX_EVENTS,
+        stop_on: frozenset[EventKind] = frozenset(),
     ) -> None:
         self.field = _Field(params)
+        self.stop_on = stop_on
+        self.stopped = False
         self.params = params
         self.samples_at = [] if sample_taus is None else [float(s) for s in np.asarray(sample_taus).ravel()]
         self.sample_index = 0
@@ -413,7 +421,7 @@ class _Engine:
         self.record_steps = record_steps
         self.rows: list[tuple[float, float, float, float]] = []
         self.dense = dense
-        self.segments: list[tuple[float, float, object]] = []
+        self.segments: list[tuple[float, float, object, Phase]] = []
         self.max_events = max_events
         self.events: list[Event] = []
         self.status = STATUS_OK
@@ -428,6 +436,11 @@ class _Engine:
             self.samples.append((s[i], z, v, float(phase)))
             i += 1
         self.sample_index = i
+
+    def _add_event(self, event: Event) -> None:
+        self.events.append(event)
+        if event.kind in self.stop_on:
+            self.stopped = True
 
     def _row(self, t: float, z: float, v: float, phase: Phase) -> None:
         if self.record_steps:
@@ -468,17 +481,19 @@ class _Engine:
                 t0, z0 = t, z
                 self._emit_samples(t1, lambda s, t0=t0, z0=z0: (z0 + V * (s - t0), V), phase)
                 if self.dense:
-                    self.segments.append((t0, t1, (z0, V)))
+                    self.segments.append((t0, t1, (z0, V), phase))
                 z = z0 + V * (t1 - t0)
                 t = t1
                 v = V
                 if exit_ is not None:
                     after = exit_[1]
-                    self.events.append(Event(
+                    self._add_event(Event(
                         _event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after
                     ))
                     phase = after
                 self._row(t, z, v, phase)
+                if self.stopped:
+                    break
                 continue
             accel = fld.accel[phase]
             a = accel(z, v)
@@ -505,7 +520,7 @@ class _Engine:
                 if dense_out is not None:
                     self._emit_samples(t1, dense_out, phase)
                     if self.dense:
-                        self.segments.append((t, t1, dense_out))
+                        self.segments.append((t, t1, dense_out, phase))
                 t, z, v = t1, s.z1, s.v1
                 self._row(t, z, v, phase)
                 continue
@@ -513,17 +528,19 @@ class _Engine:
             if dense_out is not None:
                 self._emit_samples(te, dense_out, phase)
                 if self.dense:
-                    self.segments.append((t, te, dense_out))
+                    self.segments.append((t, te, dense_out, phase))
             after, ve = fld.transition(phase, which, ze, ve)
             t, z, v = te, ze, ve
             if after is not phase:
-                self.events.append(Event(
+                self._add_event(Event(
                     _event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after
                 ))
                 phase = after
             self._row(t, z, v, phase)
+            if self.stopped:
+                break
         final = State(t, z, v, phase, h)
-        if self.status == STATUS_OK:
+        if self.status == STATUS_OK and not self.stopped:
             self._emit_samples(math.nextafter(tau_end, math.inf), lambda _s: (z, v), phase)
         return final
 
@@ -630,12 +647,15 @@ def simulate(
     t_eval: Sequence[float] | np.ndarray | None = None,
     dense: bool = False,
     max_events: int = 100000,
+    stop_on: Collection[EventKind] = (),
 ) -> Trajectory:
     """
     Integrate from ``state0`` to the absolute time ``tau_end`` (dimensionless) and return the trajectory.
 
     With ``t_eval`` (ascending, within ``[state0.tau, tau_end]``) the rows are exactly there;
     otherwise at the internal steps and events. ``dense=True`` adds a ``DenseSolution``.
+    ``stop_on``: event kinds that end the run at their first occurrence (a Poincare section:
+    the last row is then the event's state, and ``t_eval`` rows after it are missing).
     """
     if not math.isfinite(tau_end) or tau_end < state0.tau:
         raise ValueError(f"tau_end must be finite and >= state0.tau = {state0.tau!r}, got {tau_end!r}")
@@ -644,7 +664,8 @@ def simulate(
         if t_eval.size and (np.any(np.diff(t_eval) < 0) or t_eval[0] < state0.tau or t_eval[-1] > tau_end):
             raise ValueError("t_eval must be ascending and within [state0.tau, tau_end]")
     engine = _Engine(
-        params, sample_taus=t_eval, record_steps=t_eval is None, dense=dense, max_events=max_events
+        params, sample_taus=t_eval, record_steps=t_eval is None, dense=dense, max_events=max_events,
+        stop_on=frozenset(stop_on),
     )
     if t_eval is not None and t_eval.size and t_eval[0] == state0.tau:
         start, _ = reclassify(state0, params)

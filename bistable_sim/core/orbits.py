@@ -1,0 +1,569 @@
+"""
+Periodic orbits of the stick-slip dynamics: the stable stick-slip orbit and the unstable slip cycles.
+
+All quantities are dimensionless (tau = omega*t, z = x/h, forces in units of k*h).
+
+*Stick-slip orbit.* Located as a fixed point of the return map ``P`` on the section
+``z_dot = V`` at stick onset, parametrised by ``z``: from a stick onset at ``z`` the hybrid
+integrator (``core.hybrid``) runs to the next stick onset ``P(z)``; the fixed point is found by
+secant iterations on ``P(z) - z``. Its nontrivial Floquet multiplier is ``P'(z*)`` (central finite
+difference). Every onset inside a hold interval rides the belt to the same stick-to-slip point
+(the root of ``net_force_slip``), so ``P`` is locally constant and the multiplier is exactly 0:
+the stick segment collapses the neighbourhood of the orbit to a point in one period.
+
+*Slip-only cycles.* Around a spiral sink born at the subcritical Hopf point an unstable limit cycle
+of the smooth slip field exists while it stays below the belt speed. It is found by shooting on
+the Poincare section ``z_dot = 0``, ``z > z_eq`` (the cycle's rightmost point, crossed downward):
+the return map ``A -> P(A) - z_eq`` of the amplitude ``A = z - z_eq`` is scanned on a geometric
+grid from small ``A`` and the first sign change of ``P(A) - A - z_eq`` bracketed by Brent's method.
+The Floquet multiplier ``P'(A*)`` is computed by finite differences and, independently, as
+``exp(integral of div f over one period)`` (Liouville's formula in the plane).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from bistable_sim.core import bifurcation, equilibria, hybrid, rk
+from bistable_sim.core.hybrid import EventKind, State
+from bistable_sim.core.model import Phase, contact_force, stick_contact_force
+from bistable_sim.core.params import Params
+
+ORBIT_KEYS = (
+    "attractor",
+    "period",
+    "z_min",
+    "z_max",
+    "z_dot_min",
+    "z_dot_max",
+    "stick_fraction",
+    "stick_onset_z",
+    "stick_to_slip_z",
+    "min_contact_force",
+    "overshoot",
+    "floquet_multiplier",
+)
+FIXED_POINT_TOL = 1e-11
+_ONSET_HORIZON = 2000.0  # tau allowed between two stick onsets
+_ATTRACTOR_HORIZON = 30000.0
+_CHUNK = 200.0
+_EQUILIBRIUM_DISTANCE = 1e-7
+_FD_STEP = 1e-6
+_SLIP_RTOL = 1e-12
+_OVERSHOOT_TOL = 1e-9
+
+
+class OrbitError(Exception):
+    """An orbit could not be located (no return to the section, no convergence)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Stick-slip orbit
+# ---------------------------------------------------------------------------------------------
+
+
+def onset_return(z_onset: float, params: Params, *, dense: bool = False) -> hybrid.Trajectory:
+    """
+    Run from a stick onset at ``(z_onset, V)`` (tau = 0) to the next stick onset.
+
+    Returns the trajectory; its last event is that next ``STICK_ONSET`` (the return map's value
+    is its ``z``). Raises ``OrbitError`` when there is none within the horizon.
+    """
+    start = State(0.0, z_onset, params.V, Phase.STICK)
+    tr = hybrid.simulate(
+        start, _ONSET_HORIZON, params, dense=dense, stop_on=(EventKind.STICK_ONSET,)
+    )
+    if not tr.events or tr.events[-1].kind is not EventKind.STICK_ONSET or tr.status != "ok":
+        raise OrbitError(f"no stick onset within tau={_ONSET_HORIZON:g} after onset at z={z_onset!r}")
+    return tr
+
+
+def onset_map(z_onset: float, params: Params) -> float:
+    """Return ``P(z)``: the position of the next stick onset after one at ``z`` (the return map)."""
+    return onset_return(z_onset, params).events[-1].z
+
+
+def locate_stick_slip_orbit(z_guess: float, params: Params, *, max_iter: int = 50) -> float:
+    """
+    Return the fixed point ``z*`` of the stick-onset return map near ``z_guess``.
+
+    Secant iterations on ``F(z) = P(z) - z`` to ``|dz| <= 1e-11 * (1 + |z|)``; ``OrbitError``
+    when they do not converge.
+    """
+    z0 = z_guess
+    f0 = onset_map(z0, params) - z0
+    z1 = z0 + f0
+    for _ in range(max_iter):
+        f1 = onset_map(z1, params) - z1
+        if abs(f1) <= FIXED_POINT_TOL * (1.0 + abs(z1)):
+            return z1
+        if f1 == f0:
+            z2 = z1 + f1
+        else:
+            z2 = z1 - f1 * (z1 - z0) / (f1 - f0)
+        z0, f0, z1 = z1, f1, z2
+    raise OrbitError(f"stick-onset fixed point not converged after {max_iter} iterations near z={z1!r}")
+
+
+def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, float]:
+    """Return z and z_dot ranges and the minimum contact force over a dense trajectory."""
+    z_lo, z_hi = math.inf, -math.inf
+    v_lo, v_hi = math.inf, -math.inf
+    R_lo = math.inf
+    fld = hybrid._Field(params)
+    for t0, t1, seg, phase in sol.segments:
+        if t1 <= t0:
+            continue
+        if phase is Phase.STICK:
+            z0, V = seg
+            za, zb = z0, z0 + V * (t1 - t0)
+            z_lo, z_hi = min(z_lo, za, zb), max(z_hi, za, zb)
+            v_lo, v_hi = min(v_lo, V), max(v_hi, V)
+            res = minimize_scalar(
+                lambda z: stick_contact_force(z, params), bounds=(min(za, zb), max(za, zb)),
+                method="bounded", options={"xatol": 1e-12},
+            )
+            R_lo = min(R_lo, stick_contact_force(za, params), stick_contact_force(zb, params), res.fun)
+            continue
+        accel = fld.accel[phase]
+        ts = np.linspace(t0, t1, 9).tolist()
+        pts = [seg(t) for t in ts]
+        for z, v in pts:
+            z_lo, z_hi = min(z_lo, z), max(z_hi, z)
+            v_lo, v_hi = min(v_lo, v), max(v_hi, v)
+            R_lo = min(R_lo, contact_force(z, v, params))
+        for i in range(8):
+            ta, tb = ts[i], ts[i + 1]
+            (za, va), (zb, vb) = pts[i], pts[i + 1]
+            if va * vb < 0.0:
+                tc = brentq(lambda t, seg=seg: seg(t)[1], ta, tb, xtol=1e-14)
+                z = seg(tc)[0]
+                z_lo, z_hi = min(z_lo, z), max(z_hi, z)
+            aa, ab = accel(za, va), accel(zb, vb)
+            if aa * ab < 0.0:
+                tc = brentq(lambda t, seg=seg, accel=accel: accel(*seg(t)), ta, tb, xtol=1e-14)
+                v = seg(tc)[1]
+                v_lo, v_hi = min(v_lo, v), max(v_hi, v)
+        i_min = int(np.argmin([contact_force(z, v, params) for z, v in pts]))
+        lo, hi = ts[max(0, i_min - 1)], ts[min(8, i_min + 1)]
+        res = minimize_scalar(
+            lambda t, seg=seg: contact_force(*seg(t), params), bounds=(lo, hi), method="bounded",
+            options={"xatol": 1e-12},
+        )
+        R_lo = min(R_lo, float(res.fun))
+    return {"z_min": z_lo, "z_max": z_hi, "z_dot_min": v_lo, "z_dot_max": v_hi, "min_contact_force": R_lo}
+
+
+def stick_slip_orbit(z_guess: float, params: Params) -> dict[str, Any]:
+    """
+    Locate the stick-slip orbit through the stick onset near ``z_guess`` and measure it.
+
+    Returns the ``orbit`` dict (``ORBIT_KEYS``, attractor ``stick_slip_orbit``) plus
+    ``stick_time``, ``slip_time`` and ``events`` (kinds along one period).
+    """
+    z_star = locate_stick_slip_orbit(z_guess, params)
+    tr = onset_return(z_star, params, dense=True)
+    period = tr.events[-1].tau
+    stick_time = 0.0
+    t_on = 0.0
+    for ev in tr.events:
+        if ev.phase_before is Phase.STICK:
+            stick_time += ev.tau - t_on
+        if ev.phase_after is Phase.STICK:
+            t_on = ev.tau
+    exits = [ev.z for ev in tr.events if ev.kind is EventKind.STICK_TO_SLIP]
+    ext = _segment_extremes(tr.sol, params)
+    delta = _FD_STEP * max(1.0, abs(z_star))
+    multiplier = (onset_map(z_star + delta, params) - onset_map(z_star - delta, params)) / (2.0 * delta)
+    # The dense output is good to ~1e-11: a maximum that close to V is the stick itself.
+    overshoot = (
+        any(ev.phase_after is Phase.OVERSHOOT for ev in tr.events)
+        or ext["z_dot_max"] > params.V + _OVERSHOOT_TOL
+    )
+    return {
+        "attractor": "stick_slip_orbit",
+        "period": period,
+        **{k: ext[k] for k in ("z_min", "z_max", "z_dot_min", "z_dot_max")},
+        "stick_fraction": stick_time / period,
+        "stick_onset_z": z_star,
+        "stick_to_slip_z": exits[0] if exits else None,
+        "min_contact_force": ext["min_contact_force"],
+        "overshoot": bool(overshoot),
+        "floquet_multiplier": multiplier,
+        "stick_time": stick_time,
+        "slip_time": period - stick_time,
+        "events": [ev.kind.name for ev in tr.events],
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# Slip-only limit cycles
+# ---------------------------------------------------------------------------------------------
+
+
+class _SlipReturn:
+    """One turn of the smooth slip field from ``(z0, 0)`` back to the section ``z_dot = 0`` (downward)."""
+
+    __slots__ = ("period", "pieces", "reason", "v_max", "z1")
+
+    def __init__(self) -> None:
+        self.z1 = math.nan
+        self.period = math.nan
+        self.v_max = -math.inf
+        self.reason = ""
+        self.pieces: list[tuple[float, float, rk.Dense]] = []
+
+
+def slip_return(
+    z0: float, params: Params, *, z_fence: float, keep: bool = False, tau_max: float = 200.0
+) -> _SlipReturn:
+    """
+    Follow the slip field from ``(z0, 0)`` (rightmost point of a turn) to the next such crossing.
+
+    The turn is abandoned (``reason`` set, ``z1`` NaN) when ``z_dot`` reaches ``V`` (the slider
+    would stick: not a slip-only orbit), the contact force vanishes, ``z`` passes ``z_fence``
+    (the saddle: the turn left the well), or ``tau_max`` is exceeded. The crossing time is
+    polished by Newton iterations on exact RK re-steps. ``keep`` stores the dense pieces.
+    """
+    out = _SlipReturn()
+    accel = hybrid._Field(params).accel[Phase.SLIP]
+    V = params.V
+    t, z, v, h = 0.0, z0, 0.0, 0.05
+    a = accel(z, v)
+    left_section = False
+    right_side = z0 > z_fence
+    while t < tau_max:
+        s = rk.step(accel, z, v, a, h, _SLIP_RTOL, _SLIP_RTOL)
+        h_next = h * rk.step_factor(s.error)
+        if s.error > 1.0:
+            h = h_next
+            continue
+        if s.v1 >= V:
+            out.reason = "touches the belt speed (z_dot reaches V): the slider would stick"
+            return out
+        if contact_force(s.z1, s.v1, params) <= 0.0:
+            out.reason = "loses contact"
+            return out
+        if (s.z1 < z_fence) if right_side else (s.z1 > z_fence):
+            out.reason = "leaves the well (passes the saddle)"
+            return out
+        dense = rk.Dense(accel, t, s) if keep or (left_section and v > 0.0 >= s.v1) else None
+        if s.v1 < 0.0:
+            left_section = True
+        out.v_max = max(out.v_max, s.v1)
+        if left_section and v > 0.0 >= s.v1:
+            tc = brentq(lambda x, d=dense: d(x)[1], t, t + s.h, xtol=1e-15, rtol=1e-15)
+            zc, vc = dense(tc)
+            for _ in range(3):
+                r = rk.step(accel, z, v, a, tc - t, _SLIP_RTOL, _SLIP_RTOL)
+                zc, vc = r.z1, r.v1
+                ac = accel(zc, vc)
+                if ac == 0.0:
+                    break
+                dt = -vc / ac
+                tc += dt
+                if abs(dt) < 1e-15:
+                    break
+            if keep:
+                out.pieces.append((t, tc, dense))
+            out.z1, out.period = zc, tc
+            return out
+        if keep:
+            out.pieces.append((t, t + s.h, dense))
+        # the interior maximum of z_dot, where the acceleration changes sign downward
+        if a > 0.0 >= s.a1:
+            d = dense if dense is not None else rk.Dense(accel, t, s)
+            tm = brentq(lambda x, d=d: accel(*d(x)), t, t + s.h, xtol=1e-14)
+            out.v_max = max(out.v_max, d(tm)[1])
+        t, z, v, a = t + s.h, s.z1, s.v1, s.a1
+        h = h_next
+    out.reason = f"no return to the section within tau={tau_max:g}"
+    return out
+
+
+def _named_equilibria(params: Params) -> dict[str, equilibria.Equilibrium]:
+    named = equilibria.label_equilibria(equilibria.find_equilibria(params))
+    if "single" in named:
+        named = {"left": named["single"], "right": named["single"]}
+    return named
+
+
+def _fence(named: dict[str, equilibria.Equilibrium], around: str) -> float:
+    """Return the z a turn around ``around`` must not cross: the saddle, or far away."""
+    if "saddle" in named and named["left"] is not named["right"]:
+        return named["saddle"].z
+    eq = named[around]
+    return eq.z - 1e3 if around == "right" else eq.z + 1e3
+
+
+def _divergence_integral(pieces: list[tuple[float, float, rk.Dense]], params: Params) -> float:
+    """Return the integral over the pieces of ``d(z'')/d(z_dot)`` (5-point Gauss-Legendre per piece)."""
+    nodes, weights = np.polynomial.legendre.leggauss(5)
+    total = 0.0
+    for t0, t1, d in pieces:
+        half = 0.5 * (t1 - t0)
+        for x, w in zip(nodes.tolist(), weights.tolist(), strict=True):
+            z, v = d(t0 + half * (x + 1.0))
+            total += w * half * float(equilibria.slip_jacobian(z, v, params)[1, 1])
+    return total
+
+
+def find_slip_cycle(
+    params: Params, around: str, *, amplitudes: Sequence[float] | None = None
+) -> dict[str, Any] | None:
+    """
+    Locate the unstable slip-only limit cycle around the ``left`` or ``right`` spiral sink.
+
+    Returns ``{"z_min", "z_max", "z_dot_min", "z_dot_max", "period", "floquet_multiplier",
+    "floquet_multiplier_liouville", "equilibrium_z", "min_contact_force"}`` or None when there is
+    none (the ``reason`` is given by ``slip_cycle_or_reason``). With one equilibrium both names
+    mean it.
+    """
+    cycle, _reason = slip_cycle_or_reason(params, around, amplitudes=amplitudes)
+    return cycle
+
+
+def slip_cycle_or_reason(
+    params: Params, around: str, *, amplitudes: Sequence[float] | None = None
+) -> tuple[dict[str, Any] | None, str]:
+    """Return ``(cycle, "")`` as ``find_slip_cycle`` does, or ``(None, reason)``."""
+    if around not in ("left", "right"):
+        raise ValueError(f"around must be 'left' or 'right', got {around!r}")
+    named = _named_equilibria(params)
+    if around not in named:
+        return None, "no equilibria"
+    eq = named[around]
+    if eq.kind not in ("spiral_sink", "node_sink"):
+        return None, f"the {around} equilibrium (z={eq.z:.6g}) is a {eq.kind}: no unstable cycle around it"
+    fence = _fence(named, around)
+    z_eq = eq.z
+    grid = list(amplitudes) if amplitudes is not None else np.geomspace(1e-4, 4.0, 60).tolist()
+
+    def gap(A: float) -> float:
+        r = slip_return(z_eq + A, params, z_fence=fence)
+        return r.z1 - z_eq - A
+
+    prev_A, prev_gap = None, None
+    for A in grid:
+        r = slip_return(z_eq + A, params, z_fence=fence)
+        if not math.isfinite(r.z1):
+            if prev_A is None or prev_gap is None or prev_gap > 0.0:
+                return None, f"the turn of amplitude {A:.4g} around the {around} sink {r.reason}"
+            # Between a shrinking turn and an invalid one: bisect for a sign change or the
+            # amplitude where the turns stop being slip-only.
+            lo, hi = prev_A, A
+            while hi - lo > 1e-10 * max(1.0, hi):
+                mid = 0.5 * (lo + hi)
+                rm = slip_return(z_eq + mid, params, z_fence=fence)
+                if not math.isfinite(rm.z1):
+                    hi, r = mid, rm
+                elif rm.z1 - z_eq - mid < 0.0:
+                    lo = mid
+                else:
+                    A_star = brentq(gap, lo, mid, xtol=1e-13, rtol=1e-14)
+                    return _slip_cycle_properties(z_eq, A_star, fence, params), ""
+            return None, (
+                f"no slip-only cycle around the {around} sink: the turns still shrink up to amplitude "
+                f"{lo:.6g}, beyond which the turn {r.reason}"
+            )
+        g = r.z1 - z_eq - A
+        if g > 0.0 and prev_gap is not None and prev_gap < 0.0:
+            A_star = brentq(gap, prev_A, A, xtol=1e-13, rtol=1e-14)
+            return _slip_cycle_properties(z_eq, A_star, fence, params), ""
+        prev_A, prev_gap = A, g
+    return None, f"the return map keeps one sign up to amplitude {grid[-1]:.4g}: no cycle found"
+
+
+def _difference(up: float, down: float, centre: float, delta: float) -> float | None:
+    """Return the derivative of the return map from its values at ``centre +- delta`` (one-sided near an end)."""
+    if math.isfinite(up) and math.isfinite(down):
+        return (up - down) / (2.0 * delta)
+    if math.isfinite(up):
+        return (up - centre) / delta
+    if math.isfinite(down):
+        return (centre - down) / delta
+    return None
+
+
+def _slip_cycle_properties(z_eq: float, A: float, fence: float, params: Params) -> dict[str, Any]:
+    r = slip_return(z_eq + A, params, z_fence=fence, keep=True)
+    delta = _FD_STEP * max(1.0, A) if A > 1e-3 else 1e-3 * A
+    up = slip_return(z_eq + A + delta, params, z_fence=fence).z1
+    down = slip_return(z_eq + A - delta, params, z_fence=fence).z1
+    z_lo, v_lo, R_lo = math.inf, math.inf, math.inf
+    for t0, t1, d in r.pieces:
+        for t in np.linspace(t0, t1, 6).tolist():
+            z, v = d(t)
+            z_lo, v_lo = min(z_lo, z), min(v_lo, v)
+            R_lo = min(R_lo, contact_force(z, v, params))
+    return {
+        "z_min": z_lo,
+        "z_max": z_eq + A,
+        "z_dot_min": v_lo,
+        "z_dot_max": r.v_max,
+        "period": r.period,
+        "floquet_multiplier": _difference(up, down, z_eq + A, delta),
+        "floquet_multiplier_liouville": math.exp(_divergence_integral(r.pieces, params)),
+        "equilibrium_z": z_eq,
+        "min_contact_force": R_lo,
+    }
+
+
+def cycle_polygon(params: Params, around: str, cycle: dict[str, Any], *, points: int = 400) -> np.ndarray:
+    """Return the slip cycle as a closed polygon, shape (points, 2): ``z``, ``z_dot``."""
+    named = _named_equilibria(params)
+    r = slip_return(cycle["z_max"], params, z_fence=_fence(named, around), keep=True)
+    starts = np.array([p[0] for p in r.pieces])
+    taus = np.linspace(0.0, r.period, points, endpoint=False)
+    idx = np.clip(np.searchsorted(starts, taus, side="right") - 1, 0, len(r.pieces) - 1)
+    return np.array([r.pieces[i][2](t) for t, i in zip(taus.tolist(), idx.tolist(), strict=True)])
+
+
+def inside_polygon(polygon: np.ndarray, z: np.ndarray, z_dot: np.ndarray) -> np.ndarray:
+    """Tell, for each point, whether it lies inside the closed ``polygon`` (even-odd ray casting)."""
+    x = np.asarray(z, dtype=float)[..., None]
+    y = np.asarray(z_dot, dtype=float)[..., None]
+    xa, ya = polygon[:, 0], polygon[:, 1]
+    xb, yb = np.roll(xa, -1), np.roll(ya, -1)
+    straddle = (ya > y) != (yb > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = xa + (y - ya) * (xb - xa) / (yb - ya)
+    return np.count_nonzero(straddle & (x < x_cross), axis=-1) % 2 == 1
+
+
+def cycle_branch(
+    params: Params, around: str, *, num: int = 24, V_max: float = 5.0
+) -> dict[str, Any]:
+    """
+    Follow the unstable slip cycle around ``around`` versus ``V``, from its Hopf point up.
+
+    The branch starts at the stabilising Hopf point of that spiral (``core.bifurcation``) and
+    ends at ``V_end``, where the cycle stops being slip-only (it touches ``z_dot = V``) or leaves
+    the well; ``V_end`` is found by bisection to 1e-6. ``num`` speeds in between (uniform in
+    ``sqrt(V - V_hopf)``, as the amplitude grows like it) are returned as ``points``.
+    """
+    hopf = [
+        h for h in bifurcation.find_hopf(params, V_max=V_max)
+        if h.direction == "stabilizing" and (h.equilibrium == around or h.equilibrium == "single")
+    ]
+    if not hopf:
+        return {"around": around, "V_hopf": None, "V_end": None, "end_reason": "no stabilising Hopf point",
+                "points": []}
+    V_h = hopf[0].V
+
+    def exists(V: float) -> bool:
+        return find_slip_cycle(params.replace(V=V), around) is not None
+
+    V_lo, V_hi = V_h * (1.0 + 1e-6) + 1e-9, None
+    step = 0.05
+    V = V_lo
+    while V < V_max:
+        V_next = min(V_max, V + step)
+        if not exists(V_next):
+            V_hi = V_next
+            break
+        V = V_next
+        step *= 1.5
+    if V_hi is None:
+        V_end, reason = V_max, f"cycle still slip-only at V_max={V_max:g}"
+    else:
+        lo, hi = V, V_hi
+        while hi - lo > 1e-6:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if exists(mid) else (lo, mid)
+        V_end = lo
+        reason = slip_cycle_or_reason(params.replace(V=hi), around)[1]
+    s = np.linspace(0.0, math.sqrt(V_end - V_h), num + 1)[1:]
+    points = []
+    for V in (V_h + s * s).tolist():
+        V = min(max(V, V_lo), V_end)
+        c = find_slip_cycle(params.replace(V=V), around)
+        if c is not None:
+            points.append({"V": V, **c})
+    return {"around": around, "V_hopf": V_h, "V_end": V_end, "end_reason": reason, "points": points}
+
+
+# ---------------------------------------------------------------------------------------------
+# Attractors
+# ---------------------------------------------------------------------------------------------
+
+
+def default_start(params: Params) -> tuple[float, float]:
+    """
+    Return the default start of ``find_attractor``: near the right equilibrium, outside any cycle.
+
+    ``(z_eq + offset, 0)`` with ``offset`` 0.05, or 1.25 times the slip cycle's reach plus 0.05
+    when the right equilibrium is a sink enclosed by an unstable cycle.
+    """
+    named = _named_equilibria(params)
+    if "right" not in named:
+        return 0.0, 0.0
+    eq = named["right"]
+    offset = 0.05
+    cycle = find_slip_cycle(params, "right")
+    if cycle is not None:
+        offset += 1.25 * (cycle["z_max"] - eq.z)
+    return eq.z + offset, 0.0
+
+
+def _equilibrium_result(eq: equilibria.Equilibrium) -> dict[str, Any]:
+    return {
+        "attractor": "equilibrium",
+        "period": None,
+        "z_min": eq.z,
+        "z_max": eq.z,
+        "z_dot_min": 0.0,
+        "z_dot_max": 0.0,
+        "stick_fraction": 0.0,
+        "stick_onset_z": None,
+        "stick_to_slip_z": None,
+        "min_contact_force": eq.contact_force,
+        "overshoot": False,
+        "floquet_multiplier": None,
+    }
+
+
+def find_attractor(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:
+    """
+    Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as the orbit dict.
+
+    The trajectory is followed with the hybrid integrator until it either sticks (then the
+    stick-slip orbit is located as the fixed point of the onset return map), enters the region
+    inside the unstable slip cycle of a sink (it then converges to that sink: ``equilibrium``, with
+    the equilibrium's z), or comes within 1e-7 of a sink. Keys: ``ORBIT_KEYS``, plus ``z0``,
+    ``z_dot0`` (the start) and, for an equilibrium, ``equilibrium`` (its name). Raises
+    ``OrbitError`` when nothing is reached within tau = 30000.
+    """
+    if z0 is None or z_dot0 is None:
+        dz, dv = default_start(params)
+        z0 = dz if z0 is None else z0
+        z_dot0 = dv if z_dot0 is None else z_dot0
+    named = _named_equilibria(params)
+    sinks = {k: e for k, e in named.items() if e.kind in ("spiral_sink", "node_sink")}
+    polygons = {}
+    for name in sinks:
+        cycle = find_slip_cycle(params, name)
+        if cycle is not None:
+            polygons[name] = cycle_polygon(params, name, cycle)
+    state = hybrid.initial_state(z0, z_dot0, params)
+    start = {"z0": z0, "z_dot0": z_dot0}
+    while state.tau < _ATTRACTOR_HORIZON:
+        tr = hybrid.simulate(state, state.tau + _CHUNK, params, stop_on=(EventKind.STICK_ONSET,))
+        if tr.status != "ok":
+            raise OrbitError(f"integration stopped: {tr.message}")
+        if tr.events and tr.events[-1].kind is EventKind.STICK_ONSET:
+            return {**stick_slip_orbit(tr.events[-1].z, params), **start}
+        slip = tr.phase == Phase.SLIP
+        for name, poly in polygons.items():
+            if np.any(inside_polygon(poly, tr.z[slip], tr.z_dot[slip])):
+                return {**_equilibrium_result(sinks[name]), **start, "equilibrium": name}
+        for name, eq in sinks.items():
+            if math.hypot(tr.z[-1] - eq.z, tr.z_dot[-1]) < _EQUILIBRIUM_DISTANCE:
+                return {**_equilibrium_result(eq), **start, "equilibrium": name}
+        state = tr.final_state
+    raise OrbitError(f"no attractor identified within tau={_ATTRACTOR_HORIZON:g} from z0={z0!r}, z_dot0={z_dot0!r}")

@@ -1,0 +1,137 @@
+"""Tests of the periodic orbits (core.orbits): stick-slip orbit, slip-only cycles, attractors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from bistable_sim.core import bifurcation, equilibria, hybrid, model, orbits
+from bistable_sim.core.hybrid import EventKind
+from bistable_sim.core.params import Params
+
+PAPER = Params()
+
+
+@pytest.fixture(scope="module")
+def orbit_01():
+    return orbits.find_attractor(PAPER)
+
+
+def test_orbit_keys_are_the_contract(orbit_01):
+    assert set(orbits.ORBIT_KEYS) <= set(orbit_01)
+    assert orbit_01["attractor"] == "stick_slip_orbit"
+
+
+def test_stick_slip_orbit_is_a_fixed_point_of_the_onset_map(orbit_01):
+    z_star = orbit_01["stick_onset_z"]
+    assert orbits.onset_map(z_star, PAPER) == pytest.approx(z_star, abs=1e-10)
+    assert model.stick_holds(z_star, PAPER)
+    # Stick-to-slip at the root of the net force on the slipping-back side (the paper's Fig. 9).
+    root = brentq(lambda z: model.net_force_slip(z, PAPER), z_star, z_star + 2.0, xtol=1e-15)
+    assert orbit_01["stick_to_slip_z"] == pytest.approx(root, abs=1e-12)
+    stick_time = (orbit_01["stick_to_slip_z"] - z_star) / PAPER.V
+    assert orbit_01["stick_fraction"] == pytest.approx(stick_time / orbit_01["period"], rel=1e-12)
+    assert orbit_01["overshoot"] is False
+    assert orbit_01["z_dot_max"] == pytest.approx(PAPER.V, abs=1e-9)
+
+
+def test_stick_collapses_the_neighbourhood(orbit_01):
+    """Nearby onsets in the hold interval all return to the same point: multiplier 0."""
+    z_star = orbit_01["stick_onset_z"]
+    images = [orbits.onset_map(z_star + dz, PAPER) for dz in (-0.05, -0.01, 0.0, 0.01, 0.05)]
+    assert np.ptp(images) < 1e-10
+    assert abs(orbit_01["floquet_multiplier"]) < 1e-6
+
+
+def test_period_agrees_with_a_long_simulation(orbit_01):
+    """Second method: simulate long from elsewhere and time the late stick onsets."""
+    tr = hybrid.simulate(hybrid.initial_state(-1.0, 0.0, PAPER), 300.0, PAPER)
+    onsets = [e for e in tr.events if e.kind is EventKind.STICK_ONSET]
+    assert len(onsets) > 10
+    late = np.diff([e.tau for e in onsets[-5:]])
+    np.testing.assert_allclose(late, orbit_01["period"], rtol=0, atol=1e-9)
+    assert onsets[-1].z == pytest.approx(orbit_01["stick_onset_z"], abs=1e-10)
+    # The orbit's ranges and the detachment margin against dense sampling of one period.
+    t0 = onsets[-2].tau
+    rows = hybrid.simulate(
+        hybrid.State(t0, onsets[-2].z, PAPER.V, model.Phase.STICK), t0 + orbit_01["period"], PAPER,
+        t_eval=np.linspace(t0, t0 + orbit_01["period"], 20001),
+    )
+    R = [model.contact_force(z, v, PAPER) for z, v in zip(rows.z, rows.z_dot, strict=True)]
+    assert orbit_01["min_contact_force"] == pytest.approx(min(R), abs=1e-6)
+    assert orbit_01["min_contact_force"] <= min(R) + 1e-12
+    assert orbit_01["z_min"] == pytest.approx(rows.z.min(), abs=1e-6)
+    assert orbit_01["z_max"] == pytest.approx(rows.z.max(), abs=1e-6)
+    assert orbit_01["z_dot_min"] == pytest.approx(rows.z_dot.min(), abs=1e-6)
+
+
+def test_every_start_reaches_the_same_orbit(orbit_01):
+    named = equilibria.label_equilibria(equilibria.find_equilibria(PAPER))
+    for z0, v0 in ((named["left"].z + 0.1, 0.0), (named["saddle"].z + 0.01, 0.0), (5.0, -1.0)):
+        r = orbits.find_attractor(PAPER, z0, v0)
+        assert r["attractor"] == "stick_slip_orbit"
+        assert r["period"] == pytest.approx(orbit_01["period"], abs=1e-9)
+
+
+@pytest.mark.parametrize("V", [0.33, 0.5])
+def test_right_slip_cycle_is_an_unstable_fixed_point(V):
+    p = PAPER.replace(V=V)
+    c = orbits.find_slip_cycle(p, "right")
+    assert c is not None
+    named = equilibria.label_equilibria(equilibria.find_equilibria(p))
+    r = orbits.slip_return(c["z_max"], p, z_fence=named["saddle"].z)
+    assert r.z1 == pytest.approx(c["z_max"], abs=1e-9)
+    assert r.period == pytest.approx(c["period"], rel=1e-12)
+    assert c["z_dot_max"] < V  # slip-only
+    assert c["z_min"] < c["equilibrium_z"] < c["z_max"]
+    # Finite-difference multiplier against Liouville's formula exp(integral of div f).
+    assert c["floquet_multiplier"] > 1.0
+    assert c["floquet_multiplier"] == pytest.approx(c["floquet_multiplier_liouville"], rel=1e-6)
+
+
+def test_no_slip_cycle_around_a_source():
+    cycle, reason = orbits.slip_cycle_or_reason(PAPER, "right")
+    assert cycle is None and "spiral_source" in reason
+    assert orbits.find_slip_cycle(PAPER.replace(V=0.33), "left") is None
+
+
+def test_slip_cycle_born_at_hopf_with_the_linear_frequency():
+    hopf = next(h for h in bifurcation.find_hopf(PAPER, V_max=1.0) if h.equilibrium == "right")
+    p = PAPER.replace(V=hopf.V + 2e-4)
+    c = orbits.find_slip_cycle(p, "right")
+    assert c is not None
+    assert c["z_max"] - c["equilibrium_z"] < 0.05
+    assert c["period"] == pytest.approx(2.0 * math.pi / hopf.frequency, rel=1e-3)
+    assert c["floquet_multiplier"] == pytest.approx(1.0, abs=0.01)
+
+
+def test_attractor_inside_the_cycle_is_the_sink():
+    p = PAPER.replace(V=0.5)
+    c = orbits.find_slip_cycle(p, "right")
+    inside = orbits.find_attractor(p, c["equilibrium_z"] + 0.5 * (c["z_max"] - c["equilibrium_z"]), 0.0)
+    assert inside["attractor"] == "equilibrium" and inside["equilibrium"] == "right"
+    assert inside["z_min"] == pytest.approx(c["equilibrium_z"], abs=1e-12)
+    outside = orbits.find_attractor(p)
+    assert outside["attractor"] == "stick_slip_orbit"
+    assert outside["overshoot"] is False
+    assert outside["z0"] > c["z_max"]
+
+
+def test_inside_polygon():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    got = orbits.inside_polygon(square, np.array([0.5, 1.5, 0.5]), np.array([0.5, 0.5, -0.1]))
+    assert got.tolist() == [True, False, False]
+
+
+def test_cycle_branch_grows_from_the_hopf_point():
+    b = orbits.cycle_branch(PAPER, "right", num=3)
+    hopf = next(h for h in bifurcation.find_hopf(PAPER) if h.equilibrium == "right")
+    assert b["V_hopf"] == pytest.approx(hopf.V, abs=1e-12)
+    assert b["V_end"] > b["V_hopf"]
+    amplitudes = [q["z_max"] - q["z_min"] for q in b["points"]]
+    assert len(amplitudes) == 3 and amplitudes == sorted(amplitudes)
+    assert all(q["z_dot_max"] < q["V"] for q in b["points"])
+    assert orbits.find_slip_cycle(PAPER.replace(V=b["V_end"] + 1e-4), "right") is None
