@@ -19,6 +19,7 @@ the term ``-z`` dominates).
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -224,3 +225,21 @@ def label_equilibria(equilibria: list[Equilibrium]) -> dict[str, Equilibrium]:
     if len(eqs) == 3:
         return {"left": eqs[0], "saddle": eqs[1], "right": eqs[2]}
     return {}
+
+
+# The bifurcation and stick-phase functions live in their own modules (which import this one);
+# they are also reachable here, as docs/CONTRACTS.md lists them under core.equilibria.
+_REEXPORTS = {
+    "find_hopf": "bistable_sim.core.bifurcation",
+    "find_folds": "bistable_sim.core.bifurcation",
+    "HopfPoint": "bistable_sim.core.bifurcation",
+    "FoldPoint": "bistable_sim.core.bifurcation",
+    "fnet_zeros": "bistable_sim.core.stick",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Resolve the names of ``_REEXPORTS`` lazily (avoids an import cycle)."""
+    if name in _REEXPORTS:
+        return getattr(importlib.import_module(_REEXPORTS[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -321,3 +321,15 @@ def test_as_dict_is_json_shaped():
     assert set(d) == {"z", "kind", "eigenvalues", "contact_force"}
     assert d["eigenvalues"][0] == [e.eigenvalues[0].real, e.eigenvalues[0].imag]
     assert d["eigenvalues"][1][1] == pytest.approx(-d["eigenvalues"][0][1])
+
+
+def test_contract_names_are_reachable_from_equilibria():
+    import bistable_sim.core.bifurcation as bifurcation
+    import bistable_sim.core.equilibria as equilibria
+    import bistable_sim.core.stick as stick
+
+    assert equilibria.find_hopf is bifurcation.find_hopf
+    assert equilibria.find_folds is bifurcation.find_folds
+    assert equilibria.fnet_zeros is stick.fnet_zeros
+    with pytest.raises(AttributeError):
+        _ = equilibria.no_such_name
