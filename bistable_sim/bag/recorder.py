@@ -35,7 +35,8 @@ _COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none
 _WAKE_S = 0.01
 
 
-def _library() -> str:
+def writer_library() -> str:
+    """Return the MCAP header's library string: bistable_sim's and mcap's versions."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -86,13 +87,84 @@ def _parse_qos(qos_profile: str) -> list[dict[str, Any]]:
 
 
 @dataclass
-class _Topic:
+class TopicRecord:
+    """One recorded topic as ``metadata.yaml`` lists it; ``qos_profile`` is rosbag2 QoS YAML text."""
+
     name: str
     msgtype: str
-    channel_id: int
     qos_profile: str
     type_hash: str
     count: int = 0
+    channel_id: int = 0
+
+
+@dataclass
+class FileRecord:
+    """One MCAP file of a bag: its name in the folder, message count and log-time range [ns]."""
+
+    name: str
+    count: int = 0
+    start_ns: int | None = None
+    end_ns: int | None = None
+
+
+def bagfile_information(
+    topics: list[TopicRecord], files: list[FileRecord], custom_data: Mapping[str, str]
+) -> dict[str, Any]:
+    """Return the ``rosbag2_bagfile_information`` mapping (format version 9, MCAP storage) of a bag."""
+    starts = [f.start_ns for f in files if f.start_ns is not None]
+    ends = [f.end_ns for f in files if f.end_ns is not None]
+    start = min(starts) if starts else 0
+    duration = max(ends) - start if ends else 0
+
+    def span(f: FileRecord) -> dict[str, Any]:
+        first = f.start_ns if f.start_ns is not None else 0
+        last = f.end_ns if f.end_ns is not None else first
+        return {
+            "starting_time": {"nanoseconds_since_epoch": first},
+            "duration": {"nanoseconds": last - first},
+        }
+
+    return {
+        "version": ROSBAG2_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(t.count for t in topics),
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": t.name,
+                    "type": t.msgtype,
+                    "serialization_format": MESSAGE_ENCODING,
+                    "offered_qos_profiles": _parse_qos(t.qos_profile),
+                    "type_description_hash": t.type_hash,
+                },
+                "message_count": t.count,
+            }
+            for t in topics
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f.name for f in files],
+        "files": [{"path": f.name, **span(f), "message_count": f.count} for f in files],
+        "custom_data": dict(custom_data),
+        "ros_distro": ROS_DISTRO,
+    }
+
+
+def metadata_text(info: Mapping[str, Any], *, inner: bool = False) -> str:
+    """Return ``info`` as YAML: the whole ``metadata.yaml`` or (``inner``) the MCAP ``rosbag2`` record's text."""
+    return yaml.safe_dump(
+        dict(info) if inner else {"rosbag2_bagfile_information": dict(info)}, sort_keys=False
+    )
+
+
+def write_metadata_yaml(folder: Path, info: Mapping[str, Any]) -> None:
+    """Write ``folder/metadata.yaml`` atomically (a temporary file, then a rename)."""
+    tmp = folder / "metadata.yaml.tmp"
+    tmp.write_text(metadata_text(info), encoding="utf-8")
+    tmp.replace(folder / "metadata.yaml")
 
 
 class BagRecorder:
@@ -143,7 +215,7 @@ class BagRecorder:
 
         self._stream = self.path.open("xb")
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSIONS[compression])
-        self._writer.start(profile="ros2", library=_library())
+        self._writer.start(profile="ros2", library=writer_library())
         if self.custom_data:
             self._writer.add_metadata(METADATA_NAME, self.custom_data)
         self._writer.flush()
@@ -151,7 +223,7 @@ class BagRecorder:
         self._lock = threading.Lock()
         self._queue: collections.deque[tuple[str, bytes, int, int]] = collections.deque()
         self._wake = threading.Event()
-        self._topics: dict[str, _Topic] = {}
+        self._topics: dict[str, TopicRecord] = {}
         self._schemas: dict[str, int] = {}
         self._written = 0
         self._flushed = 0
@@ -210,7 +282,7 @@ class BagRecorder:
                 schema_id,
                 {"offered_qos_profiles": qos_profile, "topic_type_hash": digest},
             )
-            self._topics[topic] = _Topic(topic, msgtype, channel_id, qos_profile, digest)
+            self._topics[topic] = TopicRecord(topic, msgtype, qos_profile, digest, channel_id=channel_id)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """
@@ -340,7 +412,7 @@ class BagRecorder:
             if not self._last_error:
                 try:
                     self._writer.add_metadata(
-                        "rosbag2", {"serialized_metadata": self._metadata_text(inner=True)}
+                        "rosbag2", {"serialized_metadata": metadata_text(self.metadata(), inner=True)}
                     )
                     self._writer.finish()
                     self._stream.flush()
@@ -355,9 +427,7 @@ class BagRecorder:
                 self._fail(err)
             if not self._last_error:
                 try:
-                    tmp = self.folder / "metadata.yaml.tmp"
-                    tmp.write_text(self._metadata_text(inner=False), encoding="utf-8")
-                    tmp.replace(self.folder / "metadata.yaml")
+                    write_metadata_yaml(self.folder, self.metadata())
                 except OSError as err:
                     self._fail(err)
             self._closed = True
@@ -365,48 +435,10 @@ class BagRecorder:
 
     def metadata(self) -> dict[str, Any]:
         """Return the ``rosbag2_bagfile_information`` mapping for the messages written so far."""
-        start = self._start_ns or 0
-        duration = (
-            (self._end_ns - self._start_ns) if self._start_ns is not None and self._end_ns is not None else 0
+        file = FileRecord(
+            self.path.name, sum(t.count for t in self._topics.values()), self._start_ns, self._end_ns
         )
-        total = sum(t.count for t in self._topics.values())
-        return {
-            "version": ROSBAG2_VERSION,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": total,
-            "topics_with_message_count": [
-                {
-                    "topic_metadata": {
-                        "name": t.name,
-                        "type": t.msgtype,
-                        "serialization_format": MESSAGE_ENCODING,
-                        "offered_qos_profiles": _parse_qos(t.qos_profile),
-                        "type_description_hash": t.type_hash,
-                    },
-                    "message_count": t.count,
-                }
-                for t in self._topics.values()
-            ],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [self.path.name],
-            "files": [
-                {
-                    "path": self.path.name,
-                    "starting_time": {"nanoseconds_since_epoch": start},
-                    "duration": {"nanoseconds": duration},
-                    "message_count": total,
-                }
-            ],
-            "custom_data": dict(self.custom_data),
-            "ros_distro": ROS_DISTRO,
-        }
-
-    def _metadata_text(self, *, inner: bool) -> str:
-        info = self.metadata()
-        return yaml.safe_dump(info if inner else {"rosbag2_bagfile_information": info}, sort_keys=False)
+        return bagfile_information(list(self._topics.values()), [file], self.custom_data)
 
 
 def params_custom_data(params: Mapping[str, Any], version: str) -> dict[str, str]:
