@@ -9,6 +9,7 @@ stamps, ``t = tau/omega``); the dynamics use the dimensionless ``tau`` carried i
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from enum import IntEnum
@@ -156,26 +157,51 @@ def states_from_records(records: Any) -> StateSeries:
     return StateSeries(**columns)
 
 
-def events_from_records(records: Any) -> EventSeries:
+def events_from_records(records: Any, commands: Sequence[str] | None = None) -> EventSeries:
     """
     Build an ``EventSeries`` from a structured array, a mapping of columns or a list of dicts.
 
-    The records must have the fields of ``EVENT_FIELDS`` and ``command``; sorted by ``stamp_ns``
-    then ``tau`` (events within one step share a stamp only if they share a time).
+    The records must have the fields of ``EVENT_FIELDS``; the ``command`` strings come from
+    ``commands`` (one per record, as ``bag.reader.read_events`` returns them) or, when it is
+    None, from a ``command`` field. Sorted by ``stamp_ns`` (stable: equal stamps keep their
+    recorded order, which is the order the node emitted them).
     """
+    names = (*EVENT_FIELDS, "command")
     if isinstance(records, Sequence) and not isinstance(records, np.ndarray):
         if records and not isinstance(records[0], Mapping):
             raise AnalysisError("event records must be mappings of field name to value")
-        records = {name: [r[name] for r in records] for name in (*EVENT_FIELDS, "command")} if records else {
-            name: [] for name in (*EVENT_FIELDS, "command")}
+        records = {name: [r[name] for r in records if name in r] for name in names}
+        if commands is None and len(records["command"]) != len(records["stamp_ns"]):
+            raise AnalysisError("recorded data has no field 'command'")
     columns = {name: _column(records, name, _EVENT_DTYPES.get(name, np.float64)) for name in EVENT_FIELDS}
-    try:
-        command = [c.decode() if isinstance(c, bytes) else str(c) for c in records["command"]]
-    except (KeyError, ValueError, IndexError) as err:
-        raise AnalysisError("recorded data has no field 'command'") from err
-    order = np.lexsort((columns["tau"], columns["stamp_ns"]))
+    if commands is None:
+        try:
+            commands = records["command"]
+        except (KeyError, ValueError, IndexError) as err:
+            raise AnalysisError("recorded data has no field 'command'") from err
+    command = [c.decode() if isinstance(c, bytes) else str(c) for c in commands]
+    if len(command) != len(columns["stamp_ns"]):
+        raise AnalysisError(f"{len(command)} command strings for {len(columns['stamp_ns'])} events")
+    order = np.argsort(columns["stamp_ns"], kind="stable")
     columns = {name: column[order] for name, column in columns.items()}
     return EventSeries(**columns, command=tuple(command[i] for i in order))
+
+
+def json_ready(value: Any) -> Any:
+    """Convert numpy scalars and arrays, tuples, complex and non-finite floats (to None) to JSON builtins."""
+    if isinstance(value, Mapping):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, (np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, complex):
+        return [json_ready(value.real), json_ready(value.imag)]
+    return value
 
 
 def empty_events() -> EventSeries:

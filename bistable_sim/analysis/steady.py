@@ -37,6 +37,7 @@ from bistable_sim.analysis.series import (
     EventKind,
     EventSeries,
     StateSeries,
+    json_ready,
 )
 
 EQUILIBRIUM = "equilibrium"
@@ -125,15 +126,7 @@ class SteadyState:
         """Return the figures as JSON-ready builtins (stick intervals left out)."""
         values = asdict(self)
         values.pop("stick_intervals")
-        return {key: _plain(value) for key, value in values.items()}
-
-
-def _plain(value: object) -> object:
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    return value
+        return json_ready(values)
 
 
 def stick_intervals(states: StateSeries, events: EventSeries) -> np.ndarray:

@@ -1,0 +1,210 @@
+"""
+The whole analysis of one recording: read, split into segments, classify, compare with the model.
+
+``analyze_bag`` reads a bag with ``bag.reader`` (states by the fast path, events, the run's
+parameters from ``custom_data`` key ``bistable_sim.params``) and hands the arrays to
+``analyze_series``, which does the numerics on arrays only.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from bistable_sim.analysis.compare import Prediction, compare, predict
+from bistable_sim.analysis.segments import Segment, split_segments
+from bistable_sim.analysis.series import (
+    AnalysisError,
+    EventSeries,
+    StateSeries,
+    events_from_records,
+    json_ready,
+    states_from_records,
+)
+from bistable_sim.analysis.steady import (
+    EQUILIBRIUM,
+    NOT_CONVERGED,
+    SLIP_CYCLE,
+    STICK_SLIP,
+    ConvergenceOptions,
+    SteadyState,
+    classify_segment,
+)
+from bistable_sim.bag import reader
+from bistable_sim.core.params import Params
+
+Progress = Callable[[int, int], None]
+
+# Names ``core.orbits.find_attractor`` may give an attractor -> the names used here.
+_ATTRACTOR_NAMES = {
+    "stick_slip": STICK_SLIP, "stick-slip": STICK_SLIP, "stick_slip_orbit": STICK_SLIP,
+    "slip_cycle": SLIP_CYCLE, "slip_limit_cycle": SLIP_CYCLE, "limit_cycle": SLIP_CYCLE,
+    "equilibrium": EQUILIBRIUM, "sink": EQUILIBRIUM, "spiral_sink": EQUILIBRIUM, "node_sink": EQUILIBRIUM,
+}
+
+
+@dataclass(frozen=True)
+class SegmentAnalysis:
+    """One segment: where it is, what was measured, what the model predicts, and both side by side."""
+
+    segment: Segment
+    steady: SteadyState
+    prediction: Prediction | None
+    comparison: dict[str, dict[str, float | None]] = field(default_factory=dict)
+
+    @property
+    def predicted_attractor(self) -> str | None:
+        """Return the predicted attractor in this module's names (None if unknown or not computed)."""
+        if self.prediction is None:
+            return None
+        return _ATTRACTOR_NAMES.get(str(self.prediction.attractor.get("attractor")))
+
+    @property
+    def attractor_agrees(self) -> bool | None:
+        """Tell whether the measured attractor is the predicted one (None: not converged or no prediction)."""
+        predicted = self.predicted_attractor
+        if predicted is None or self.steady.attractor == NOT_CONVERGED:
+            return None
+        return predicted == self.steady.attractor
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the segment as the JSON object of ``analyze_bag --json``."""
+        seg, st = self.segment, self.steady
+        figures = st.as_dict()
+        return json_ready({
+            "index": seg.index,
+            "cause": seg.cause,
+            "t_start_ns": seg.t_start_ns,
+            "t_end_ns": seg.t_end_ns,
+            "belt_speed": seg.params.V,
+            "normal_load": seg.params.n,
+            "attractor": st.attractor,
+            "period": st.period,
+            "period_s": None if st.period is None else st.period / seg.params.omega,
+            "z_min": st.z_min,
+            "z_max": st.z_max,
+            "z_dot_min": st.z_dot_min,
+            "z_dot_max": st.z_dot_max,
+            "stick_fraction": st.stick_fraction,
+            "stick_onset_z": st.stick_onset_z,
+            "stick_to_slip_z": st.stick_to_slip_z,
+            "min_contact_force": st.min_contact_force,
+            "reason": st.reason,
+            "steady": figures,
+            "initial_state": {"tau": seg.tau0, "z": seg.z0, "z_dot": seg.z_dot0},
+            "n_samples": seg.n_samples,
+            "params": seg.params.as_dict(),
+            "predicted": None if self.prediction is None else self.prediction.as_dict(),
+            "predicted_attractor": self.predicted_attractor,
+            "attractor_agrees": self.attractor_agrees,
+            "comparison": self.comparison,
+        })
+
+
+@dataclass(frozen=True)
+class BagAnalysis:
+    """A whole recording analysed: the run's parameters, its series and its segments."""
+
+    path: str
+    params: Params
+    node_params: dict[str, Any]
+    states: StateSeries
+    events: EventSeries
+    segments: list[SegmentAnalysis]
+    options: ConvergenceOptions
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the JSON object of ``analyze_bag --json``: ``{"bag", "params", "convergence", "segments"}``."""
+        return json_ready({
+            "bag": self.path,
+            "params": self.params.as_dict(),
+            "node_params": self.node_params,
+            "convergence": asdict(self.options),
+            "n_states": len(self.states),
+            "n_events": len(self.events),
+            "segments": [s.as_dict() for s in self.segments],
+        })
+
+
+def params_from_metadata(custom_data: dict[str, str]) -> tuple[Params, dict[str, Any]]:
+    """
+    Return the run's ``Params`` and its other (node) parameters from a bag's ``custom_data``.
+
+    The key ``bistable_sim.params`` holds JSON of every ``Params`` field plus the node's own
+    parameters; a missing key or field is an ``AnalysisError`` (no silent defaults).
+    """
+    text = custom_data.get(reader.PARAMS_KEY)
+    if text is None:
+        raise AnalysisError(f"the bag has no run parameters (custom_data key {reader.PARAMS_KEY!r} is missing)")
+    try:
+        values = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} is not valid JSON: {err}") from err
+    if not isinstance(values, dict):
+        raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} must be a JSON object, got {type(values).__name__}")
+    names = [f.name for f in fields(Params)]
+    missing = [name for name in names if name not in values]
+    if missing:
+        raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} lacks the parameters {', '.join(missing)}")
+    try:
+        params = Params(**{name: values[name] for name in names})
+    except ValueError as err:
+        raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r}: {err}") from err
+    return params, {k: v for k, v in values.items() if k not in names}
+
+
+def analyze_series(states: StateSeries, events: EventSeries, params: Params, *,
+                   options: ConvergenceOptions | None = None, with_model: bool = True,
+                   progress: Progress | None = None) -> list[SegmentAnalysis]:
+    """
+    Analyse recorded series: split into segments, classify each, compare with the model.
+
+    ``params`` are the run's initial parameters; ``with_model=False`` skips the prediction.
+    ``progress(done, total)`` is called once per segment.
+    """
+    options = options or ConvergenceOptions()
+    segments = split_segments(states, events, params)
+    results = []
+    for k, seg in enumerate(segments):
+        s, e = seg.state_slice, seg.event_slice
+        steady = classify_segment(states.slice(s.start, s.stop), events.slice(e.start, e.stop),
+                                  omega=seg.params.omega, options=options)
+        prediction = predict(seg.params, seg.z0, seg.z_dot0) if with_model else None
+        comparison = compare(steady, prediction) if prediction is not None else {}
+        results.append(SegmentAnalysis(seg, steady, prediction, comparison))
+        if progress is not None:
+            progress(k + 1, len(segments))
+    return results
+
+
+def analyze_bag(path: str | os.PathLike[str], *, options: ConvergenceOptions | None = None,
+                with_model: bool = True, progress: Any = None) -> BagAnalysis:
+    """
+    Read the bag at ``path`` and analyse it.
+
+    ``progress`` is None or a ``ProgressBar`` (it gets a stage per step). Raises
+    ``bag.BagError`` for a bag that cannot be read and ``AnalysisError`` for one whose
+    content cannot be analysed.
+    """
+    options = options or ConvergenceOptions()
+    meta = reader.read_metadata(path)
+    params, node_params = params_from_metadata(meta["custom_data"])
+    if progress is not None:
+        progress.stage("reading states")
+    state_records = reader.read_states(path, progress=progress)
+    if progress is not None:
+        progress.stage("reading events")
+    event_records, commands = reader.read_events(path, progress=progress)
+    states = states_from_records(state_records)
+    events = events_from_records(event_records, commands)
+    if progress is not None:
+        progress.stage("analysing segments")
+    segments = analyze_series(states, events, params, options=options, with_model=with_model,
+                              progress=progress)
+    if progress is not None:
+        progress.close()
+    return BagAnalysis(str(Path(path)), params, node_params, states, events, segments, options)
