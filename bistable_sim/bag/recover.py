@@ -14,6 +14,7 @@ The source is never modified: the recovered bag is a new folder, by default
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -35,6 +36,9 @@ from bistable_sim.bag.recorder import (
 )
 
 _MAGIC = b"\x89MCAP0\r\n"
+
+Progress = Callable[[int, int], None]
+"""Called as ``progress(done, total)`` in source bytes, after every complete record."""
 
 
 @dataclass
@@ -199,7 +203,13 @@ class _Copier:
 
 
 def _copy_file(
-    source: Path, output: Path, topics: dict[str, TopicRecord], custom: dict[str, str], *, take_custom: bool
+    source: Path,
+    output: Path,
+    topics: dict[str, TopicRecord],
+    custom: dict[str, str],
+    *,
+    take_custom: bool,
+    progress: Callable[[int], None] | None,
 ) -> tuple[FileRecovery, FileRecord]:
     result = FileRecovery(source=source, output=output, source_bytes=source.stat().st_size)
     with source.open("rb") as f:
@@ -239,6 +249,8 @@ def _copy_file(
                         copier.other(item)
                 result.chunks += isinstance(record, Chunk)
                 result.stopped_at = f.tell()
+                if progress is not None:
+                    progress(result.stopped_at)
             info = bagfile_information(list(topics.values()), [copier.file], custom)
             copier.writer.add_metadata("rosbag2", {"serialized_metadata": metadata_text(info, inner=True)})
             copier.writer.finish()
@@ -247,7 +259,12 @@ def _copy_file(
     return result, copier.file
 
 
-def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str] | None = None) -> RecoverResult:
+def recover_bag(
+    src: str | os.PathLike[str],
+    dst: str | os.PathLike[str] | None = None,
+    *,
+    progress: Progress | None = None,
+) -> RecoverResult:
     """
     Rebuild a valid bag from ``src`` (a bag folder, with or without ``metadata.yaml``, or a bare ``.mcap``).
 
@@ -258,7 +275,7 @@ def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str] | None 
     version 9) with the recovered counts. ``custom_data`` comes from the source's
     ``metadata.yaml`` if there is one, else from the MCAP metadata record ``bistable_sim``.
     ``src`` is never modified. Raises ``BagError`` for a missing or non-MCAP source and an
-    existing non-empty ``dst``.
+    existing non-empty ``dst``. ``progress(done, total)`` reports source bytes read.
     """
     src = Path(src)
     files, info = _source_files(src)
@@ -273,10 +290,20 @@ def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str] | None 
     topics: dict[str, TopicRecord] = {}
     result = RecoverResult(src=src, dst=dst)
     file_records = []
+    total = sum(f.stat().st_size for f in files)
+    done = 0
+
+    def report(position: int) -> None:
+        if progress is not None:
+            progress(done + position, total)
+
     try:
         for i, source in enumerate(files):
             output = dst / f"{dst.name}_{i}.mcap"
-            recovery, file_record = _copy_file(source, output, topics, custom, take_custom=not from_yaml)
+            recovery, file_record = _copy_file(
+                source, output, topics, custom, take_custom=not from_yaml, progress=report
+            )
+            done += recovery.source_bytes
             result.files.append(recovery)
             file_records.append(file_record)
         write_metadata_yaml(dst, bagfile_information(list(topics.values()), file_records, custom))
