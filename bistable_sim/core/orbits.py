@@ -75,9 +75,7 @@ def onset_return(z_onset: float, params: Params, *, dense: bool = False) -> hybr
     is its ``z``). Raises ``OrbitError`` when there is none within the horizon.
     """
     start = State(0.0, z_onset, params.V, Phase.STICK)
-    tr = hybrid.simulate(
-        start, _ONSET_HORIZON, params, dense=dense, stop_on=(EventKind.STICK_ONSET,)
-    )
+    tr = hybrid.simulate(start, _ONSET_HORIZON, params, dense=dense, stop_on=(EventKind.STICK_ONSET,))
     if not tr.events or tr.events[-1].kind is not EventKind.STICK_ONSET or tr.status != "ok":
         raise OrbitError(f"no stick onset within tau={_ONSET_HORIZON:g} after onset at z={z_onset!r}")
     return tr
@@ -125,8 +123,10 @@ def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, fl
             z_lo, z_hi = min(z_lo, za, zb), max(z_hi, za, zb)
             v_lo, v_hi = min(v_lo, V), max(v_hi, V)
             res = minimize_scalar(
-                lambda z: stick_contact_force(z, params), bounds=(min(za, zb), max(za, zb)),
-                method="bounded", options={"xatol": 1e-12},
+                lambda z: stick_contact_force(z, params),
+                bounds=(min(za, zb), max(za, zb)),
+                method="bounded",
+                options={"xatol": 1e-12},
             )
             R_lo = min(R_lo, stick_contact_force(za, params), stick_contact_force(zb, params), res.fun)
             continue
@@ -152,7 +152,9 @@ def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, fl
         i_min = int(np.argmin([contact_force(z, v, params) for z, v in pts]))
         lo, hi = ts[max(0, i_min - 1)], ts[min(8, i_min + 1)]
         res = minimize_scalar(
-            lambda t, seg=seg: contact_force(*seg(t), params), bounds=(lo, hi), method="bounded",
+            lambda t, seg=seg: contact_force(*seg(t), params),
+            bounds=(lo, hi),
+            method="bounded",
             options={"xatol": 1e-12},
         )
         R_lo = min(R_lo, float(res.fun))
@@ -436,9 +438,7 @@ def inside_polygon(polygon: np.ndarray, z: np.ndarray, z_dot: np.ndarray) -> np.
     return np.count_nonzero(straddle & (x < x_cross), axis=-1) % 2 == 1
 
 
-def cycle_branch(
-    params: Params, around: str, *, num: int = 24, V_max: float = 5.0
-) -> dict[str, Any]:
+def cycle_branch(params: Params, around: str, *, num: int = 24, V_max: float = 5.0) -> dict[str, Any]:
     """
     Follow the unstable slip cycle around ``around`` versus ``V``, from its Hopf point up.
 
@@ -448,12 +448,18 @@ def cycle_branch(
     ``sqrt(V - V_hopf)``, as the amplitude grows like it) are returned as ``points``.
     """
     hopf = [
-        h for h in bifurcation.find_hopf(params, V_max=V_max)
+        h
+        for h in bifurcation.find_hopf(params, V_max=V_max)
         if h.direction == "stabilizing" and (h.equilibrium == around or h.equilibrium == "single")
     ]
     if not hopf:
-        return {"around": around, "V_hopf": None, "V_end": None, "end_reason": "no stabilising Hopf point",
-                "points": []}
+        return {
+            "around": around,
+            "V_hopf": None,
+            "V_end": None,
+            "end_reason": "no stabilising Hopf point",
+            "points": [],
+        }
     V_h = hopf[0].V
 
     def exists(V: float) -> bool:
@@ -530,6 +536,16 @@ def _equilibrium_result(eq: equilibria.Equilibrium) -> dict[str, Any]:
 
 def find_attractor(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:
     """
+    Return the attractor reached from ``(z0, z_dot0)`` as a dict with exactly the keys ``ORBIT_KEYS``.
+
+    See ``attractor_details`` (the same with the start and, per attractor, more fields).
+    """
+    details = attractor_details(params, z0, z_dot0)
+    return {key: details[key] for key in ORBIT_KEYS}
+
+
+def attractor_details(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:
+    """
     Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as the orbit dict.
 
     The trajectory is followed with the hybrid integrator until it either sticks (then the
@@ -566,4 +582,6 @@ def find_attractor(params: Params, z0: float | None = None, z_dot0: float | None
             if math.hypot(tr.z[-1] - eq.z, tr.z_dot[-1]) < _EQUILIBRIUM_DISTANCE:
                 return {**_equilibrium_result(eq), **start, "equilibrium": name}
         state = tr.final_state
-    raise OrbitError(f"no attractor identified within tau={_ATTRACTOR_HORIZON:g} from z0={z0!r}, z_dot0={z_dot0!r}")
+    raise OrbitError(
+        f"no attractor identified within tau={_ATTRACTOR_HORIZON:g} from z0={z0!r}, z_dot0={z_dot0!r}"
+    )

@@ -72,6 +72,7 @@ def test_every_start_reaches_the_same_orbit(orbit_01):
     named = equilibria.label_equilibria(equilibria.find_equilibria(PAPER))
     for z0, v0 in ((named["left"].z + 0.1, 0.0), (named["saddle"].z + 0.01, 0.0), (5.0, -1.0)):
         r = orbits.find_attractor(PAPER, z0, v0)
+        assert tuple(r) == orbits.ORBIT_KEYS
         assert r["attractor"] == "stick_slip_orbit"
         assert r["period"] == pytest.approx(orbit_01["period"], abs=1e-9)
 
@@ -111,10 +112,10 @@ def test_slip_cycle_born_at_hopf_with_the_linear_frequency():
 def test_attractor_inside_the_cycle_is_the_sink():
     p = PAPER.replace(V=0.5)
     c = orbits.find_slip_cycle(p, "right")
-    inside = orbits.find_attractor(p, c["equilibrium_z"] + 0.5 * (c["z_max"] - c["equilibrium_z"]), 0.0)
+    inside = orbits.attractor_details(p, c["equilibrium_z"] + 0.5 * (c["z_max"] - c["equilibrium_z"]), 0.0)
     assert inside["attractor"] == "equilibrium" and inside["equilibrium"] == "right"
     assert inside["z_min"] == pytest.approx(c["equilibrium_z"], abs=1e-12)
-    outside = orbits.find_attractor(p)
+    outside = orbits.attractor_details(p)
     assert outside["attractor"] == "stick_slip_orbit"
     assert outside["overshoot"] is False
     assert outside["z0"] > c["z_max"]

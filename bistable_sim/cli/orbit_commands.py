@@ -1,0 +1,201 @@
+"""
+Subcommands of ``bistable_model`` for the nonsmooth dynamics: attractors, slip cycles, simulation.
+
+``orbit`` (the attractor reached from a start), ``cycle`` (the unstable slip-only cycle around a
+sink), ``cycle-branch`` (that cycle versus the belt speed, the paper's Fig. 10) and ``simulate``
+(one trajectory of the event-driven integrator, optionally written to CSV or NPZ). All values
+are dimensionless.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bistable_sim.cli.common import finite_float
+from bistable_sim.core import hybrid, orbits
+from bistable_sim.core.params import Params
+
+
+def _num(value: float | None) -> float | None:
+    """Return a JSON-safe number (None for NaN/inf or None)."""
+    if value is None or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.10g}"
+    return str(value)
+
+
+def _header(params: Params) -> str:
+    return (
+        f"V={params.V:g} n={params.n:g} alpha={params.alpha:g} zeta={params.zeta:g} "
+        f"mu_s={params.mu_s:g} mu_k={params.mu_k:g} d={params.d:g}"
+    )
+
+
+def run_orbit(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
+    """Locate the attractor reached from ``--z0 --z-dot0`` (default: near the right equilibrium)."""
+    try:
+        result = orbits.find_attractor(params, args.z0, args.z_dot0)
+    except orbits.OrbitError as err:
+        raise ValueError(str(err)) from err
+    data = {k: (_num(v) if isinstance(v, float) else v) for k, v in result.items()}
+    lines = [_header(params)] + [f"{k:>20s}  {_fmt(v)}" for k, v in data.items()]
+    return data, "\n".join(lines)
+
+
+def _cycle_json(cycle: dict[str, Any]) -> dict[str, Any]:
+    return {k: _num(v) for k, v in cycle.items()}
+
+
+def run_cycle(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
+    """Locate the unstable slip-only cycle around the ``--around`` sink."""
+    cycle, reason = orbits.slip_cycle_or_reason(params, args.around)
+    if cycle is None:
+        return {"cycle": None, "reason": reason}, f"{_header(params)}\nno cycle: {reason}"
+    data = {"cycle": _cycle_json(cycle)}
+    lines = [_header(params), f"slip cycle around the {args.around} sink:"]
+    lines += [f"{k:>30s}  {_fmt(v)}" for k, v in data["cycle"].items()]
+    return data, "\n".join(lines)
+
+
+def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
+    """Follow the slip cycle around ``--around`` versus V, from its Hopf point to where it ends."""
+    if args.num < 1:
+        raise ValueError(f"--num must be >= 1, got {args.num}")
+    branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max)
+    data = {
+        "around": branch["around"],
+        "V_hopf": _num(branch["V_hopf"]),
+        "V_end": _num(branch["V_end"]),
+        "end_reason": branch["end_reason"],
+        "points": [_cycle_json(q) for q in branch["points"]],
+    }
+    lines = [
+        _header(params),
+        f"{args.around} cycle: Hopf at V={_fmt(data['V_hopf'])}, ends at V={_fmt(data['V_end'])}"
+        f" ({data['end_reason']})",
+        f"{'V':>10s} {'z_min':>10s} {'z_max':>10s} {'z_dot_max':>10s} {'period':>10s} {'multiplier':>10s}",
+    ]
+    for q in data["points"]:
+        lines.append(
+            " ".join(f"{_fmt(q[k]):>10.10s}" for k in ("V", "z_min", "z_max", "z_dot_max", "period",
+                                                        "floquet_multiplier"))
+        )
+    return data, "\n".join(lines)
+
+
+def _write_trajectory(path: Path, tr: hybrid.Trajectory) -> None:
+    if path.suffix == ".csv":
+        table = np.column_stack([tr.tau, tr.z, tr.z_dot, tr.phase])
+        np.savetxt(path, table, delimiter=",", header="tau,z,z_dot,phase", comments="", fmt="%.17g")
+    elif path.suffix == ".npz":
+        ev = tr.events
+        np.savez(
+            path, tau=tr.tau, z=tr.z, z_dot=tr.z_dot, phase=tr.phase,
+            event_kind=np.array([e.kind for e in ev], dtype=np.int64),
+            event_tau=np.array([e.tau for e in ev]), event_z=np.array([e.z for e in ev]),
+            event_z_dot=np.array([e.z_dot for e in ev]),
+            event_contact_force=np.array([e.contact_force for e in ev]),
+            event_phase_before=np.array([e.phase_before for e in ev], dtype=np.int64),
+            event_phase_after=np.array([e.phase_after for e in ev], dtype=np.int64),
+        )
+    else:
+        raise ValueError(f"--out must end in .csv or .npz, got {str(path)!r}")
+
+
+def run_simulate(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
+    """Integrate one trajectory and summarise it (events, phase counts, final state)."""
+    if not args.t_end > 0.0:
+        raise ValueError(f"--t-end must be > 0, got {args.t_end!r}")
+    if args.out is not None and Path(args.out).suffix not in (".csv", ".npz"):
+        raise ValueError(f"--out must end in .csv or .npz, got {args.out!r}")
+    t_eval = None
+    if args.dt is not None:
+        if not args.dt > 0.0:
+            raise ValueError(f"--dt must be > 0, got {args.dt!r}")
+        count = math.floor(args.t_end / args.dt + 1e-9)
+        if count > 10_000_000:
+            raise ValueError(f"--dt gives {count} samples; at most 10000000")
+        t_eval = np.arange(count + 1) * args.dt
+    state = hybrid.initial_state(args.z0, args.z_dot0, params)
+    tr = hybrid.simulate(state, args.t_end, params, t_eval=t_eval)
+    if args.out is not None:
+        _write_trajectory(Path(args.out), tr)
+    final = tr.final_state
+    counts = Counter(e.kind.name for e in tr.events)
+    data = {
+        "status": tr.status,
+        "message": tr.message,
+        "t_end": args.t_end,
+        "initial": {"z": state.z, "z_dot": state.z_dot, "phase": state.phase.name},
+        "final": {"tau": final.tau, "z": final.z, "z_dot": final.z_dot, "phase": final.phase.name},
+        "samples": int(tr.tau.size),
+        "z_min": float(tr.z.min()), "z_max": float(tr.z.max()),
+        "z_dot_min": float(tr.z_dot.min()), "z_dot_max": float(tr.z_dot.max()),
+        "event_counts": dict(sorted(counts.items())),
+        "events": [
+            {
+                "kind": e.kind.name, "tau": e.tau, "z": e.z, "z_dot": e.z_dot,
+                "contact_force": e.contact_force, "phase_before": e.phase_before.name,
+                "phase_after": e.phase_after.name,
+            }
+            for e in tr.events
+        ],
+        "out": args.out,
+    }
+    lines = [
+        _header(params),
+        f"status {tr.status}{': ' + tr.message if tr.message else ''}",
+        f"start z={state.z:g} z_dot={state.z_dot:g} ({state.phase.name}); "
+        f"end tau={final.tau:.10g} z={final.z:.10g} z_dot={final.z_dot:.10g} ({final.phase.name})",
+        f"{data['samples']} samples; events: "
+        + (", ".join(f"{k} x{n}" for k, n in data["event_counts"].items()) or "none"),
+    ]
+    lines += [f"  {e['tau']:14.9f}  {e['kind']:<17s} z={e['z']:.9f}" for e in data["events"][:20]]
+    if len(tr.events) > 20:
+        lines.append(f"  ... {len(tr.events) - 20} more")
+    if args.out:
+        lines.append(f"wrote {args.out}")
+    return data, "\n".join(lines)
+
+
+def register(subparsers: argparse._SubParsersAction, parents: list[argparse.ArgumentParser]) -> None:
+    """Add ``orbit``, ``cycle``, ``cycle-branch`` and ``simulate`` to ``subparsers``."""
+    sub = subparsers.add_parser(
+        "orbit", parents=parents, help="the attractor reached from a start (stick-slip orbit or sink)"
+    )
+    sub.add_argument("--z0", type=finite_float, default=None, help="start position (default: near the right equilibrium)")
+    sub.add_argument("--z-dot0", dest="z_dot0", type=finite_float, default=None, help="start velocity (default 0)")
+    sub.set_defaults(run=run_orbit)
+
+    sub = subparsers.add_parser("cycle", parents=parents, help="the unstable slip-only cycle around a sink")
+    sub.add_argument("--around", choices=("left", "right"), default="right", help="which equilibrium (right)")
+    sub.set_defaults(run=run_cycle)
+
+    sub = subparsers.add_parser(
+        "cycle-branch", parents=parents, help="the slip cycle versus V, from its Hopf point (Fig. 10)"
+    )
+    sub.add_argument("--around", choices=("left", "right"), default="right", help="which equilibrium (right)")
+    sub.add_argument("--num", type=int, default=24, help="number of belt speeds on the branch (24)")
+    sub.add_argument("--V-max", dest="V_max", type=finite_float, default=5.0, help="highest V searched (5)")
+    sub.set_defaults(run=run_cycle_branch)
+
+    sub = subparsers.add_parser("simulate", parents=parents, help="one trajectory of the event-driven integrator")
+    sub.add_argument("--t-end", dest="t_end", type=finite_float, required=True, help="end time tau")
+    sub.add_argument("--z0", type=finite_float, default=2.5, help="start position (2.5)")
+    sub.add_argument("--z-dot0", dest="z_dot0", type=finite_float, default=0.0, help="start velocity (0)")
+    sub.add_argument("--dt", type=finite_float, default=None, help="sample spacing (default: the integrator's steps)")
+    sub.add_argument("--out", default=None, help="write the samples to this .csv or .npz file")
+    sub.set_defaults(run=run_simulate)

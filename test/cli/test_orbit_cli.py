@@ -1,0 +1,96 @@
+"""Tests of the ``bistable_model`` orbit subcommands (orbit, cycle, cycle-branch, simulate)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from bistable_sim.cli.model import main
+from bistable_sim.core import orbits
+from bistable_sim.core.params import Params
+
+
+def run_json(capsys, argv):
+    code = main([*argv, "--json"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    return json.loads(out.out)
+
+
+def test_orbit_json_has_the_contract_keys(capsys):
+    data = run_json(capsys, ["orbit"])
+    assert tuple(data) == orbits.ORBIT_KEYS
+    assert data["attractor"] == "stick_slip_orbit"
+    assert data["overshoot"] is False
+    assert data["z_min"] < data["stick_onset_z"] < data["stick_to_slip_z"] < data["z_max"]
+    assert data["period"] == pytest.approx(orbits.find_attractor(Params())["period"], rel=1e-12)
+
+
+def test_orbit_from_inside_the_cycle_is_the_equilibrium(capsys):
+    cycle = run_json(capsys, ["cycle", "--V", "0.5", "--around", "right"])["cycle"]
+    z0 = 0.5 * (cycle["equilibrium_z"] + cycle["z_max"])
+    data = run_json(capsys, ["orbit", "--V", "0.5", "--z0", str(z0), "--z-dot0", "0"])
+    assert data["attractor"] == "equilibrium"
+    assert data["period"] is None
+    assert data["z_min"] == pytest.approx(cycle["equilibrium_z"], abs=1e-12)
+
+
+def test_cycle_none_with_reason(capsys):
+    data = run_json(capsys, ["cycle", "--around", "right"])
+    assert data["cycle"] is None and "spiral_source" in data["reason"]
+
+
+def test_cycle_left_at_high_speed(capsys):
+    data = run_json(capsys, ["cycle", "--around", "left", "--V", "0.5"])
+    c = data["cycle"]
+    for key in ("z_min", "z_max", "z_dot_max", "period", "floquet_multiplier"):
+        assert isinstance(c[key], float)
+    assert c["z_max"] < 0.0 and c["floquet_multiplier"] > 1.0
+
+
+def test_cycle_branch_json(capsys):
+    data = run_json(capsys, ["cycle-branch", "--around", "left", "--num", "2"])
+    assert data["V_hopf"] < data["V_end"]
+    assert [q["V"] for q in data["points"]] == sorted(q["V"] for q in data["points"])
+    assert len(data["points"]) == 2
+
+
+def test_simulate_writes_csv_and_npz(capsys, tmp_path):
+    csv = tmp_path / "run.csv"
+    data = run_json(capsys, ["simulate", "--t-end", "20", "--dt", "0.5", "--out", str(csv)])
+    assert data["status"] == "ok"
+    assert data["samples"] == 41
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert table.shape == (41, 4)
+    np.testing.assert_allclose(table[:, 0], np.arange(41) * 0.5)
+    assert data["event_counts"] == {"STICK_ONSET": 2, "STICK_TO_SLIP": 2}
+    assert data["final"]["tau"] == 20.0
+    npz = tmp_path / "run.npz"
+    data = run_json(capsys, ["simulate", "--t-end", "20", "--out", str(npz)])
+    with np.load(npz) as f:
+        assert f["event_kind"].tolist() == [0, 1, 0, 1]
+        np.testing.assert_allclose(f["event_tau"], [e["tau"] for e in data["events"]])
+
+
+def test_simulate_text_output(capsys):
+    assert main(["simulate", "--t-end", "5"]) == 0
+    assert "STICK_ONSET" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--t-end", "-1"],
+        ["simulate", "--t-end", "5", "--out", "x.txt"],
+        ["simulate", "--t-end", "5", "--z0", "nan"],
+        ["orbit", "--V", "-1"],
+        ["cycle", "--around", "middle"],
+        ["cycle-branch", "--num", "0"],
+    ],
+)
+def test_bad_input_is_an_error_line(capsys, argv):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err
