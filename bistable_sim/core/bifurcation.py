@@ -16,7 +16,7 @@ sweeps, from the structure of ``g``:
   transcritical crossings or cusps, not folds: the root count does not change there);
 - in ``V`` (through ``mu0 = mu(V)``, monotone in ``V``): ``g' = 0`` gives
   ``mu0 = (1 - r^3/alpha)/z``, and ``g = 0`` then reads ``-s*z^2 + (1 - r^3/alpha)*(n - s) = 0``,
-  bracketed on a grid (step <= 2e-3) of the interval holding every equilibrium.
+  bracketed on a grid (``scan_grid``) of the interval holding every equilibrium.
 
 Roots come from ``brentq`` on monotone brackets, so both are exact to a few ulps.
 """
@@ -38,6 +38,7 @@ from bistable_sim.core.equilibria import (
     equilibrium_friction,
     find_equilibria,
     label_equilibria,
+    scan_grid,
 )
 from bistable_sim.core.model import friction_coefficient, spring_factor
 from bistable_sim.core.params import Params
@@ -227,7 +228,7 @@ def _folds_in_speed(params: Params) -> list[FoldPoint]:
         return -s * z * z + (1.0 - (z * z + 1.0) ** 1.5 / alpha) * (n - s)
 
     bound = alpha + mu_hi * (n + 1.0) + 1.0
-    grid = np.linspace(-bound, bound, math.ceil(2.0 * bound / 2.0e-3) + 1)
+    grid = scan_grid(-bound, bound)
     values = [phi(float(z)) for z in grid]
     folds = []
     for i in range(len(grid) - 1):

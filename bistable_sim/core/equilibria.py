@@ -144,6 +144,30 @@ def equilibrium_positions(params: Params) -> list[float]:
     return sorted(roots)
 
 
+def scan_grid(
+    low: float, high: float, *, step: float = 2.0e-3, inner: float = 25.0, ratio: float = 1.0e-3
+) -> np.ndarray:
+    """
+    Return sorted sample points (shape (k,)) covering ``[low, high]`` for bracketing zeros.
+
+    Spacing is ``step`` where ``|z| <= inner`` and relative (``|dz| = ratio*|z|``) beyond, so that
+    wide bounds (large ``alpha`` or ``n``) cost thousands of points, not millions.
+    """
+    pieces = [np.array([low, high])]
+    a, b = max(low, -inner), min(high, inner)
+    if a < b:
+        pieces.append(np.linspace(a, b, math.ceil((b - a) / step) + 1))
+    if high > inner:
+        start = max(low, inner)
+        count = math.ceil(math.log(high / start) / math.log1p(ratio)) + 1
+        pieces.append(np.geomspace(start, high, max(count, 2)))
+    if low < -inner:
+        end = -min(high, -inner)
+        count = math.ceil(math.log(-low / end) / math.log1p(ratio)) + 1
+        pieces.append(-np.geomspace(end, -low, max(count, 2)))
+    return np.unique(np.concatenate(pieces))
+
+
 def slip_jacobian(z: float, z_dot: float, params: Params) -> np.ndarray:
     """
     Return the Jacobian (shape (2, 2)) of the slip vector field at ``(z, z_dot)``, ``z_dot <= V``.
@@ -207,7 +231,12 @@ def equilibrium_at(z: float, params: Params) -> Equilibrium:
 
 
 def find_equilibria(params: Params) -> list[Equilibrium]:
-    """Return every equilibrium of the slip phase, sorted by ``z``."""
+    """
+    Return every equilibrium of the slip phase, sorted by ``z``.
+
+    Eq. 7 assumes contact; an equilibrium with ``contact_force <= 0`` is not one of the full
+    (detaching) system. At rest ``R = n - 1 + alpha/sqrt(z^2+1)``, positive whenever ``n >= 1``.
+    """
     return [equilibrium_at(z, params) for z in equilibrium_positions(params)]
 
 

@@ -11,7 +11,7 @@ while both net forces are negative (``core.model``):
 
 ``F_req = z + O(alpha + zeta*V)`` and ``R = n - 1 + O(1)`` for large ``|z|``, so every zero lies in
 ``|z| < B`` with ``B = alpha + zeta*V + mu_s*(n + 1 + zeta*V) + 1`` (see ``stick_force_bound``).
-The zeros are bracketed on a grid of that interval (step <= 2e-3) and refined with ``brentq``;
+The zeros are bracketed on a grid of that interval (step 2e-3 for |z| <= 25, 0.1 % beyond) and refined with ``brentq``;
 at grid nodes where ``|f|`` has a local minimum without a sign change, the extremum is located
 with a bounded minimisation so that a pair of close zeros (a near-tangency) is not lost.
 """
@@ -25,6 +25,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from bistable_sim.core.equilibria import scan_grid
 from bistable_sim.core.model import (
     net_force_overshoot,
     net_force_slip,
@@ -45,8 +46,8 @@ def stick_force_bound(params: Params) -> float:
 
 def _zeros(f: Callable[[float], float], low: float, high: float) -> list[float]:
     """Return the zeros of a smooth scalar ``f`` on ``[low, high]``, sorted."""
-    count = max(2, math.ceil((high - low) / _MAX_STEP) + 1)
-    grid = np.linspace(low, high, count)
+    grid = scan_grid(low, high, step=_MAX_STEP)
+    count = len(grid)
     values = np.array([f(float(z)) for z in grid])
     brackets: list[tuple[float, float]] = []
     for i in range(count - 1):
@@ -144,8 +145,8 @@ def max_overshoot_force(
     high = math.sqrt(params.alpha**2 - 1.0) if high is None else high
     if not (math.isfinite(low) and math.isfinite(high)) or low > high:
         raise ValueError(f"need a finite range low <= high, got [{low!r}, {high!r}]")
-    count = max(2, math.ceil((high - low) / _MAX_STEP) + 1)
-    grid = np.linspace(low, high, count)
+    grid = scan_grid(low, high, step=_MAX_STEP)
+    count = len(grid)
     values = np.array([net_force_overshoot(float(z), params) for z in grid])
     i = int(np.argmax(values))
     a, b = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, count - 1)])

@@ -21,11 +21,12 @@ Paper, Section 10 and Fig. 9 (n = 1, zeta = 0.01), against the computed model:
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
 
-from bistable_sim.core.equilibria import equilibrium_positions
+from bistable_sim.core.equilibria import equilibrium_positions, scan_grid
 from bistable_sim.core.model import (
     Phase,
     acceleration,
@@ -217,3 +218,29 @@ def test_contact_in_stick_is_lost_only_for_light_load():
     zeros = contact_zeros_in_stick(Params(n=0.5, zeta=0.0))
     # n = 0.5, zeta = 0: R = 0 where alpha/r = 0.5, r = 6: z = +-sqrt(35).
     np.testing.assert_allclose(zeros, [-math.sqrt(35.0), math.sqrt(35.0)], atol=1e-12)
+
+
+def test_wide_parameter_ranges_stay_cheap_and_exact():
+    # alpha = 100, n = 1000: the bound is ~1e4; the grid is relative beyond |z| = 25.
+    p = Params(alpha=100.0, n=1000.0, mu_s=10.0, mu_k=5.0, V=50.0, zeta=10.0)
+    start = time.perf_counter()
+    zeros = fnet_zeros(p)
+    assert time.perf_counter() - start < 2.0
+    assert zeros["stick_to_slip"] == pytest.approx([9589.582885609], rel=1e-12)
+    for z in zeros["stick_to_slip"]:
+        assert abs(net_force_slip(z, p)) < 1e-12 * abs(z)
+    for z in zeros["overshoot"]:
+        assert abs(net_force_overshoot(z, p)) < 1e-12 * abs(z)
+    # alpha = 100, n = 0.5: zeros near +-100 and near the origin, all found.
+    assert len(fnet_zeros(Params(alpha=100.0, n=0.5))["stick_to_slip"]) == 3
+
+
+def test_scan_grid_spacing():
+    grid = scan_grid(-1000.0, 30.0, step=1e-2, inner=25.0, ratio=1e-3)
+    assert grid[0] == -1000.0 and grid[-1] == 30.0
+    assert np.all(np.diff(grid) > 0.0)
+    inner = grid[np.abs(grid) <= 25.0]
+    assert np.max(np.diff(inner)) <= 1e-2 + 1e-12
+    outer = grid[grid < -25.0]
+    assert np.max(np.diff(outer) / np.abs(outer[1:])) <= 1.0e-3 * (1.0 + 1e-9)
+    assert len(grid) < 12000
