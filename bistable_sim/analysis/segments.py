@@ -7,7 +7,9 @@ applied at the same instant) open a single segment. The parameters of a segment 
 initial ones updated by the commands so far: a ``belt_speed`` command sets ``V``, a
 ``normal_load`` command sets ``n``; a reset keeps the commanded values in effect after it
 (the event's ``belt_speed`` and ``normal_load`` fields). Samples belong to the segment whose
-start stamp is at or before their own stamp.
+start stamp is at or before their own stamp; a sample stamped exactly at a segment's start goes
+to it only if its reset counter, belt speed and normal load are the new segment's (else it was
+taken just before the command or reset).
 """
 
 from __future__ import annotations
@@ -74,6 +76,24 @@ def _apply(params: Params, events: EventSeries, indices: np.ndarray) -> tuple[Pa
         raise AnalysisError(f"command at t={events.stamp_ns[indices[0]] * 1e-9:.6f} s: {err}") from err
 
 
+def _first_sample(states: StateSeries, events: EventSeries, t_start: int, params: Params,
+                  event_index: int) -> int:
+    """
+    Return the index of the first sample of a segment opened at ``t_start`` by ``event_index``.
+
+    A sample stamped exactly at the boundary was taken either just before the event or just
+    after it; it belongs to the new segment only if it carries the new segment's reset counter,
+    belt speed and normal load.
+    """
+    i = int(np.searchsorted(states.stamp_ns, t_start, side="left"))
+    counter = events.segment[event_index]
+    while i < len(states) and states.stamp_ns[i] == t_start and not (
+        states.segment[i] == counter and states.belt_speed[i] == params.V and states.normal_load[i] == params.n
+    ):
+        i += 1
+    return i
+
+
 def split_segments(states: StateSeries, events: EventSeries, params: Params) -> list[Segment]:
     """
     Return the segments of a recording, in time order.
@@ -98,10 +118,13 @@ def split_segments(states: StateSeries, events: EventSeries, params: Params) -> 
         # A command at the very first instant replaces the initial parameters.
         starts.pop(0)
 
+    first = [0] + [_first_sample(states, events, t, p, i) for t, p, _, i in starts[1:]]
+    first.append(len(states))
     segments = []
     for index, (t_start, seg_params, cause, event_index) in enumerate(starts):
-        t_end = starts[index + 1][0] if index + 1 < len(starts) else t_last + 1
-        s0, s1 = np.searchsorted(states.stamp_ns, [t_start, t_end], side="left")
+        is_last = index + 1 == len(starts)
+        t_end = t_last + 1 if is_last else starts[index + 1][0]
+        s0, s1 = first[index], first[index + 1]
         e0, e1 = np.searchsorted(events.stamp_ns, [t_start, t_end], side="left")
         if s1 <= s0:
             raise AnalysisError(
@@ -112,7 +135,6 @@ def split_segments(states: StateSeries, events: EventSeries, params: Params) -> 
             tau0, z0, z_dot0 = states.tau[s0], states.z[s0], states.z_dot[s0]
         else:
             tau0, z0, z_dot0 = events.tau[event_index], events.z[event_index], events.z_dot[event_index]
-        is_last = index + 1 == len(starts)
         segments.append(Segment(
             index=index, t_start_ns=t_start, t_end_ns=int(states.stamp_ns[s1 - 1]) if is_last else t_end,
             params=seg_params, state_slice=slice(int(s0), int(s1)),
