@@ -35,11 +35,14 @@ FLOAT_FIELDS = (
     "normal_load",
 )
 
-STATE_DTYPE = np.dtype(
-    [("stamp_ns", np.int64), ("segment", np.uint32)]
-    + [(name, np.float64) for name in FLOAT_FIELDS]
-    + [("phase", np.uint8), ("stick", np.bool_)]
-)
+STATE_FIELDS: list[tuple[str, type]] = [
+    ("stamp_ns", np.int64),
+    ("segment", np.uint32),
+    *((name, np.float64) for name in FLOAT_FIELDS),
+    ("phase", np.uint8),
+    ("stick", np.bool_),
+]
+STATE_DTYPE = np.dtype(STATE_FIELDS, align=True)
 """
 One SliderState per row, its header stamp as integer nanoseconds.
 
@@ -48,7 +51,8 @@ One SliderState per row, its header stamp as integer nanoseconds.
 time, position, velocity); ``x`` [m], ``x_dot`` [m/s]; ``contact_force``, ``friction_force``
 (units of k*h), ``friction_coefficient``, ``belt_speed``, ``normal_load`` (dimensionless), all
 float64; ``phase`` (uint8, a ``core.model.Phase`` value) and ``stick`` (bool). The
-``header.frame_id`` is not kept.
+``header.frame_id`` is not kept. Fields are aligned (``align=True``, so padded): select
+fields by name, never by byte offset.
 """
 
 ENCAPSULATION_LE = b"\x00\x01\x00\x00"

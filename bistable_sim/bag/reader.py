@@ -25,6 +25,7 @@ from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Chunk, ChunkIndex
 from mcap.summary import Summary
+from numpy.lib.stride_tricks import sliding_window_view
 
 from bistable_sim.bag import cdr
 from bistable_sim.bag.errors import BagError
@@ -33,7 +34,7 @@ from bistable_sim.bag.schemas import SLIDER_STATE, STICK_SLIP_EVENT, typestore
 Progress = Callable[[int, int], None]
 """Called as ``progress(done, total)`` in messages of the topics being read, once per chunk."""
 
-STATES_DTYPE = np.dtype([("log_time_ns", np.int64), *cdr.STATE_DTYPE.descr])
+STATES_DTYPE = np.dtype([("log_time_ns", np.int64), *cdr.STATE_FIELDS], align=True)
 """``read_states`` rows: the bag's log time (receive time) [ns], then ``cdr.STATE_DTYPE``."""
 
 EVENTS_DTYPE = np.dtype(
@@ -51,7 +52,8 @@ EVENTS_DTYPE = np.dtype(
         ("belt_speed", np.float64),
         ("normal_load", np.float64),
         ("value", np.float64),
-    ]
+    ],
+    align=True,
 )
 """
 ``read_events`` rows: log time and header stamp [ns], then the StickSlipEvent fields.
@@ -86,7 +88,8 @@ class Bag:
     ``path`` is what was given (folder or ``.mcap``); ``files`` the MCAP files in order;
     ``info`` the ``rosbag2_bagfile_information`` mapping of ``metadata.yaml`` (empty for a
     bare ``.mcap``); ``custom_data`` from ``metadata.yaml``, else from the MCAP metadata
-    record ``bistable_sim``. Times are log times in integer nanoseconds.
+    record ``bistable_sim``. Times are log times in integer nanoseconds. ``summaries`` are
+    the files' MCAP summaries (schemas, channels, statistics, chunk indexes).
     """
 
     path: Path
@@ -97,6 +100,7 @@ class Bag:
     end_ns: int
     custom_data: dict[str, str]
     info: dict[str, Any] = field(default_factory=dict)
+    summaries: tuple[Summary, ...] = field(default=(), repr=False, compare=False)
 
     def topics_of_type(self, msgtype: str) -> list[str]:
         """Return the names of the topics carrying ``msgtype``, sorted."""
@@ -188,8 +192,10 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
     total = 0
     start, end = None, None
     mcap_meta: dict[str, str] = {}
+    summaries = []
     for file in files:
         summary, metadata = _summary(file)
+        summaries.append(summary)
         stats = summary.statistics
         counts = stats.channel_message_counts
         for cid, channel in summary.channels.items():
@@ -212,14 +218,13 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
         end_ns=end or 0,
         custom_data={str(k): str(v) for k, v in custom.items()},
         info=info,
+        summaries=tuple(summaries),
     )
 
 
-def _decompress(chunk: Chunk) -> bytes:
+def _decompress(chunk: Chunk, zstd: Any) -> bytes:
     if chunk.compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        return zstd.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
     if chunk.compression == "lz4":
         import lz4.frame  # only needed for lz4 bags
 
@@ -261,71 +266,118 @@ def _scan_offsets(data: bytes, channel_ids: set[int]) -> np.ndarray:
     return np.asarray(found, dtype=np.int64)
 
 
-def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
-    return buf[starts[:, None] + np.arange(width)]
+@dataclass
+class _Batch:
+    """The state messages of one chunk: log times and payloads, as a uint8 matrix when all share a size."""
+
+    log_times: np.ndarray
+    rows: np.ndarray | None
+    payloads: list[bytes] | None
 
 
-def _chunk_states(data: bytes, offsets: np.ndarray) -> np.ndarray:
-    """Decode the SliderState messages at ``offsets`` of one uncompressed chunk."""
-    out = np.empty(offsets.size, dtype=STATES_DTYPE)
-    if offsets.size == 0:
-        return out
+def _chunk_batch(data: bytes, offsets: np.ndarray) -> _Batch:
+    """Cut the message records at ``offsets`` out of one uncompressed chunk."""
     buf = np.frombuffer(data, dtype=np.uint8)
+    if offsets.size == 0:
+        return _Batch(np.empty(0, np.int64), np.empty((0, 0), np.uint8), None)
     if offsets.max() + _MESSAGE_HEADER > buf.size or np.any(buf[offsets] != _MESSAGE_OPCODE):
         raise BagError("a message index points outside the chunk or not at a message record")
-    lengths = _gather(buf, offsets + 1, 8).copy().view("<u8")[:, 0].astype(np.int64)
-    sizes = lengths - (_MESSAGE_HEADER - 9)
-    log_times = _gather(buf, offsets + 15, 8).copy().view("<i8")[:, 0]
-    decoded = None
-    if np.all(sizes == sizes[0]) and offsets.max() + 9 + lengths[0] <= buf.size:
-        decoded = cdr.decode_matrix(_gather(buf, offsets + _MESSAGE_HEADER, int(sizes[0])))
-    if decoded is None:
-        payloads = [
-            data[o + _MESSAGE_HEADER : o + _MESSAGE_HEADER + s] for o, s in zip(offsets, sizes, strict=True)
-        ]
-        decoded = cdr.decode_states(payloads)
-    out["log_time_ns"] = log_times
-    for name in cdr.STATE_DTYPE.names:
-        out[name] = decoded[name]
-    return out
+    first = int(offsets[0])
+    length = int.from_bytes(data[first + 1 : first + 9], "little")
+    width = 9 + length
+    if length >= _MESSAGE_HEADER - 9 and offsets.max() + width <= buf.size:
+        # Row gather from a zero-copy sliding view: one memcpy per record, no 2-d index array.
+        records = sliding_window_view(buf, width)[offsets]
+        lengths = records[:, 1:9].copy().view("<u8")[:, 0]
+        if np.all(lengths == length):
+            log_times = records[:, 15:23].copy().view("<i8")[:, 0]
+            return _Batch(log_times, records[:, _MESSAGE_HEADER:], None)
+    heads = sliding_window_view(buf, _MESSAGE_HEADER)[offsets]
+    lengths = heads[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
+    log_times = heads[:, 15:23].copy().view("<i8")[:, 0]
+    if np.any(offsets + 9 + lengths > buf.size):
+        raise BagError("a message record runs past the end of its chunk")
+    payloads = [
+        data[o + _MESSAGE_HEADER : o + 9 + n] for o, n in zip(offsets.tolist(), lengths.tolist(), strict=True)
+    ]
+    return _Batch(log_times, None, payloads)
 
 
 def _iter_chunks(
     file: Path, summary: Summary, channel_ids: set[int]
 ) -> Iterator[tuple[bytes, ChunkIndex, Any]]:
+    import zstandard
+
+    zstd = zstandard.ZstdDecompressor()
     with file.open("rb") as f:
-        for index in summary.chunk_indexes:
+        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             if index.message_index_offsets and not channel_ids & set(index.message_index_offsets):
                 continue
             f.seek(index.chunk_start_offset + 1 + 8)
             chunk = Chunk.read(ReadDataStream(f))
-            data = _decompress(chunk)
+            data = _decompress(chunk, zstd)
             offsets = _index_offsets(f, index, channel_ids)
             yield data, index, offsets
 
 
 def _sorted(rows: np.ndarray) -> np.ndarray:
-    return rows[np.argsort(rows["log_time_ns"], kind="stable")]
+    times = rows["log_time_ns"]
+    if times.size < 2 or np.all(times[1:] >= times[:-1]):
+        return rows
+    return rows[np.argsort(times, kind="stable")]
+
+
+def _assemble(batches: list[_Batch]) -> np.ndarray:
+    """Decode all batches, grouping equal-size payload matrices into one ``cdr.decode_matrix`` call."""
+    sizes = [b.log_times.size for b in batches]
+    out = np.empty(sum(sizes), dtype=STATES_DTYPE)
+    if out.size == 0:
+        return out
+    out["log_time_ns"] = np.concatenate([b.log_times for b in batches])
+    starts = np.cumsum([0, *sizes])
+    groups: dict[int, list[int]] = {}
+    for i, batch in enumerate(batches):
+        if batch.rows is not None and batch.rows.shape[0]:
+            groups.setdefault(batch.rows.shape[1], []).append(i)
+    parts: list[tuple[list[int], np.ndarray]] = []
+    for members in groups.values():
+        rows = np.concatenate([batches[i].rows for i in members])
+        decoded = cdr.decode_matrix(rows)
+        if decoded is None:
+            decoded = cdr.decode_states([r.tobytes() for r in rows])
+        parts.append((members, decoded))
+    for i, batch in enumerate(batches):
+        if batch.payloads is not None:
+            parts.append(([i], cdr.decode_states(batch.payloads)))
+    names = list(cdr.STATE_DTYPE.names)
+    if len(parts) == 1:
+        # One payload layout throughout (the usual case): rows are already in batch order.
+        where: slice | np.ndarray = slice(None)
+        for name in names:
+            out[name][where] = parts[0][1][name]
+        return out
+    for members, decoded in parts:
+        where = np.concatenate([np.arange(starts[i], starts[i + 1]) for i in members])
+        for name in names:
+            out[name][where] = decoded[name]
+    return out
 
 
 def _read_states_fast(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
     total = sum(bag.topics[t].message_count for t in topics)
     done = 0
-    parts = []
-    for file in bag.files:
-        summary, _ = _summary(file)
+    batches = []
+    for file, summary in zip(bag.files, bag.summaries, strict=True):
         channel_ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
         for data, _index, offsets in _iter_chunks(file, summary, channel_ids):
             if offsets is None:
                 offsets = _scan_offsets(data, channel_ids)
-            part = _chunk_states(data, offsets)
-            parts.append(part)
-            done += part.size
+            batch = _chunk_batch(data, offsets)
+            batches.append(batch)
+            done += batch.log_times.size
             if progress is not None:
                 progress(done, total)
-    if not parts:
-        return np.empty(0, dtype=STATES_DTYPE)
-    return _sorted(np.concatenate(parts))
+    return _sorted(_assemble(batches))
 
 
 def _rosbags_messages(bag: Bag, topics: list[str], progress: Progress | None) -> Iterator[tuple[int, Any]]:
