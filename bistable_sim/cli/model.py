@@ -73,7 +73,8 @@ def run_hopf(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
     if not points:
         lines.append("  none")
     lines += [
-        f"  {p.equilibrium:<6} V = {p.V:.12f}  frequency = {p.frequency:.8f}  z = {p.z:.8f}  ({p.direction})"
+        f"  {p.equilibrium:<6} V = {p.V:.12f}  frequency = {p.frequency:.8f}  z = {p.z:.8f}"
+        f"  ({p.direction}, {p.criticality}, l1 = {p.first_lyapunov:.6g})"
         for p in points
     ]
     data = {

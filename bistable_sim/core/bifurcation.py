@@ -39,8 +39,9 @@ from bistable_sim.core.equilibria import (
     find_equilibria,
     label_equilibria,
     scan_grid,
+    slip_jacobian,
 )
-from bistable_sim.core.model import friction_coefficient, spring_factor
+from bistable_sim.core.model import friction_coefficient, slip_acceleration, spring_factor
 from bistable_sim.core.params import Params
 
 FOLD_PARAMS = ("n", "alpha", "V")
@@ -59,6 +60,9 @@ class HopfPoint:
     ``frequency`` is the imaginary part of the eigenvalue there, a dimensionless angular
     frequency (radians per unit of ``tau = omega*t``). ``z`` is the equilibrium's position;
     ``direction`` is ``stabilizing`` when the spiral goes from source to sink as ``V`` grows.
+    ``first_lyapunov`` is the first Lyapunov coefficient ``l1`` (``slip_lyapunov_coefficient``):
+    ``criticality`` is ``subcritical`` (``l1 > 0``: an unstable cycle surrounds the sink) or
+    ``supercritical`` (``l1 < 0``: a stable cycle surrounds the source).
     """
 
     equilibrium: str
@@ -66,15 +70,19 @@ class HopfPoint:
     frequency: float
     z: float
     direction: str
+    first_lyapunov: float = math.nan
+    criticality: str = ""
 
     def as_dict(self) -> dict[str, Any]:
-        """Return the fields as a JSON-able dict."""
+        """Return the fields as a JSON-able dict (``first_lyapunov`` is ``None`` if unknown)."""
         return {
             "equilibrium": self.equilibrium,
             "V": self.V,
             "frequency": self.frequency,
             "z": self.z,
             "direction": self.direction,
+            "first_lyapunov": self.first_lyapunov if math.isfinite(self.first_lyapunov) else None,
+            "criticality": self.criticality,
         }
 
 
@@ -103,6 +111,81 @@ def _trace(eq: Equilibrium) -> float:
 def _det(eq: Equilibrium) -> float:
     J = eq.jacobian
     return float(J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
+
+
+def lyapunov_coefficient(A: np.ndarray, hessian: np.ndarray, third: np.ndarray) -> float:
+    """
+    Return the first Lyapunov coefficient ``l1`` of a planar field at a Hopf point.
+
+    ``A`` (2, 2) is the Jacobian with eigenvalues ``+-i*omega``; ``hessian`` (2, 2, 2) and
+    ``third`` (2, 2, 2, 2) hold the second and third partial derivatives of each component
+    (``[k, i, j]`` = d2 F_k / du_i du_j). Kuznetsov's invariant formula (Elements of Applied
+    Bifurcation Theory, eq. 3.20), with ``A q = i*omega*q``, ``A^T p = -i*omega*p``, <p, q> = 1.
+    For ``x' = -omega*y + f, y' = omega*x + g`` it is ``2*a/omega``, with Guckenheimer and Holmes's
+    radial coefficient ``a`` (``r' = a*r^3`` on the centre manifold, their eq. 3.4.11).
+    """
+    omega = math.sqrt(float(np.linalg.det(A)))
+    values, vectors = np.linalg.eig(A)
+    q = vectors[:, int(np.argmax(values.imag))]
+    values_t, vectors_t = np.linalg.eig(A.T)
+    p = vectors_t[:, int(np.argmin(values_t.imag))]
+    q = q / np.linalg.norm(q)
+    p = p / np.conj(np.vdot(p, q))
+
+    def B(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.einsum("kij,i,j->k", hessian, x, y)
+
+    def C(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+        return np.einsum("kijl,i,j,l->k", third, x, y, w)
+
+    qb = np.conj(q)
+    eye = np.eye(2)
+    value = (
+        np.vdot(p, C(q, q, qb))
+        - 2.0 * np.vdot(p, B(q, np.linalg.solve(A, B(q, qb))))
+        + np.vdot(p, B(qb, np.linalg.solve(2j * omega * eye - A, B(q, q))))
+    )
+    return float(value.real) / (2.0 * omega)
+
+
+def slip_lyapunov_coefficient(z: float, params: Params, *, step: float | None = None) -> float:
+    """
+    Return the first Lyapunov coefficient of the slip field at the equilibrium ``(z, 0)``.
+
+    The Jacobian is analytic (``slip_jacobian``); second and third derivatives of the slip
+    acceleration come from central differences with steps ``h`` and ``h/2`` combined by
+    Richardson extrapolation (``h`` defaults to ``min(0.005, V/4)``, so that the stencil stays on
+    the smooth slip side ``z_dot < V``); relative accuracy about ``1e-6``. Meaningful where the
+    trace vanishes (a Hopf point).
+    """
+    h = min(5.0e-3, params.V / 4.0) if step is None else step
+    if not h > 0.0:
+        raise ValueError(f"the slip field is not smooth at z_dot = V = {params.V!r}")
+    coarse, fine = _slip_lyapunov_at_step(z, params, h), _slip_lyapunov_at_step(z, params, h / 2.0)
+    return (4.0 * fine - coarse) / 3.0
+
+
+def _slip_lyapunov_at_step(z: float, params: Params, h: float) -> float:
+
+    def a(dz: float, dv: float) -> float:
+        return slip_acceleration(z + dz, dv, params)
+
+    hess = np.zeros((2, 2, 2))
+    third = np.zeros((2, 2, 2, 2))
+    a0 = a(0.0, 0.0)
+    hess[1, 0, 0] = (a(h, 0.0) - 2.0 * a0 + a(-h, 0.0)) / (h * h)
+    hess[1, 1, 1] = (a(0.0, h) - 2.0 * a0 + a(0.0, -h)) / (h * h)
+    hess[1, 0, 1] = hess[1, 1, 0] = (a(h, h) - a(h, -h) - a(-h, h) + a(-h, -h)) / (4.0 * h * h)
+    h3 = 2.0 * h**3
+    t000 = (a(2 * h, 0.0) - 2.0 * a(h, 0.0) + 2.0 * a(-h, 0.0) - a(-2 * h, 0.0)) / h3
+    t111 = (a(0.0, 2 * h) - 2.0 * a(0.0, h) + 2.0 * a(0.0, -h) - a(0.0, -2 * h)) / h3
+    # d3/dz2 dv and d3/dz dv2 by second differences of first differences.
+    t001 = (a(h, h) - 2.0 * a(0.0, h) + a(-h, h) - a(h, -h) + 2.0 * a(0.0, -h) - a(-h, -h)) / h3
+    t011 = (a(h, h) - 2.0 * a(h, 0.0) + a(h, -h) - a(-h, h) + 2.0 * a(-h, 0.0) - a(-h, -h)) / h3
+    for i, j, k in itertools.product(range(2), repeat=3):
+        ones = i + j + k
+        third[1, i, j, k] = (t000, t001, t011, t111)[ones]
+    return lyapunov_coefficient(slip_jacobian(z, 0.0, params), hess, third)
 
 
 class _BranchLostError(Exception):
@@ -158,6 +241,8 @@ def find_hopf(
             except _BranchLostError:
                 continue
             eq = labelled(V_h)[1][name]
+            l1 = slip_lyapunov_coefficient(eq.z, params.replace(V=V_h))
+            criticality = "subcritical" if l1 > 0.0 else "supercritical" if l1 < 0.0 else "degenerate"
             points.append(
                 HopfPoint(
                     equilibrium=name,
@@ -165,6 +250,8 @@ def find_hopf(
                     frequency=math.sqrt(_det(eq)),
                     z=eq.z,
                     direction="stabilizing" if ta > 0.0 else "destabilizing",
+                    first_lyapunov=l1,
+                    criticality=criticality,
                 )
             )
     # A zero exactly on a grid node is found from both sides.

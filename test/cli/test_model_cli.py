@@ -55,6 +55,8 @@ def test_hopf_json(capsys):
     assert data["hopf"][0]["V"] == pytest.approx(0.31553718651, abs=1e-10)
     assert data["hopf"][1]["V"] == pytest.approx(0.34083835756, abs=1e-10)
     assert data["hopf"][0]["frequency"] == pytest.approx(0.99752121, abs=1e-7)
+    assert {h["criticality"] for h in data["hopf"]} == {"subcritical"}
+    assert data["hopf"][0]["first_lyapunov"] == pytest.approx(0.497223, rel=1e-5)
 
 
 def test_hopf_single_and_range(capsys):

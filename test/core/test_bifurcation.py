@@ -29,6 +29,8 @@ from bistable_sim.core.bifurcation import (
     equilibrium_branches,
     find_folds,
     find_hopf,
+    lyapunov_coefficient,
+    slip_lyapunov_coefficient,
 )
 from bistable_sim.core.equilibria import (
     equilibrium_positions,
@@ -251,3 +253,63 @@ def test_eigenvalue_real_parts_fig3():
         assert left[0] > 0.0 and right[0] > 0.0 and left[-1] < 0.0 and right[-1] < 0.0
         assert np.argmax(right < 0.0) <= np.argmax(left < 0.0)
     assert np.all(np.isnan(parts[0.01]["single"]))
+
+
+def normal_form_tensors(omega: float, c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # x' = -omega*y + c*x*(x^2+y^2), y' = omega*x + c*y*(x^2+y^2): r' = c*r^3, so with
+    # Kuznetsov's normalisation <q, q> = 1 the coefficient is l1 = 2*c/omega.
+    A = np.array([[0.0, -omega], [omega, 0.0]])
+    hess = np.zeros((2, 2, 2))
+    third = np.zeros((2, 2, 2, 2))
+    third[0, 0, 0, 0] = 6.0 * c
+    for idx in ((0, 1, 1), (1, 0, 1), (1, 1, 0)):
+        third[(0, *idx)] = 2.0 * c
+    third[1, 1, 1, 1] = 6.0 * c
+    for idx in ((0, 0, 1), (0, 1, 0), (1, 0, 0)):
+        third[(1, *idx)] = 2.0 * c
+    return A, hess, third
+
+
+@pytest.mark.parametrize(("omega", "c"), [(1.0, -1.0), (2.0, 0.3), (0.5, 0.05)])
+def test_lyapunov_coefficient_of_the_normal_form(omega, c):
+    assert lyapunov_coefficient(*normal_form_tensors(omega, c)) == pytest.approx(2.0 * c / omega, rel=1e-12)
+
+
+def test_lyapunov_coefficient_matches_guckenheimer_holmes_with_quadratic_terms():
+    # x' = -w*y + f, y' = w*x + g; Guckenheimer & Holmes (3.4.11):
+    # 16a = f_xxx + f_xyy + g_xxy + g_yyy + (f_xy(f_xx+f_yy) - g_xy(g_xx+g_yy) - f_xx g_xx + f_yy g_yy)/w,
+    # and l1 = 2*a/w (Kuznetsov's normalisation, as for the normal form above).
+    w = 1.7
+    f_xx, f_xy, f_yy, f_xxx, f_xyy = 2.0, 0.5, -0.6, 0.3, -0.4
+    g_xx, g_xy, g_yy, g_xxy, g_yyy = 1.4, -1.0, 0.4, 0.9, 0.2
+    a = (
+        f_xxx
+        + f_xyy
+        + g_xxy
+        + g_yyy
+        + (f_xy * (f_xx + f_yy) - g_xy * (g_xx + g_yy) - f_xx * g_xx + f_yy * g_yy) / w
+    ) / 16.0
+    A = np.array([[0.0, -w], [w, 0.0]])
+    hess = np.array([[[f_xx, f_xy], [f_xy, f_yy]], [[g_xx, g_xy], [g_xy, g_yy]]])
+    third = np.zeros((2, 2, 2, 2))
+    third[0, 0, 0, 0] = f_xxx
+    for idx in ((0, 1, 1), (1, 0, 1), (1, 1, 0)):
+        third[(0, *idx)] = f_xyy
+    for idx in ((0, 0, 1), (0, 1, 0), (1, 0, 0)):
+        third[(1, *idx)] = g_xxy
+    third[1, 1, 1, 1] = g_yyy
+    assert lyapunov_coefficient(A, hess, third) == pytest.approx(2.0 * a / w, rel=1e-12)
+
+
+def test_hopf_points_are_subcritical():
+    # Paper (abstract, Sections 7-10): "subcritical Hopf-bifurcation", an unstable limit cycle
+    # around each sink. Computed l1 > 0 at all four Hopf points: zeta = 0.01 right 0.49722, left
+    # 0.37064; zeta = 0.05 right 2.48152, left 1.85663.
+    expected = {0.01: {"right": 0.497223, "left": 0.370640}, 0.05: {"right": 2.481517, "left": 1.856634}}
+    for zeta, named in expected.items():
+        for h in find_hopf(Params(zeta=zeta)):
+            assert h.criticality == "subcritical"
+            assert h.first_lyapunov == pytest.approx(named[h.equilibrium], rel=1e-5)
+            at = Params(zeta=zeta, V=h.V)
+            # Independent of the finite-difference step.
+            assert slip_lyapunov_coefficient(h.z, at, step=2e-3) == pytest.approx(h.first_lyapunov, rel=1e-6)
