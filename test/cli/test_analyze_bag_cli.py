@@ -1,0 +1,132 @@
+"""analyze_bag: output formats and one-line errors with exit codes for bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
+from bistable_sim.bag.cdr import encode_states
+from bistable_sim.bag.recorder import BagRecorder, params_custom_data
+from bistable_sim.bag.schemas import CLOCK, SLIDER_STATE
+from bistable_sim.cli.analyze_bag import main
+from bistable_sim.core.params import Params
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    params = Params(V=0.1)
+    states, events = simulate_recording(params, [Step(30.0), Step(30.0, "belt_speed", 0.33)], z0=0.1)
+    return write_recording(tmp_path_factory.mktemp("cli") / "run", states, events, params)
+
+
+def error_line(capsys) -> str:
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert "Traceback" not in captured.err
+    return lines[0]
+
+
+def test_summary_table(bag, capsys):
+    assert main([str(bag)]) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.strip().startswith(("0 ", "1 "))]
+    assert len(rows) == 2
+    assert all("stick_slip" in row and "stick_slip_orbit" in row for row in rows)
+
+
+def test_json_output(bag, capsys):
+    assert main([str(bag), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    segs = data["segments"]
+    assert [s["belt_speed"] for s in segs] == [0.1, 0.33]
+    assert all(s["attractor"] == "stick_slip" for s in segs)
+    assert all(abs(s["period"] - s["predicted"]["period"]) <= 1e-9 * s["period"] for s in segs)
+
+
+def test_report_option(bag, tmp_path, capsys):
+    assert main([str(bag), "--report", str(tmp_path / "out"), "--no-model"]) == 0
+    assert f"report: {tmp_path / 'out' / 'report.md'}" in capsys.readouterr().out
+    assert (tmp_path / "out" / "phase_segment_1.png").stat().st_size > 1000
+
+
+def test_progress_always_goes_to_stderr(bag, capsys):
+    assert main([str(bag), "--json", "--no-model", "--progress", "always"]) == 0
+    captured = capsys.readouterr()
+    json.loads(captured.out)
+    assert "reading states" in captured.err and "100%" in captured.err
+
+
+def test_missing_path(tmp_path, capsys):
+    assert main([str(tmp_path / "nope")]) == 1
+    assert error_line(capsys) == f"error: bag {tmp_path / 'nope'} does not exist"
+
+
+def test_folder_that_is_not_a_bag(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("hello")
+    assert main([str(tmp_path)]) == 1
+    assert "is not a bag" in error_line(capsys)
+
+
+def test_truncated_file_suggests_recover_bag(bag, tmp_path, capsys):
+    cut = tmp_path / "cut"
+    shutil.copytree(bag, cut)
+    mcap = next(cut.glob("*.mcap"))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    assert main([str(cut)]) == 1
+    line = error_line(capsys)
+    assert line.startswith("error: ") and "truncated" in line and "recover_bag" in line
+
+
+def test_bag_without_the_expected_topics(tmp_path, capsys):
+    folder = tmp_path / "clock_only"
+    with BagRecorder(folder, custom_data=params_custom_data(Params().as_dict(), "0.1.0")) as rec:
+        rec.add_topic("/clock", CLOCK)
+    assert main([str(folder)]) == 1
+    line = error_line(capsys)
+    assert "no topic of type bistable_sim_msgs/msg/SliderState" in line
+
+
+def test_bag_without_run_parameters(tmp_path, capsys):
+    states, _ = simulate_recording(Params(), [Step(1.0)])
+    folder = tmp_path / "noparams"
+    with BagRecorder(folder) as rec:
+        rec.add_topic("/state", SLIDER_STATE)
+        for payload, stamp in zip(encode_states(states), states["stamp_ns"], strict=True):
+            rec.write("/state", payload, int(stamp))
+    assert main([str(folder)]) == 1
+    assert "no run parameters" in error_line(capsys)
+
+
+def test_empty_segment(tmp_path, capsys):
+    params = Params()
+    plan = [Step(2.0), Step(0.001, "belt_speed", 0.2), Step(2.0, "belt_speed", 0.3)]
+    states, events = simulate_recording(params, plan, sample_rate=200.0)
+    folder = write_recording(tmp_path / "empty_seg", states, events, params)
+    assert main([str(folder)]) == 1
+    assert "segment 1 (belt_speed at t=2.000000 s) is empty" in error_line(capsys)
+
+
+@pytest.mark.parametrize("argv", [["--bogus"], ["--cycles", "1"], ["--period-rtol", "nan"], []])
+def test_bad_options_exit_2(bag, argv, capsys):
+    assert main([str(bag), *argv] if argv else []) == 2
+    assert error_line(capsys).startswith("error: ")
+
+
+def test_script_is_a_thin_wrapper(bag):
+    done = subprocess.run([sys.executable, str(REPO / "scripts" / "analyze_bag.py"), str(bag), "--json",
+                           "--no-model"], capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    assert len(json.loads(done.stdout)["segments"]) == 2
+    bad = subprocess.run([sys.executable, str(REPO / "scripts" / "analyze_bag.py"), "/nonexistent/bag"],
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert bad.returncode == 1 and bad.stderr.strip() == "error: bag /nonexistent/bag does not exist"
