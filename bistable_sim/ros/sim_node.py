@@ -437,8 +437,9 @@ class SimNode(Node):
         if target <= self._sim_ns:
             return
         stamps, taus = self._timeline.take_until(target)
-        dtau = max(0.0, self._timeline.tau_at(target) - self._state.tau)
-        result = hybrid.advance(self._state, dtau, self._params, sample_taus=taus)
+        tau_end = max(self._timeline.tau_at(target), float(taus[-1]) if len(taus) else -math.inf)
+        result = hybrid.advance(self._state, _dtau_reaching(self._state.tau, tau_end), self._params,
+                                sample_taus=taus)
         for event in result.events:
             self._emit_event(event)
         advanced_from = self._sim_ns
@@ -454,7 +455,13 @@ class SimNode(Node):
             self._sim_ns = max(self._sim_ns, min(target, self._timeline.ns_at(self._state.tau)))
             self._emit(EventKind.STATUS, self._state, self._state.phase, command=result.message)
             self.get_logger().warning(f"integrator: {result.message}", throttle_duration_sec=5.0)
-        self._publish_rows(state_rows(result.samples, stamps, segment=self._segment, params=self._params))
+        if len(result.samples) != len(stamps):
+            self.get_logger().error(
+                f"integrator returned {len(result.samples)} samples for {len(stamps)} requested; "
+                "publishing those it returned", throttle_duration_sec=5.0)
+            stamps = stamps[:len(result.samples)]
+        self._publish_rows(state_rows(result.samples[:len(stamps)], stamps, segment=self._segment,
+                                      params=self._params))
         if self._clock_pub is not None:
             self._publish_message(self._clock_pub, Clock(clock=ros_time(self._sim_ns)), self._sim_ns)
         end = time.monotonic_ns()
@@ -594,6 +601,14 @@ class SimNode(Node):
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()
+
+
+def _dtau_reaching(tau0: float, tau_end: float) -> float:
+    """Return the smallest ``dtau >= 0`` with ``tau0 + dtau >= tau_end`` in floating point."""
+    dtau = max(0.0, tau_end - tau0)
+    while tau0 + dtau < tau_end:
+        dtau = math.nextafter(dtau, math.inf)
+    return dtau
 
 
 def _qos_yaml(qos: QoSProfile) -> str:
