@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import json
+import operator
 import os
 import threading
 import time
@@ -84,6 +85,20 @@ def _parse_qos(qos_profile: str) -> list[dict[str, Any]]:
     if not isinstance(parsed, list) or not all(isinstance(p, dict) for p in parsed):
         raise BagError(f"qos_profile must be YAML for a list of QoS profile mappings, got {qos_profile!r}")
     return parsed
+
+
+def _check_message(data: object, log_ns: object, pub_ns: object) -> str:
+    """Return why a queued message cannot be written ("" if it can): checked before it touches the file."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        return f"data must be bytes, got {type(data).__name__}"
+    for name, value in (("log_time_ns", log_ns), ("publish_time_ns", pub_ns)):
+        try:
+            number = operator.index(value)
+        except TypeError:
+            return f"{name} must be an integer number of nanoseconds, got {value!r}"
+        if not 0 <= number < 2**64:
+            return f"{name} must be in [0, 2**64) ns, got {number}"
+    return ""
 
 
 @dataclass
@@ -231,6 +246,7 @@ class BagRecorder:
         self._dropped = 0
         self._errors = 0
         self._last_error = ""
+        self._fatal = ""
         self._start_ns: int | None = None
         self._end_ns: int | None = None
         self._stopping = False
@@ -288,16 +304,14 @@ class BagRecorder:
         """
         Queue one serialised message (CDR bytes, not to be mutated afterwards) for ``topic``.
 
-        Never blocks and never raises: an unknown topic, a closed recorder, a full queue or
-        an earlier write error count the message as dropped in ``status()``. ``log_time_ns``
-        is the bag's time line (receive time); ``publish_time_ns`` defaults to it.
+        Never blocks and never raises. Dropped, counted in ``status()`` and reported in
+        ``last_error``: a message for an undeclared topic, with a time that is not an integer in
+        [0, 2**64) ns or data that is not bytes (the recording goes on); a message after
+        ``close()``, beyond ``max_queued``, or after a failed file write (disk full: the
+        recording stops, ``recover_bag`` restores what reached the file). ``log_time_ns`` is
+        the bag's time line (receive time); ``publish_time_ns`` defaults to it.
         """
-        if (
-            self._stopping
-            or topic not in self._topics
-            or len(self._queue) >= self.max_queued
-            or self._last_error
-        ):
+        if self._stopping or self._fatal or topic not in self._topics or len(self._queue) >= self.max_queued:
             self._drop(topic)
             return
         self._queue.append(
@@ -307,9 +321,19 @@ class BagRecorder:
     def _drop(self, topic: str) -> None:
         with self._count_lock:
             self._dropped += 1
-            if topic not in self._topics and not self._stopping:
-                self._errors += 1
-                self._last_error = self._last_error or f"write to undeclared topic {topic}"
+            if self._stopping or self._fatal:
+                return
+            self._errors += 1
+            if topic not in self._topics:
+                self._last_error = f"write to undeclared topic {topic}"
+            else:
+                self._last_error = f"queue full ({self.max_queued} messages): the writer cannot keep up"
+
+    def _reject(self, message: str) -> None:
+        with self._count_lock:
+            self._dropped += 1
+            self._errors += 1
+            self._last_error = message
 
     def status(self) -> dict[str, Any]:
         """
@@ -318,7 +342,8 @@ class BagRecorder:
         Keys: ``path`` (MCAP file), ``messages_written`` (handed to the MCAP writer),
         ``messages_flushed`` (in closed chunks, in the file), ``messages_queued``,
         ``messages_dropped``, ``bytes_written`` (payload bytes), ``file_bytes``, ``errors``,
-        ``last_error`` ("" if none), ``closed``, ``topics`` (message count per topic).
+        ``last_error`` (the latest problem, "" if none), ``write_failed`` (the file could not be
+        written: the recording stopped), ``closed``, ``topics`` (message count per topic).
         """
         with self._count_lock:
             return {
@@ -331,6 +356,7 @@ class BagRecorder:
                 "file_bytes": self.path.stat().st_size if self.path.exists() else 0,
                 "errors": self._errors,
                 "last_error": self._last_error,
+                "write_failed": bool(self._fatal),
                 "closed": self._closed,
                 "topics": {t.name: t.count for t in self._topics.values()},
             }
@@ -338,7 +364,8 @@ class BagRecorder:
     def _fail(self, err: BaseException) -> None:
         with self._count_lock:
             self._errors += 1
-            self._last_error = self._last_error or f"writing {self.path} failed: {err}"
+            self._fatal = self._fatal or f"writing {self.path} failed: {err}"
+            self._last_error = self._fatal
 
     def _drain(self) -> int:
         """Move every queued message into the MCAP writer; return how many."""
@@ -349,14 +376,19 @@ class BagRecorder:
                 topic, data, log_ns, pub_ns = queue.popleft()
             except IndexError:
                 break
-            if self._last_error:
+            if self._fatal:
                 with self._count_lock:
                     self._dropped += 1
                 continue
+            problem = _check_message(data, log_ns, pub_ns)
+            if problem:
+                self._reject(f"{topic}: {problem}")
+                continue
+            log_ns, pub_ns = operator.index(log_ns), operator.index(pub_ns)
             entry = topics[topic]
             try:
                 writer.add_message(entry.channel_id, log_ns, data, pub_ns, entry.count)
-            except Exception as err:  # disk full, bad timestamp: a status, never the caller's crash
+            except Exception as err:  # disk full and other I/O failures: a status, never the caller's crash
                 self._fail(err)
                 with self._count_lock:
                     self._dropped += 1
@@ -409,7 +441,7 @@ class BagRecorder:
         self._thread.join()
         with self._lock:
             self._drain()
-            if not self._last_error:
+            if not self._fatal:
                 try:
                     self._writer.add_metadata(
                         "rosbag2", {"serialized_metadata": metadata_text(self.metadata(), inner=True)}
@@ -425,7 +457,7 @@ class BagRecorder:
                 self._stream.close()
             except OSError as err:
                 self._fail(err)
-            if not self._last_error:
+            if not self._fatal:
                 try:
                     write_metadata_yaml(self.folder, self.metadata())
                 except OSError as err:

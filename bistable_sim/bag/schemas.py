@@ -32,8 +32,12 @@ MESSAGE_ENCODING = "cdr"
 _SEPARATOR = "=" * 80
 
 
+def _source_msg_dir() -> Path:
+    return Path(__file__).resolve().parent.parent.parent / "msg_schemas" / "msg"
+
+
 def _candidate_dirs() -> Iterator[Path]:
-    yield Path(__file__).resolve().parent.parent.parent / "msg_schemas" / "msg"
+    yield _source_msg_dir()
     yield Path(sys.prefix) / "share" / "bistable_sim" / "msg_schemas"
     try:
         from ament_index_python.packages import get_package_share_directory

@@ -154,16 +154,43 @@ def test_concurrent_writers_lose_nothing(tmp_path):
     np.testing.assert_array_equal(cdr.decode_states(raws), states)
 
 
-def test_bad_writes_are_counted_not_raised(tmp_path):
-    rec = BagRecorder(tmp_path / "bad", max_queued=10)
+def test_bad_writes_are_counted_not_raised_and_recording_goes_on(tmp_path):
+    states = make_states(3)
+    good = cdr.encode_states(states)
+    rec = BagRecorder(tmp_path / "bad")
     rec.add_topic("/state", schemas.SLIDER_STATE)
+    rec.write("/state", good[0], 10)
     rec.write("/nope", b"x", 0)
-    status = rec.status()
-    assert status["messages_dropped"] == 1 and status["errors"] == 1
-    assert "undeclared topic /nope" in status["last_error"]
-    rec.close()
-    rec.write("/state", b"x", 0)
-    assert rec.status()["messages_dropped"] == 2
+    assert "undeclared topic /nope" in rec.status()["last_error"]
+    rec.write("/state", good[1], -1)
+    rec.write("/state", good[1], 1.5)
+    rec.write("/state", "not bytes", 11)
+    rec.write("/state", good[1], 12, publish_time_ns=2**64)
+    rec.write("/state", good[1], np.int64(20))
+    rec.write("/state", bytearray(good[2]), 30)
+    status = rec.close()
+    assert status["messages_dropped"] == 5 and status["errors"] == 5 and not status["write_failed"]
+    assert status["messages_written"] == 3 and status["topics"] == {"/state": 3}
+    assert "publish_time_ns must be in [0, 2**64)" in status["last_error"]
+    rec.write("/state", good[0], 40)
+    assert rec.status()["messages_dropped"] == 6 and rec.status()["errors"] == 5
+    with AnyReader([tmp_path / "bad"], default_typestore=schemas.typestore()) as reader:
+        got = [(t, raw) for _, t, raw in reader.messages()]
+    assert [t for t, _ in got] == [10, 20, 30]
+    np.testing.assert_array_equal(cdr.decode_states([raw for _, raw in got]), states)
+
+
+def test_queue_overflow_drops_without_blocking(tmp_path):
+    rec = BagRecorder(tmp_path / "q", max_queued=5)
+    rec.add_topic("/state", schemas.SLIDER_STATE)
+    payload = cdr.encode_states(make_states(1))[0]
+    with rec._lock:  # hold the writer thread off so the queue fills
+        for i in range(8):
+            rec.write("/state", payload, i)
+        status = rec.status()
+    assert status["messages_queued"] == 5 and status["messages_dropped"] == 3
+    assert "queue full" in status["last_error"]
+    assert rec.close()["messages_written"] == 5
 
 
 def test_bad_setup_raises(tmp_path):
@@ -219,3 +246,16 @@ def test_full_disk_is_a_status_not_a_crash(tmp_path):
     assert int(errors) >= 1 and int(dropped) > 0 and int(written) + int(dropped) == 50_000
     assert "File too large" in message
     assert not (tmp_path / "full" / "metadata.yaml").exists()
+
+
+def test_params_custom_data_round_trips(tmp_path):
+    from bistable_sim.bag.reader import read_metadata
+    from bistable_sim.bag.recorder import params_custom_data
+
+    custom = params_custom_data({"V": 0.5, "n": 0.25}, "0.1.0")
+    assert json.loads(custom["bistable_sim.params"]) == {"V": 0.5, "n": 0.25}
+    with BagRecorder(tmp_path / "p", custom_data=custom) as rec:
+        rec.add_topic("/state", schemas.SLIDER_STATE)
+        rec.write("/state", cdr.encode_states(make_states(1))[0], 1)
+    meta = read_metadata(tmp_path / "p")
+    assert meta["params"] == {"V": 0.5, "n": 0.25} and meta["version"] == "0.1.0"

@@ -79,3 +79,31 @@ def test_bag_layer_imports_without_rclpy():
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=False
     )
     assert result.returncode == 0, result.stderr
+
+
+def copy_msgs(folder: Path) -> Path:
+    folder.mkdir(parents=True)
+    for name in ("SliderState.msg", "StickSlipEvent.msg"):
+        (folder / name).write_text((REPO / "msg_schemas" / "msg" / name).read_text())
+    return folder
+
+
+def test_msg_dir_falls_back_to_prefix_then_ament_index(tmp_path, monkeypatch):
+    monkeypatch.setattr(schemas, "_source_msg_dir", lambda: tmp_path / "no_source")
+    prefix = tmp_path / "prefix"
+    installed = copy_msgs(prefix / "share" / "bistable_sim" / "msg_schemas")
+    monkeypatch.setattr(sys, "prefix", str(prefix))
+    assert schemas.msg_dir() == installed
+
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "empty_prefix"))
+    ament = tmp_path / "ament"
+    marker = ament / "share" / "ament_index" / "resource_index" / "packages"
+    marker.mkdir(parents=True)
+    (marker / "bistable_sim_msgs").write_text("")
+    interface = copy_msgs(ament / "share" / "bistable_sim_msgs" / "msg")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(ament))
+    assert schemas.msg_dir() == interface
+
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "nothing"))
+    with pytest.raises(BagError, match="message definitions not found; looked in"):
+        schemas.msg_dir()
