@@ -130,12 +130,18 @@ class BagAnalysis:
         })
 
 
+# The node stores its ROS parameters: the commanded ``Params`` fields go by their command names.
+_NODE_NAMES = {"V": "belt_speed", "n": "normal_load"}
+
+
 def params_from_metadata(custom_data: dict[str, str]) -> tuple[Params, dict[str, Any]]:
     """
     Return the run's ``Params`` and its other (node) parameters from a bag's ``custom_data``.
 
-    The key ``bistable_sim.params`` holds JSON of every ``Params`` field plus the node's own
-    parameters; a missing key or field is an ``AnalysisError`` (no silent defaults).
+    The key ``bistable_sim.params`` holds JSON of every ``Params`` field (``V`` and ``n`` may
+    be given by the node's parameter names ``belt_speed`` and ``normal_load``) plus the node's
+    own parameters. A missing key or field, or ``V``/``n`` given twice with different
+    values, is an ``AnalysisError`` (no silent defaults).
     """
     text = custom_data.get(reader.PARAMS_KEY)
     if text is None:
@@ -146,15 +152,23 @@ def params_from_metadata(custom_data: dict[str, str]) -> tuple[Params, dict[str,
         raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} is not valid JSON: {err}") from err
     if not isinstance(values, dict):
         raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} must be a JSON object, got {type(values).__name__}")
-    names = [f.name for f in fields(Params)]
-    missing = [name for name in names if name not in values]
+    found: dict[str, Any] = {}
+    for name in (f.name for f in fields(Params)):
+        given = [key for key in (name, _NODE_NAMES.get(name)) if key is not None and key in values]
+        if len({json.dumps(values[key]) for key in given}) > 1:
+            raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} gives {name} twice: "
+                                + ", ".join(f"{key}={values[key]!r}" for key in given))
+        if given:
+            found[name] = values[given[0]]
+    missing = [f.name for f in fields(Params) if f.name not in found]
     if missing:
         raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} lacks the parameters {', '.join(missing)}")
     try:
-        params = Params(**{name: values[name] for name in names})
+        params = Params(**found)
     except ValueError as err:
         raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r}: {err}") from err
-    return params, {k: v for k, v in values.items() if k not in names}
+    used = {*found, *_NODE_NAMES.values()}
+    return params, {k: v for k, v in values.items() if k not in used}
 
 
 def analyze_series(states: StateSeries, events: EventSeries, params: Params, *,

@@ -117,6 +117,12 @@ def test_params_from_metadata_requires_every_field():
         params_from_metadata({"bistable_sim.params": json.dumps({"V": 0.1})})
     with pytest.raises(AnalysisError, match="not valid JSON"):
         params_from_metadata({"bistable_sim.params": "{"})
+    node_style = {**Params().as_dict(), "belt_speed": 0.33, "normal_load": 2.0, "z0": 3.2}
+    del node_style["V"], node_style["n"]
+    params, node = params_from_metadata({"bistable_sim.params": json.dumps(node_style)})
+    assert (params.V, params.n) == (0.33, 2.0) and node == {"z0": 3.2}
+    with pytest.raises(AnalysisError, match=r"gives V twice: V=0\.1, belt_speed=0\.33"):
+        params_from_metadata({"bistable_sim.params": json.dumps({**node_style, "V": 0.1})})
     with pytest.raises(AnalysisError, match="alpha must be"):
         params_from_metadata({"bistable_sim.params": json.dumps({**Params().as_dict(), "alpha": 0.5})})
 
