@@ -20,12 +20,11 @@ from typing import Any
 
 import numpy as np
 import yaml
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Chunk, ChunkIndex
+from mcap.records import ChunkIndex
 from mcap.summary import Summary
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided
 
 from bistable_sim.bag import cdr
 from bistable_sim.bag.errors import BagError
@@ -222,19 +221,37 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
     )
 
 
-def _decompress(chunk: Chunk, zstd: Any) -> bytes:
-    if chunk.compression == "zstd":
-        return zstd.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-    if chunk.compression == "lz4":
+def _decompress(compression: str, data: memoryview, size: int, zstd: Any) -> bytes | memoryview:
+    if compression == "zstd":
+        return zstd.decompress(data, max_output_size=size)
+    if compression == "lz4":
         import lz4.frame  # only needed for lz4 bags
 
-        return lz4.frame.decompress(chunk.data)
-    if chunk.compression == "":
-        return chunk.data
-    raise BagError(f"unsupported chunk compression {chunk.compression!r}")
+        return lz4.frame.decompress(data)
+    if compression == "":
+        return data
+    raise BagError(f"unsupported chunk compression {compression!r}")
 
 
-def _index_offsets(f: io.BufferedReader, index: ChunkIndex, channel_ids: set[int]) -> np.ndarray | None:
+def _read_chunk(f: io.BufferedReader, index: ChunkIndex, zstd: Any) -> tuple[bytes | memoryview, memoryview]:
+    """Read a chunk record and the message indexes after it in one read; return (records, raw bytes)."""
+    f.seek(index.chunk_start_offset)
+    blob = memoryview(f.read(index.chunk_length + index.message_index_length))
+    if len(blob) < index.chunk_length or blob[0] != 0x06:
+        raise BagError(f"no chunk record at offset {index.chunk_start_offset}: the file is damaged")
+    # Chunk body: start, end, uncompressed size (u64), crc (u32), compression (string), records (u64 + bytes).
+    _, _, size, _, name_len = struct.unpack_from("<QQQII", blob, 9)
+    pos = 9 + 32
+    compression = bytes(blob[pos : pos + name_len]).decode()
+    pos += name_len
+    (data_len,) = struct.unpack_from("<Q", blob, pos)
+    data = blob[pos + 8 : pos + 8 + data_len]
+    return _decompress(compression, data, size, zstd), blob
+
+
+def _index_offsets(
+    f: io.BufferedReader, index: ChunkIndex, blob: memoryview, channel_ids: set[int]
+) -> np.ndarray | None:
     """Message offsets in the chunk (uncompressed) of ``channel_ids``, from the message indexes."""
     if not index.message_index_offsets:
         return None
@@ -242,19 +259,27 @@ def _index_offsets(f: io.BufferedReader, index: ChunkIndex, channel_ids: set[int
     for cid, offset in index.message_index_offsets.items():
         if cid not in channel_ids:
             continue
-        f.seek(offset)
-        head = f.read(1 + 8 + 2 + 4)
-        opcode, _length, _cid, size = struct.unpack("<BQHI", head)
+        rel = offset - index.chunk_start_offset
+        if 0 <= rel and rel + 15 <= len(blob):
+            record = blob[rel:]
+        else:
+            f.seek(offset)
+            record = memoryview(f.read(15))
+        opcode, _length, _cid, size = struct.unpack_from("<BQHI", record, 0)
         if opcode != 0x07:
             raise BagError(f"expected a message index record at offset {offset}, found opcode {opcode:#x}")
-        pairs = np.frombuffer(f.read(size), dtype="<u8").reshape(-1, 2)
-        parts.append(pairs[:, 1].astype(np.int64))
+        if len(record) < 15 + size:
+            f.seek(offset + 15)
+            pairs = np.frombuffer(f.read(size), dtype="<u8")
+        else:
+            pairs = np.frombuffer(record, dtype="<u8", count=size // 8, offset=15)
+        parts.append(pairs[1::2].astype(np.int64))
     if not parts:
         return np.empty(0, dtype=np.int64)
-    return np.sort(np.concatenate(parts))
+    return np.sort(np.concatenate(parts)) if len(parts) > 1 else parts[0]
 
 
-def _scan_offsets(data: bytes, channel_ids: set[int]) -> np.ndarray:
+def _scan_offsets(data: bytes | memoryview, channel_ids: set[int]) -> np.ndarray:
     """Message offsets of ``channel_ids`` found by walking the chunk's records."""
     found = []
     pos, size = 0, len(data)
@@ -275,7 +300,7 @@ class _Batch:
     payloads: list[bytes] | None
 
 
-def _chunk_batch(data: bytes, offsets: np.ndarray) -> _Batch:
+def _chunk_batch(data: bytes | memoryview, offsets: np.ndarray) -> _Batch:
     """Cut the message records at ``offsets`` out of one uncompressed chunk."""
     buf = np.frombuffer(data, dtype=np.uint8)
     if offsets.size == 0:
@@ -286,13 +311,17 @@ def _chunk_batch(data: bytes, offsets: np.ndarray) -> _Batch:
     length = int.from_bytes(data[first + 1 : first + 9], "little")
     width = 9 + length
     if length >= _MESSAGE_HEADER - 9 and offsets.max() + width <= buf.size:
-        # Row gather from a zero-copy sliding view: one memcpy per record, no 2-d index array.
-        records = sliding_window_view(buf, width)[offsets]
+        # Row gather from a zero-copy overlapping view: one memcpy per record, no 2-d index array.
+        records = as_strided(buf, shape=(buf.size - width + 1, width), strides=(1, 1), writeable=False)[
+            offsets
+        ]
         lengths = records[:, 1:9].copy().view("<u8")[:, 0]
         if np.all(lengths == length):
             log_times = records[:, 15:23].copy().view("<i8")[:, 0]
             return _Batch(log_times, records[:, _MESSAGE_HEADER:], None)
-    heads = sliding_window_view(buf, _MESSAGE_HEADER)[offsets]
+    heads = as_strided(
+        buf, shape=(buf.size - _MESSAGE_HEADER + 1, _MESSAGE_HEADER), strides=(1, 1), writeable=False
+    )[offsets]
     lengths = heads[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
     log_times = heads[:, 15:23].copy().view("<i8")[:, 0]
     if np.any(offsets + 9 + lengths > buf.size):
@@ -313,10 +342,8 @@ def _iter_chunks(
         for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             if index.message_index_offsets and not channel_ids & set(index.message_index_offsets):
                 continue
-            f.seek(index.chunk_start_offset + 1 + 8)
-            chunk = Chunk.read(ReadDataStream(f))
-            data = _decompress(chunk, zstd)
-            offsets = _index_offsets(f, index, channel_ids)
+            data, blob = _read_chunk(f, index, zstd)
+            offsets = _index_offsets(f, index, blob, channel_ids)
             yield data, index, offsets
 
 
