@@ -140,3 +140,19 @@ def test_encode_equals_rclpy_serialize_message():
         np.testing.assert_array_equal(ours_arr[~pad], theirs_arr[~pad])
         assert not ours_arr[pad].any()
     np.testing.assert_array_equal(cdr.decode_states(from_rclpy), states)
+
+
+def test_decode_matrix_decodes_rows_or_declines():
+    states = random_states(8, seed=2)
+    buffer, size = cdr.encode_buffer(states, "belt")
+    rows = np.frombuffer(buffer, np.uint8).reshape(8, size)
+    np.testing.assert_array_equal(cdr.decode_matrix(rows[:, :]), states)
+    np.testing.assert_array_equal(cdr.decode_matrix(rows[::2]), states[::2])
+    swapped = rows.copy()
+    swapped[3, 1] = 0  # big-endian encapsulation in one row
+    assert cdr.decode_matrix(swapped) is None
+    mixed = rows.copy()
+    mixed[5, 12:16] = [4, 0, 0, 0]  # another frame_id length in one row
+    assert cdr.decode_matrix(mixed) is None
+    assert cdr.decode_matrix(rows[:, :10]) is None
+    assert cdr.decode_matrix(rows.astype(np.int16)) is None
