@@ -108,7 +108,7 @@ def run_fold(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
 def run_fnet(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """List the zeros of the stick-phase net force (where stick must end) on either side."""
     zeros = fnet_zeros(params)
-    intervals = hold_intervals(params)
+    intervals = hold_intervals(params, zeros=zeros)
     # The paper's candidate range for overshoot onset (Section 10); empty when mu_s is larger.
     low, high = params.mu_s, math.sqrt(params.alpha**2 - 1.0)
     fmt = ", ".join

@@ -107,13 +107,16 @@ def contact_zeros_in_stick(params: Params) -> list[float]:
     return [math.tan(theta) for theta in _zeros(R, -half, half)]
 
 
-def hold_intervals(params: Params) -> list[tuple[float, float]]:
+def hold_intervals(
+    params: Params, *, zeros: dict[str, list[float]] | None = None
+) -> list[tuple[float, float]]:
     """
     Return the intervals of ``z`` on which stick can hold (``stick_holds``), sorted.
 
-    Unbounded ends are ``-inf``/``inf``; they occur only when stick holds far from the pivot.
+    ``zeros`` is the result of ``fnet_zeros(params)`` when already computed. Unbounded ends
+    are ``-inf``/``inf``; they occur only when stick holds far from the pivot.
     """
-    zeros = fnet_zeros(params)
+    zeros = fnet_zeros(params) if zeros is None else zeros
     cuts = sorted({*zeros["stick_to_slip"], *zeros["overshoot"], *contact_zeros_in_stick(params)})
     edges = [-math.inf, *cuts, math.inf]
     intervals: list[tuple[float, float]] = []

@@ -270,6 +270,12 @@ def test_papers_three_regimes(V, kinds):
     # sink/saddle/sink at 0.5 (zeta = 0.01, alpha = 3, n = 1). Reproduced.
     eqs = find_equilibria(Params(V=V))
     assert [e.kind for e in eqs] == kinds
+    if V == 0.1:
+        # Section 6 applies Bendixson with "divergence = j22 < 0" at the sources; the divergence
+        # at the spirals is the trace, computed +0.94135 (left) and +0.72312 (right): positive,
+        # as it must be at a source. The sign in the text is a slip.
+        traces = [float(np.trace(e.jacobian)) for e in (eqs[0], eqs[2])]
+        np.testing.assert_allclose(traces, [0.9413486424, 0.7231229385], atol=1e-9)
     # Section 4: no detachment at the equilibria (R > 0 for n >= 1).
     assert all(e.contact_force > 0.5 for e in eqs)
 
