@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import math
+import os
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -267,7 +269,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         data, text = args.run(args, params)
     except ValueError as err:
         return report_error(str(err))
-    emit(data, text, args.json)
+    try:
+        emit(data, text, args.json)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # The reader went away (e.g. `| head`): stop quietly, as Python's docs recommend.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     return 0
 
 

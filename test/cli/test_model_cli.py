@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import subprocess
 import sys
 import time
 import types
@@ -230,3 +231,21 @@ def test_json_has_no_nan(capsys):
     assert "NaN" not in text and "Infinity" not in text
     data = json.loads(text)
     assert all(v is None or math.isfinite(v) for v in data["left"])
+
+
+def test_real_process_errors_and_closed_pipe():
+    command = [sys.executable, "-m", "bistable_sim.cli.model"]
+    bad = subprocess.run(
+        [*command, "equilibria", "--alpha", "0.5"], capture_output=True, text=True, timeout=60
+    )
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr == "error: alpha must be finite and in (1, 100], got 0.5\n"
+    # A reader that stops early (`| head -1`) gets no traceback.
+    sweep = [*command, "sweep", "--param", "V", "--start", "0.01", "--stop", "5", "--num", "3000"]
+    with subprocess.Popen(sweep, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+        assert proc.stdout.readline().startswith(b"params:")
+        proc.stdout.close()
+        stderr = proc.stderr.read().decode()
+        proc.wait(timeout=60)
+    assert "Traceback" not in stderr
+    assert proc.returncode in (0, 1)
