@@ -29,6 +29,7 @@ from bistable_sim.core.params import Params
 SEPARATRIX_EPS = 1e-4
 SEPARATRIX_TAU = 40.0
 TRAJECTORY_DT = 0.05
+RETRY_TAU = 100.0
 
 
 def _orbit_summary(orbit: dict[str, Any]) -> dict[str, Any]:
@@ -53,9 +54,26 @@ def spiral_names(params: Params) -> list[str]:
     return ["right"] if "single" in named else [k for k in ("left", "right") if k in named]
 
 
+def polygon_area(polygon: np.ndarray) -> float:
+    """Return the area enclosed by a closed polygon of shape (k, 2) (shoelace formula)."""
+    x, y = polygon[:, 0], polygon[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
 def slip_cycles(params: Params) -> dict[str, dict[str, Any] | None]:
-    """Return ``find_slip_cycle`` (with ``amplitude`` = half the z span) around each spiral, None where absent."""
-    return {name: _cycle_summary(orbits.find_slip_cycle(params, name)) for name in spiral_names(params)}
+    """
+    Return ``find_slip_cycle`` around each spiral (None where absent) with two sizes added.
+
+    ``amplitude`` is half the z span; ``area`` the phase-plane area the cycle encloses (of
+    ``orbits.cycle_polygon``).
+    """
+    out: dict[str, dict[str, Any] | None] = {}
+    for name in spiral_names(params):
+        cycle = orbits.find_slip_cycle(params, name)
+        out[name] = _cycle_summary(cycle)
+        if cycle is not None:
+            out[name]["area"] = polygon_area(orbits.cycle_polygon(params, name, cycle, points=2000))
+    return out
 
 
 def stick_slip_orbit_path(params: Params, orbit: dict[str, Any], *, points: int = 600) -> dict[str, np.ndarray]:
@@ -160,11 +178,18 @@ def identify(params: Params, start: tuple[float, float]) -> str:
     """
     Return ``attractor_label`` of the attractor reached from ``start``, or ``not identified``.
 
-    ``not identified`` when ``find_attractor`` reports an ``OrbitError`` or its search fails
-    numerically (an ``ArithmeticError``): the summary counts these instead of aborting the run.
+    When ``find_attractor`` fails (an ``OrbitError``, or an ``ArithmeticError`` from its search)
+    it is asked again from the state ``RETRY_TAU`` later on the same trajectory
+    (``hybrid.simulate``), past the transient that misled it; ``not identified`` when that fails
+    too (the summary counts these).
     """
     try:
         return attractor_label(params, orbits.find_attractor(params, start[0], start[1]))
+    except (orbits.OrbitError, ArithmeticError):
+        pass
+    later = hybrid.simulate(hybrid.initial_state(start[0], start[1], params), RETRY_TAU, params).final_state
+    try:
+        return attractor_label(params, orbits.find_attractor(params, later.z, later.z_dot))
     except (orbits.OrbitError, ArithmeticError):
         return "not identified"
 
@@ -183,6 +208,7 @@ def _trajectory(params: Params, start: tuple[float, float], tau_end: float) -> d
         "max_abs_z_dot": float(np.abs(tr.z_dot).max()),
         "overshoot_events": sum(ev.phase_after is Phase.OVERSHOOT for ev in tr.events),
         "overshoot_z": [ev.z for ev in tr.events if ev.phase_after is Phase.OVERSHOOT],
+        "stick_to_slip_z": [ev.z for ev in tr.events if ev.kind is EventKind.STICK_TO_SLIP],
         "detachment_events": sum(ev.kind is EventKind.DETACHMENT for ev in tr.events),
         "ended": end,
     }
@@ -235,7 +261,8 @@ def trajectory_stats(portrait: dict[str, Any]) -> dict[str, Any]:
     Return the portrait trajectories' margins and ends.
 
     Min ``R``, max ``|z_dot|``, event counts, the positions where overshoot started
-    (``overshoot_z``) and how many trajectories ended on each attractor (``ended``).
+    (``overshoot_z``) and stick ended (``stick_to_slip_z``), and how many trajectories ended on
+    each attractor (``ended``).
     """
     trs = portrait["trajectories"]
     return {
@@ -244,6 +271,7 @@ def trajectory_stats(portrait: dict[str, Any]) -> dict[str, Any]:
         "max_abs_z_dot": max(t["max_abs_z_dot"] for t in trs),
         "overshoot_events": int(sum(t["overshoot_events"] for t in trs)),
         "overshoot_z": sorted(z for t in trs for z in t["overshoot_z"]),
+        "stick_to_slip_z": sorted(z for t in trs for z in t["stick_to_slip_z"]),
         "detachment_events": int(sum(t["detachment_events"] for t in trs)),
         "ended": dict(Counter(t["ended"] for t in trs)),
     }

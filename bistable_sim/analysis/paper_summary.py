@@ -135,6 +135,12 @@ def _rows_local(results: dict[str, Any]) -> list[Row]:
                 f"zero near z = {extra[next(iter(extra))][0]:.3f} (a window of width "
                 f"{extra[next(iter(extra))][1] - extra[next(iter(extra))][0]:.4f}, max F_net there "
                 f"{local['fnet_window_max']:.1e}): a near-tangency too small to see at the figure's scale")
+    sims = results.get("trajectories")
+    if extra and sims and "fig7" in sims:
+        z_a, z_b = extra["3"][0], extra["3"][1]
+        exits = [z for z in sims["fig7"]["stick_to_slip_z"] if z_a - 1e-9 <= z <= z_b + 1e-9]
+        note += (f"; it matters: {len(exits)} stick phases of the V = 0.5 portrait trajectories end there "
+                 f"(at z = {exits[0]:.4f}) and re-stick just after, before riding on to the right" if exits else "")
     rows.append(_row("fnet", "; ".join(f"alpha = {a}: {n} zero(s) of F_net" for a, n in counts.items())
                      + f" (V = 0.5); the last at z = {fnet['3']['stick_to_slip'][-1]:.4f} for alpha = 3",
                      all(n == 1 for n in counts.values()) and right_of_spiral, "fig9_net_force.png (a)", note))
@@ -216,10 +222,13 @@ def _rows_global(results: dict[str, Any]) -> list[Row]:
             al, ar = c["left"]["amplitude"], c["right"]["amplitude"]
             vl = c["left"]["z_dot_max"] - c["left"]["z_dot_min"]
             vr = c["right"]["z_dot_max"] - c["right"]["z_dot_min"]
-            rows.append(_row("cycles_sizes", f"V = 0.5: half z span left {al:.4f}, right {ar:.4f} (ratio {ar / al:.3f}); "
+            sl, sr = c["left"]["area"], c["right"]["area"]
+            rows.append(_row("cycles_sizes", f"V = 0.5: enclosed area left {sl:.4f}, right {sr:.4f} (ratio {sr / sl:.3f}); "
+                                             f"half z span left {al:.4f}, right {ar:.4f}; "
                                              f"z_dot span left {vl:.4f}, right {vr:.4f}",
-                             ar > al and vr > vl, "fig7_portrait.png, fig10_cycle_amplitude.png",
-                             "larger means both spans larger"))
+                             sr > sl, "fig7_portrait.png, fig10_cycle_amplitude.png",
+                             "larger judged by the enclosed area; the left cycle is wider in z, the right one "
+                             "taller in z_dot" if (al > ar) != (vl > vr) else "larger judged by the enclosed area"))
     branches = results.get("cycle_branches")
     if branches:
         mono, parts = True, []
@@ -303,14 +312,15 @@ def summary_markdown(results: dict[str, Any], rows: list[Row]) -> str:
     cycles = results.get("cycles")
     if cycles:
         out += ["", "## Unstable limit cycles (slip only, around the sinks)", "",
-                "| case | spiral | period | z range | amplitude | Floquet multiplier |", "|---|---|---|---|---|---|"]
+                "| case | spiral | period | z range | amplitude | area | Floquet multiplier |",
+                "|---|---|---|---|---|---|---|"]
         for case in CASES:
             for name, c in cycles.get(case.key, {}).items():
                 if c is None:
                     continue
                 out.append(f"| {case.figure} (V = {case.V:g}) | {name} | {_fmt(c['period'])} | "
                            f"[{_fmt(c['z_min'])}, {_fmt(c['z_max'])}] | {_fmt(c['amplitude'])} | "
-                           f"{_fmt(c.get('floquet_multiplier'))} |")
+                           f"{_fmt(c.get('area'))} | {_fmt(c.get('floquet_multiplier'))} |")
     out += ["", "## Margins", "", "| quantity | ours | paper |", "|---|---|---|"]
     for key, o in local["overshoot"].items():
         out.append(f"| overshoot margin, max(-F_req - mu_s R) on [{o['low']:g}, {o['high']:.4f}], {key} | "

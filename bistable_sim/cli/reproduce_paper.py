@@ -40,7 +40,7 @@ class Settings:
     basin_shape: tuple[int, int]
 
 
-FULL = Settings(fig2_num=201, fig3_num=241, fig9_num=801, tau_end=200.0, branch_num=20, basin_shape=(44, 30))
+FULL = Settings(fig2_num=201, fig3_num=241, fig9_num=801, tau_end=200.0, branch_num=20, basin_shape=(40, 26))
 QUICK = Settings(fig2_num=41, fig3_num=61, fig9_num=161, tau_end=40.0, branch_num=4, basin_shape=(8, 5))
 BASIN_Z = (-4.5, 5.5)
 BASIN_Z_DOT = (-1.6, 0.5)
