@@ -20,7 +20,7 @@ from functools import cache
 import numpy as np
 
 from bistable_sim.bag.errors import BagError
-from bistable_sim.bag.schemas import SLIDER_STATE
+from bistable_sim.bag.schemas import SLIDER_STATE, shared_typestore
 
 FLOAT_FIELDS = (
     "tau",
@@ -204,9 +204,7 @@ def _decode_uniform(payloads: Sequence[bytes | memoryview]) -> np.ndarray | None
 
 
 def _decode_each(payloads: Sequence[bytes | memoryview]) -> np.ndarray:
-    from bistable_sim.bag.schemas import typestore
-
-    store = typestore()
+    store = shared_typestore()
     out = np.empty(len(payloads), dtype=STATE_DTYPE)
     for i, payload in enumerate(payloads):
         try:

@@ -113,7 +113,8 @@ def typestore() -> Typestore:
 
 
 @cache
-def _shared_store() -> Typestore:
+def shared_typestore() -> Typestore:
+    """Return one process-wide ``typestore()`` for reading and serialising; never register types into it."""
     return typestore()
 
 
@@ -126,7 +127,7 @@ def mcap_schema(typename: str) -> str:
     ``.msg`` file text, comments included; nested and standard types come from rosbags'
     ``generate_msgdef``.
     """
-    store = _shared_store()
+    store = shared_typestore()
     if typename not in store.types:
         raise BagError(f"unknown message type {typename!r}: not ours and not in the ROS 2 typestore")
     generated, _ = store.generate_msgdef(typename, ros_version=2)
@@ -141,7 +142,7 @@ def mcap_schema(typename: str) -> str:
 
 def type_hash(typename: str) -> str:
     """Return the ROS 2 type description hash (``RIHS01_...``) of ``typename``, as rosbag2 stores it."""
-    store = _shared_store()
+    store = shared_typestore()
     if typename not in store.types:
         raise BagError(f"unknown message type {typename!r}: not ours and not in the ROS 2 typestore")
     return store.hash_rihs01(typename)
