@@ -38,7 +38,6 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 
 import numpy as np
-from scipy.optimize import brentq
 
 from bistable_sim.core import rk
 from bistable_sim.core.model import (
@@ -56,12 +55,12 @@ ATOL = 1e-12
 # Tolerance of the phase-consistency checks in ``reclassify``: states put on a phase boundary by
 # an event (z_dot = V, R = 0, net force = 0) sit there to rounding and must keep their phase.
 PHASE_TOL = 1e-12
-# Spacing in z of the sign scan of the stick-exit functions; two roots closer than this (a
-# stick window narrower than 0.01) could be missed.
-STICK_SCAN_DZ = 0.01
+# Smallest step in z of the stick-exit scan: an exit function that touches 0 and turns back
+# within less than this (a stick window narrower than 0.02) could be stepped over.
+STICK_MIN_DZ = 0.02
 DEFAULT_MAX_EVENTS = 10000
 _FIRST_STEP = 0.05
-_NEWTON_ITERATIONS = 3
+_NEWTON_ITERATIONS = 2
 _MAX_STALLED = 50
 
 STATUS_OK = "ok"
@@ -153,7 +152,9 @@ class Trajectory:
     @property
     def final_state(self) -> State:
         """Return the state at the last row."""
-        return State(float(self.tau[-1]), float(self.z[-1]), float(self.z_dot[-1]), Phase(int(self.phase[-1])))
+        return State(
+            float(self.tau[-1]), float(self.z[-1]), float(self.z_dot[-1]), Phase(int(self.phase[-1]))
+        )
 
 
 class DenseSolution:
@@ -286,10 +287,19 @@ def reclassify(state: State, params: Params) -> tuple[State, list[Event]]:
         return state, []
     new = State(state.tau, state.z, state.z_dot, after, state.step_hint)
     event = Event(
-        _event_kind(state.phase, after), state.tau, state.z, state.z_dot,
-        contact_force(state.z, state.z_dot, params), state.phase, after,
+        _event_kind(state.phase, after),
+        state.tau,
+        state.z,
+        state.z_dot,
+        contact_force(state.z, state.z_dot, params),
+        state.phase,
+        after,
     )
     return new, [event]
+
+
+# Phase after stick when the k-th of ``_Field.stick_values`` reaches 0.
+_STICK_EXITS = (Phase.SLIP, Phase.OVERSHOOT, Phase.DETACHED)
 
 
 class _Field:
@@ -310,8 +320,9 @@ class _Field:
                 if sign == 0.0:
                     return a
                 R = n - sf - zeta * z / q * v
-                w = V - v
-                mu = mu_k + dmu * exp(-d * (w if w >= 0.0 else -w))
+                # exp(-d*|V - v|) continued smoothly from the phase's own side: Runge-Kutta stages
+                # that step across z_dot = V must not see the kink of |V - v|.
+                mu = mu_k + dmu * exp(-d * sign * (V - v))
                 return a + sign * mu * R
 
             return accel
@@ -341,6 +352,35 @@ class _Field:
         }
         self.R = R
 
+        def inside_slip(z: float, v: float) -> bool:
+            return v < V and R(z, v) > 0.0
+
+        def inside_overshoot(z: float, v: float) -> bool:
+            return v > V and R(z, v) > 0.0
+
+        def inside_detached(z: float, v: float) -> bool:
+            return R(z, v) <= 0.0
+
+        # Fast test that no boundary of the phase was reached at the end of a step.
+        self.inside = {Phase.SLIP: inside_slip, Phase.OVERSHOOT: inside_overshoot, Phase.DETACHED: inside_detached}
+
+        def stick_values(z: float) -> tuple[float, float, float]:
+            """Return ``net_force_slip``, ``net_force_overshoot`` and ``-R`` at ``z`` on the belt."""
+            zz = z * z
+            q = zz + 1.0
+            sf = 1.0 - alpha / sqrt(q)
+            F = zeta * zz / q * V + sf * z
+            R = n - sf - zeta * z / q * V
+            mR = p.mu_s * R
+            return F - mR, -F - mR, -R
+
+        self.stick_values = stick_values
+        # Bound on |d/dz| of the three: |(sf*z)'| <= alpha, |(z^2/(z^2+1))'| <= 0.65,
+        # |sf'| <= 0.385*alpha, |(z/(z^2+1))'| <= 1.
+        self.stick_lipschitz = 1.05 * (
+            alpha + 0.65 * zeta * V + p.mu_s * (0.385 * alpha + zeta * V)
+        ) + 1e-12
+
     def transition(self, phase: Phase, which: str, z: float, v: float) -> tuple[Phase, float]:
         """Return the phase after crossing boundary ``which`` of ``phase`` at ``(z, v)``, and the velocity."""
         p = self.p
@@ -352,7 +392,9 @@ class _Field:
             return Phase.DETACHED, v
         v = p.V
         after = _phase_at_belt_speed(z, p)
-        if (after is Phase.SLIP and phase is Phase.SLIP) or (after is Phase.OVERSHOOT and phase is Phase.OVERSHOOT):
+        if (after is Phase.SLIP and phase is Phase.SLIP) or (
+            after is Phase.OVERSHOOT and phase is Phase.OVERSHOOT
+        ):
             # Grazing the switching line from the side the field points back to: no transition.
             return phase, v
         return after, v
@@ -361,41 +403,107 @@ class _Field:
         """
         Return ``(tau, phase_after)`` of the end of a stick interval started at ``(t0, z0)``.
 
-        None when stick lasts at least until ``t_end``. The roots are found in time along the
-        exact stick motion.
+        None when stick lasts at least until ``t_end``. The three exit functions of ``z``
+        (``net_force_slip``, ``net_force_overshoot``, ``-R``) are stepped along the exact
+        stick motion with steps ``|f|/L`` (``L`` a bound on their slopes, so no sign change is
+        stepped over; steps are at least ``STICK_MIN_DZ``), then the first root is found by
+        Brent's method in time.
         """
         p = self.p
         V = p.V
         if V == 0.0 or t_end <= t0:
             return None
-        funcs = (
-            (lambda z: net_force_slip(z, p), Phase.SLIP),
-            (lambda z: net_force_overshoot(z, p), Phase.OVERSHOOT),
-            (lambda z: -stick_contact_force(z, p), Phase.DETACHED),
-        )
-        pieces = max(1, math.ceil(V * (t_end - t0) / STICK_SCAN_DZ))
-        dt = (t_end - t0) / pieces
+        values = self.stick_values
+        L = self.stick_lipschitz
         ta = t0
-        for k in range(1, pieces + 1):
-            tb = t_end if k == pieces else t0 + k * dt
+        vals = values(z0)
+        for k in range(3):
+            if vals[k] >= 0.0:
+                return t0, _STICK_EXITS[k]
+        while ta < t_end:
+            tb = min(t_end, ta + max(-max(vals) / L, STICK_MIN_DZ) / V)
             zb = z0 + V * (tb - t0)
+            new = values(zb)
             best: tuple[float, Phase] | None = None
-            for f, after in funcs:
-                if f(zb) < 0.0:
+            for k in range(3):
+                if new[k] < 0.0:
                     continue
-                za = z0 + V * (ta - t0)
-                if f(za) >= 0.0:
+                if vals[k] >= 0.0:
                     root = ta
                 else:
-                    root = brentq(
-                        lambda t, f=f: f(z0 + V * (t - t0)), ta, tb, xtol=1e-14, rtol=1e-15
+                    root = _illinois(
+                        lambda t, k=k: values(z0 + V * (t - t0))[k], ta, tb, vals[k], new[k]
                     )
                 if best is None or root < best[0]:
-                    best = (root, after)
+                    best = (root, _STICK_EXITS[k])
             if best is not None:
                 return best
-            ta = tb
+            ta, vals = tb, new
         return None
+
+
+def _illinois(f: Callable[[float], float], a: float, b: float, fa: float, fb: float) -> float:
+    """
+    Return a root of ``f`` in ``[a, b]`` (``fa < 0 <= fb``) by the Illinois variant of regula falsi.
+
+    Superlinear and always bracketed; stops when the update or the bracket is below 1e-14
+    (relative to ``max(1, |t|)``).
+    """
+    if fb == 0.0:
+        return b
+    side = 0
+    t = b
+    for _ in range(100):
+        t_prev = t
+        t = (a * fb - b * fa) / (fb - fa)
+        if abs(t - t_prev) <= 1e-14 * max(1.0, abs(t)):
+            return t
+        ft = f(t)
+        if ft == 0.0:
+            return t
+        if ft < 0.0:
+            a, fa = t, ft
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = t, ft
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        if b - a <= 1e-14 * max(1.0, abs(t)):
+            return t
+    return t
+
+
+def _dense_root(
+    accel: Callable[[float, float], float], g: Callable, dg: Callable, d: rk.Dense,
+    ta: float, tb: float, ga: float, gb: float,
+) -> float:
+    """
+    Return the root of ``g`` along the dense output ``d`` in ``[ta, tb]`` (``ga < 0 <= gb``).
+
+    Newton's method from the secant guess, kept inside the shrinking bracket (bisection when a
+    Newton step leaves it), to ``1e-14`` in time.
+    """
+    t = ta + (tb - ta) * ga / (ga - gb)
+    for _ in range(60):
+        z, v = d(t)
+        gt = g(z, v)
+        if gt == 0.0:
+            return t
+        if gt < 0.0:
+            ta = t
+        else:
+            tb = t
+        slope = dg(z, v, accel(z, v))
+        tn = t - gt / slope if slope != 0.0 else 0.5 * (ta + tb)
+        if not ta < tn < tb:
+            tn = 0.5 * (ta + tb)
+        if abs(tn - t) <= 1e-14 * max(1.0, abs(t)) or tb - ta <= 1e-14 * max(1.0, abs(t)):
+            return tn
+        t = tn
+    return t
 
 
 class _Engine:
@@ -410,7 +518,13 @@ class _Engine:
         dense: bool = False,
         max_events: int = DEFAULT_MAX_EVENTS,
         stop_on: frozenset[EventKind] = frozenset(),
+        rtol: float = RTOL,
+        atol: float = ATOL,
     ) -> None:
+        if not (1e-15 <= rtol < 1.0 and 0.0 < atol < 1.0):
+            raise ValueError(f"need rtol in [1e-15, 1) and atol in (0, 1), got rtol={rtol!r}, atol={atol!r}")
+        self.rtol = rtol
+        self.atol = atol
         self.field = _Field(params)
         self.stop_on = stop_on
         self.stopped = False
@@ -459,6 +573,15 @@ class _Engine:
         while self.sample_index < len(self.samples_at) and self.samples_at[self.sample_index] < t:
             self.sample_index += 1
         fld = self.field
+        rtol, atol = self.rtol, self.atol
+        step, step_factor, predictive_factor = rk.step, rk.step_factor, rk.predictive_factor
+        dense, record, rows, samples_at = self.dense, self.record_steps, self.rows, self.samples_at
+
+        def sample_index_ok() -> bool:
+            return self.sample_index < len(samples_at)
+
+        a_at: tuple[float, float] | None = None  # acceleration at the end of the last step
+        history: tuple[float, float] | None = None  # (error, h) of the last accepted step
         last_t = t
         stalled = 0
         while t < tau_end:
@@ -487,42 +610,61 @@ class _Engine:
                 v = V
                 if exit_ is not None:
                     after = exit_[1]
-                    self._add_event(Event(
-                        _event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after
-                    ))
+                    self._add_event(
+                        Event(_event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after)
+                    )
                     phase = after
                 self._row(t, z, v, phase)
                 if self.stopped:
                     break
                 continue
             accel = fld.accel[phase]
-            a = accel(z, v)
-            while True:
-                hh = min(h, tau_end - t)
-                s = rk.step(accel, z, v, a, hh, RTOL, ATOL)
-                if s.error <= 1.0:
-                    if hh == h:
-                        h = hh * rk.step_factor(s.error)
+            inside = fld.inside[phase]
+            if a_at is not None and a_at[0] == t:
+                a = a_at[1]
+            else:
+                a = accel(z, v)
+                history = None
+            hit = None
+            # The hot loop: steps inside one smooth phase until an event or the end.
+            while t < tau_end:
+                rejected = False
+                while True:
+                    hh = h if h < tau_end - t else tau_end - t
+                    s = step(accel, z, v, a, hh, rtol, atol)
+                    if s.error <= 1.0:
+                        if hh == h:
+                            factor = step_factor(s.error)
+                            if history is not None and s.error > 0.0:
+                                # Gustafsson's predictive controller: anticipates errors that
+                                # grow along the trajectory (the Stribeck layer near z_dot = V).
+                                factor = min(factor, predictive_factor(s.error, hh, *history))
+                            h = hh * (min(1.0, factor) if rejected else factor)
+                            history = (s.error, hh) if s.error > 0.0 else None
+                        break
+                    rejected = True
+                    h = hh * step_factor(s.error)
+                    if h < 1e-14 * max(1.0, abs(t)):
+                        self.status = STATUS_STEP_FAILURE
+                        self.message = f"step size underflow at tau={t!r} in phase {phase.name}"
+                        return State(t, z, v, phase, h)
+                t1 = tau_end if hh == tau_end - t else t + hh
+                if not inside(s.z1, s.v1):
+                    hit = self._first_event(accel, phase, t, s, t1)
+                dense_out: rk.Dense | None = None
+                if dense or (sample_index_ok() and samples_at[self.sample_index] < t1):
+                    dense_out = rk.Dense(accel, t, s)
+                if hit is not None:
                     break
-                h = hh * rk.step_factor(s.error)
-                if h < 1e-14 * max(1.0, abs(t)):
-                    self.status = STATUS_STEP_FAILURE
-                    self.message = f"step size underflow at tau={t!r} in phase {phase.name}"
-                    return State(t, z, v, phase, h)
-            t1 = tau_end if hh == tau_end - t else t + hh
-            hit = self._first_event(accel, phase, t, s, t1)
-            dense_out: rk.Dense | None = None
-            if self.dense or (
-                self.sample_index < len(self.samples_at) and self.samples_at[self.sample_index] < t1
-            ):
-                dense_out = rk.Dense(accel, t, s)
-            if hit is None:
                 if dense_out is not None:
                     self._emit_samples(t1, dense_out, phase)
-                    if self.dense:
+                    if dense:
                         self.segments.append((t, t1, dense_out, phase))
-                t, z, v = t1, s.z1, s.v1
-                self._row(t, z, v, phase)
+                t, z, v, a = t1, s.z1, s.v1, s.a1
+                if record:
+                    rows.append((t, z, v, float(phase)))
+            a_at = (t, a)
+            if hit is None:
                 continue
             te, ze, ve, which = hit
             if dense_out is not None:
@@ -532,9 +674,9 @@ class _Engine:
             after, ve = fld.transition(phase, which, ze, ve)
             t, z, v = te, ze, ve
             if after is not phase:
-                self._add_event(Event(
-                    _event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after
-                ))
+                self._add_event(
+                    Event(_event_kind(phase, after), t, z, v, contact_force(z, v, p), phase, after)
+                )
                 phase = after
             self._row(t, z, v, phase)
             if self.stopped:
@@ -561,18 +703,21 @@ class _Engine:
                 if dense_out is None:
                     dense_out = rk.Dense(accel, t, s)
                 d = dense_out
-                if g1 == 0.0:
-                    root = t1
-                else:
-                    root = brentq(lambda tau, g=g, d=d: g(*d(tau)), t, t1, xtol=1e-13, rtol=1e-15)
+                root = t1 if g1 == 0.0 else _dense_root(accel, g, dg, d, t, t1, g0, g1)
                 te, ze, ve = self._polish(accel, g, dg, t, s, root, t1)
             if best is None or te < best[0]:
                 best = (te, ze, ve, which)
         return best
 
     def _polish(
-        self, accel: Callable[[float, float], float], g: Callable, dg: Callable,
-        t: float, s: rk.RKStep, root: float, t1: float,
+        self,
+        accel: Callable[[float, float], float],
+        g: Callable,
+        dg: Callable,
+        t: float,
+        s: rk.RKStep,
+        root: float,
+        t1: float,
     ) -> tuple[float, float, float]:
         """Refine an event time by Newton iterations on exact RK re-steps from the step start."""
         te = root
@@ -584,18 +729,16 @@ class _Engine:
             tn = te - g(ze, ve) / slope
             if not t <= tn <= t1:
                 break
-            converged = abs(tn - te) <= 1e-15 * max(1.0, abs(te))
+            if abs(tn - te) <= 1e-14 * max(1.0, abs(te)):
+                break
             te = tn
             ze, ve = self._restep(accel, s, te - t)
-            if converged:
-                break
         return te, ze, ve
 
-    @staticmethod
-    def _restep(accel: Callable[[float, float], float], s: rk.RKStep, dt: float) -> tuple[float, float]:
+    def _restep(self, accel: Callable[[float, float], float], s: rk.RKStep, dt: float) -> tuple[float, float]:
         if dt <= 0.0:
             return s.z0, s.v0
-        r = rk.step(accel, s.z0, s.v0, s.a0, dt, RTOL, ATOL)
+        r = rk.step(accel, s.z0, s.v0, s.a0, dt, self.rtol, self.atol)
         return r.z1, r.v1
 
 
@@ -611,6 +754,8 @@ def advance(
     *,
     sample_taus: Sequence[float] | np.ndarray | None = None,
     max_events: int = DEFAULT_MAX_EVENTS,
+    rtol: float = RTOL,
+    atol: float = ATOL,
 ) -> StepResult:
     """
     Advance ``state`` by ``dtau`` (dimensionless) under ``params``, exactly, whatever ``dtau``.
@@ -619,9 +764,10 @@ def advance(
     previous call; its event, if any, comes first). ``sample_taus`` (ascending) are the times in
     ``(state.tau, state.tau + dtau]`` where the state is wanted; ``samples`` holds them, shape
     (k, 4). All events inside the interval are returned in order with their exact times.
+    ``rtol``/``atol``: the Runge-Kutta error tolerances (defaults ``RTOL``, ``ATOL``).
     """
     _check_duration("dtau", dtau)
-    engine = _Engine(params, sample_taus=sample_taus, max_events=max_events)
+    engine = _Engine(params, sample_taus=sample_taus, max_events=max_events, rtol=rtol, atol=atol)
     final = engine.run(state, state.tau + dtau)
     samples = np.array(engine.samples, dtype=float).reshape(-1, 4)
     return StepResult(final, engine.events, samples, engine.status, engine.message)
@@ -648,6 +794,8 @@ def simulate(
     dense: bool = False,
     max_events: int = 100000,
     stop_on: Collection[EventKind] = (),
+    rtol: float = RTOL,
+    atol: float = ATOL,
 ) -> Trajectory:
     """
     Integrate from ``state0`` to the absolute time ``tau_end`` (dimensionless) and return the trajectory.
@@ -664,8 +812,12 @@ def simulate(
         if t_eval.size and (np.any(np.diff(t_eval) < 0) or t_eval[0] < state0.tau or t_eval[-1] > tau_end):
             raise ValueError("t_eval must be ascending and within [state0.tau, tau_end]")
     engine = _Engine(
-        params, sample_taus=t_eval, record_steps=t_eval is None, dense=dense, max_events=max_events,
-        stop_on=frozenset(stop_on),
+        params,
+        sample_taus=t_eval,
+        record_steps=t_eval is None,
+        dense=dense,
+        max_events=max_events,
+        stop_on=frozenset(stop_on), rtol=rtol, atol=atol,
     )
     if t_eval is not None and t_eval.size and t_eval[0] == state0.tau:
         start, _ = reclassify(state0, params)
@@ -675,6 +827,12 @@ def simulate(
     rows = np.array(engine.samples if t_eval is not None else engine.rows, dtype=float).reshape(-1, 4)
     sol = DenseSolution(engine.segments) if dense and engine.segments else None
     return Trajectory(
-        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3].astype(np.int64), engine.events,
-        engine.status, engine.message, sol,
+        rows[:, 0],
+        rows[:, 1],
+        rows[:, 2],
+        rows[:, 3].astype(np.int64),
+        engine.events,
+        engine.status,
+        engine.message,
+        sol,
     )
