@@ -335,12 +335,13 @@ def test_sigterm_finishes_and_writes_metadata(tmp_path):
         assert wait_exit(probe, proc, 20.0) == 0
         bag = read_bag(tmp_path / "term")
         assert (tmp_path / "term" / "metadata.yaml").exists()
-        assert bag["counts"] == bag["metadata_counts"]
+        log = (tmp_path / "term.log").read_text()
+        assert bag["counts"] == bag["metadata_counts"], log
         first = stamp_ns(probe.states[0][1])
         expected = int(np.count_nonzero(bag["states"]["stamp_ns"] >= first))
-        probe.spin_until(lambda: len(probe.states) >= expected, 5.0, f"{expected} states at the probe")
-        assert len(probe.states) == expected
-        assert "bag closed" in (tmp_path / "term.log").read_text()
+        probe.spin_until(lambda: len(probe.states) >= expected, 5.0, f"{expected} states at the probe\n{log}")
+        assert len(probe.states) == expected, log
+        assert "bag closed" in log
     finally:
         if proc.poll() is None:
             proc.kill()

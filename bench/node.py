@@ -1,0 +1,300 @@
+"""
+Benchmark the sim node as users run it: a subprocess over real DDS, watched by a probe node.
+
+Measures (1) the achieved real-time factor and the tick lateness (p50, p99) at real time with
+sample_rate 500; (2) the highest real-time factor with recording on at sample_rate 200: the
+capacity (real_time_factor 0, as fast as possible) and then a run at a set factor below it,
+which counts as sustained when it keeps up (no lag, no resync, nothing dropped from the bag);
+(3) the command-to-effect latency (publish -> COMMAND_APPLIED event, publish -> first state
+with the new belt speed) at real time; (4) the resident memory of the node over 10 minutes of
+simulated time at the sustained factor. Prints a table, and as its last line a JSON object.
+
+    .venv/bin/python bench/node.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+_lock = None
+
+
+def claim_domain() -> None:
+    """Use a ROS domain of our own (the test suite's lock files), DDS on loopback only."""
+    global _lock
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    if "ROS_DOMAIN_ID" in os.environ:
+        return
+    lock_dir = Path(tempfile.gettempdir()) / "bistable_sim_domains"
+    lock_dir.mkdir(exist_ok=True)
+    for domain in range(101, 0, -1):
+        handle = (lock_dir / f"{domain}.lock").open("w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _lock = handle
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        return
+    raise RuntimeError("no free ROS_DOMAIN_ID")
+
+
+claim_domain()
+
+import rclpy  # noqa: E402 - the domain must be chosen first
+from bistable_sim_msgs.msg import SliderState, StickSlipEvent  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def sim_node_command() -> list[str]:
+    script = Path(sys.prefix) / "bin" / "sim_node"
+    return [str(script)] if script.exists() else [sys.executable, "-m", "bistable_sim.ros.sim_node"]
+
+
+def rss_kib(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise RuntimeError(f"no VmRSS for pid {pid}")
+
+
+class Probe:
+    """Listens to diagnostics (and optionally states and events) of the node under test."""
+
+    def __init__(self, *, states: bool = False) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("bench_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.diagnostics: list[dict[str, str]] = []
+        self.events: list[tuple[int, StickSlipEvent]] = []
+        self.states: list[tuple[int, float]] = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, QOS)
+        self.node.create_subscription(StickSlipEvent, "/events",
+                                      lambda m: self.events.append((time.monotonic_ns(), m)), QOS)
+        if states:
+            self.node.create_subscription(SliderState, "/state",
+                                          lambda m: self.states.append((time.monotonic_ns(), m.belt_speed)), QOS)
+        self.command = self.node.create_publisher(Float64, "/cmd/belt_speed", QOS)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        values = {kv.key: kv.value for kv in msg.status[0].values}
+        values["level"] = str(msg.status[0].level[0])
+        values["message"] = msg.status[0].message
+        values["received_wall_s"] = str(time.monotonic())
+        self.diagnostics.append(values)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin until ``done()``; raise after ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self) -> None:
+        """Destroy the probe."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+class Run:
+    """One sim_node subprocess with parameters, and a probe."""
+
+    def __init__(self, folder: Path, name: str, *, states: bool = False, **params: object) -> None:
+        args = [*sim_node_command(), "--ros-args", "--params-file", str(REPO / "config" / "default.yaml"),
+                "-p", f"bag_dir:={folder}", "-p", f"bag_name:={name}"]
+        for key, value in params.items():
+            args += ["-p", f"{key}:={str(value).lower() if isinstance(value, bool) else value}"]
+        with (folder / f"{name}.log").open("w") as log:
+            self.proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, cwd=folder)
+        self.probe = Probe(states=states)
+        self.probe.spin_until(lambda: len(self.probe.diagnostics) >= 1, 60.0, f"diagnostics of {name}")
+
+    def windows(self, count: int, timeout: float) -> list[dict[str, str]]:
+        """Wait for the next ``count`` diagnostics windows and return them."""
+        start = len(self.probe.diagnostics)
+        self.probe.spin_until(lambda: len(self.probe.diagnostics) >= start + count, timeout,
+                              f"{count} diagnostics windows")
+        return self.probe.diagnostics[start:start + count]
+
+    def stop(self) -> dict[str, str]:
+        """Stop the node with SIGINT and return its last diagnostics."""
+        self.proc.send_signal(signal.SIGINT)
+        self.probe.spin_until(lambda: self.proc.poll() is not None, 60.0, "the node to exit")
+        last = self.probe.diagnostics[-1]
+        self.probe.close()
+        return last
+
+
+def figure(windows: list[dict[str, str]], key: str) -> np.ndarray:
+    return np.array([float(w[key]) for w in windows])
+
+
+def overall_factor(windows: list[dict[str, str]]) -> float:
+    """Return simulated over wall time from the first to the last window (as the probe received them)."""
+    sim = figure(windows, "sim_time_s")
+    wall = figure(windows, "received_wall_s")
+    return float((sim[-1] - sim[0]) / (wall[-1] - wall[0]))
+
+
+def bench_real_time(folder: Path, seconds: int) -> dict[str, float]:
+    run = Run(folder, "real_time", sample_rate=500.0, real_time_factor=1.0)
+    try:
+        run.windows(1, 30.0)  # start-up window
+        windows = run.windows(seconds, seconds + 30.0)
+    finally:
+        run.stop()
+    return {
+        "real_time_achieved_rtf": overall_factor(windows),
+        "real_time_tick_lateness_p50_ms": float(np.median(figure(windows, "tick_lateness_p50_ms"))),
+        "real_time_tick_lateness_p99_ms": float(np.max(figure(windows, "tick_lateness_p99_ms"))),
+        "real_time_tick_lateness_max_ms": float(np.max(figure(windows, "tick_lateness_max_ms"))),
+        "real_time_resyncs": float(windows[-1]["resyncs"]),
+    }
+
+
+def bench_capacity(folder: Path, seconds: int) -> float:
+    run = Run(folder, "capacity", sample_rate=200.0, real_time_factor=0.0, record=True)
+    try:
+        run.windows(1, 30.0)
+        windows = run.windows(seconds, seconds + 30.0)
+    finally:
+        run.stop()
+    return overall_factor(windows)
+
+
+def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str, float]:
+    """Run at ``factor`` with recording until ``sim_seconds`` of simulated time; memory on the way."""
+    run = Run(folder, f"sustained_{factor:g}", sample_rate=200.0, real_time_factor=factor, record=True)
+    try:
+        windows: list[dict[str, str]] = []
+        rss_early = None
+        while True:
+            windows += run.windows(1, 30.0)
+            sim_s = float(windows[-1]["sim_time_s"])
+            if rss_early is None and sim_s >= 60.0:
+                rss_early = rss_kib(run.proc.pid)
+            if sim_s >= sim_seconds and len(windows) >= 3:
+                break
+        rss_end = rss_kib(run.proc.pid)
+    finally:
+        last = run.stop()
+    steady = windows[1:] if len(windows) > 2 else windows
+    achieved = figure(steady, "real_time_factor_achieved")
+    return {
+        "factor": factor,
+        "achieved_overall": overall_factor(windows),
+        "achieved_window_min": float(achieved.min()),
+        "lag_max_s": float(figure(steady, "lag_s").max()),
+        "resyncs": float(last["resyncs"]),
+        "dropped": float(last["recording_messages_dropped"]),
+        "recording_errors": float(last["recording_errors"]),
+        "messages_written": float(last["recording_messages_written"]),
+        "sim_time_s": float(last["sim_time_s"]),
+        "rss_at_60s_sim_mib": (rss_early or rss_end) / 1024.0,
+        "rss_at_end_mib": rss_end / 1024.0,
+    }
+
+
+def bench_latency(folder: Path, commands: int) -> dict[str, float]:
+    run = Run(folder, "latency", states=True, sample_rate=200.0, real_time_factor=1.0)
+    to_event: list[float] = []
+    to_state: list[float] = []
+    try:
+        probe = run.probe
+        probe.spin_until(lambda: probe.command.get_subscription_count() > 0, 30.0, "the command subscriber")
+        for i in range(commands):
+            value = 0.2 + 0.01 * i
+            events_before, states_before = len(probe.events), len(probe.states)
+            sent = time.monotonic_ns()
+            probe.command.publish(Float64(data=value))
+            probe.spin_until(lambda v=value, n=events_before: any(
+                e.kind == StickSlipEvent.KIND_COMMAND_APPLIED and e.value == v for _, e in probe.events[n:]),
+                10.0, "the COMMAND_APPLIED event")
+            applied = next(t for t, e in probe.events[events_before:] if e.value == value)
+            probe.spin_until(lambda v=value, n=states_before: any(s == v for _, s in probe.states[n:]),
+                             10.0, "a state with the new belt speed")
+            seen = next(t for t, s in probe.states[states_before:] if s == value)
+            to_event.append((applied - sent) / 1e6)
+            to_state.append((seen - sent) / 1e6)
+    finally:
+        run.stop()
+    return {
+        "command_to_event_p50_ms": float(np.median(to_event)),
+        "command_to_event_max_ms": float(np.max(to_event)),
+        "command_to_state_p50_ms": float(np.median(to_state)),
+        "command_to_state_max_ms": float(np.max(to_state)),
+    }
+
+
+def keeps_up(run: dict[str, float]) -> bool:
+    """Tell whether a run kept pace (within 2 %, lag under 0.1 s) with nothing lost from the bag."""
+    return (not run["resyncs"] and not run["dropped"] and not run["recording_errors"]
+            and run["lag_max_s"] < 0.1 and run["achieved_overall"] >= 0.98 * run["factor"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter windows and 2 minutes of simulated time")
+    options = parser.parse_args(argv)
+    window_s = 4 if options.quick else 10
+    sim_seconds = 120.0 if options.quick else 600.0
+    results: dict[str, object] = {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
+    with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp:
+        folder = Path(tmp)
+        t0 = time.monotonic()
+        results.update(bench_real_time(folder, window_s))
+        print(f"real time, sample_rate 500: achieved factor {results['real_time_achieved_rtf']:.4f}, tick lateness "
+              f"p50 {results['real_time_tick_lateness_p50_ms']:.2f} ms, p99 "
+              f"{results['real_time_tick_lateness_p99_ms']:.2f} ms", flush=True)
+        capacity = bench_capacity(folder, window_s)
+        results["capacity_rtf_sample_rate_200_recording"] = capacity
+        print(f"as fast as possible, sample_rate 200, recording: factor {capacity:.1f}", flush=True)
+        factor = max(1.0, float(int(0.8 * capacity / 10) * 10) or 0.8 * capacity)
+        sustained = bench_sustained(folder, factor, sim_seconds)
+        while not keeps_up(sustained) and factor > 10:
+            factor = float(int(factor * 0.7))
+            sustained = bench_sustained(folder, factor, sim_seconds)
+        results["sustained_rtf_sample_rate_200_recording"] = factor
+        results["sustained_run"] = sustained
+        results["rss_after_10min_sim_mib" if not options.quick else "rss_after_2min_sim_mib"] = sustained["rss_at_end_mib"]
+        results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_at_60s_sim_mib"]
+        print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
+              f"{sustained['lag_max_s']:.3f} s, {sustained['resyncs']:g} resyncs, {sustained['dropped']:g} dropped, "
+              f"{sustained['messages_written']:g} messages recorded); RSS {sustained['rss_at_60s_sim_mib']:.1f} MiB at "
+              f"60 s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
+        results.update(bench_latency(folder, 10 if options.quick else 20))
+        print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
+              f"{results['command_to_event_max_ms']:.1f}), to state p50 {results['command_to_state_p50_ms']:.1f} ms "
+              f"(max {results['command_to_state_max_ms']:.1f})", flush=True)
+        results["bench_wall_s"] = time.monotonic() - t0
+    print(json.dumps(results, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
