@@ -238,3 +238,34 @@ def test_simulate_validates_arguments():
         hybrid.simulate(s0, -1.0, PAPER)
     with pytest.raises(ValueError, match="dtau"):
         hybrid.advance(s0, math.inf, PAPER)
+
+
+def test_phase_fields_match_the_model():
+    p = PAPER
+    fld = hybrid._Field(p)
+    rng = np.random.default_rng(1)
+    for z, dv in zip(rng.uniform(-4, 4, 50), rng.uniform(0.01, 2.0, 50), strict=True):
+        below, above = p.V - dv, p.V + dv
+        assert fld.accel[Phase.SLIP](z, below) == pytest.approx(model.slip_acceleration(z, below, p), abs=1e-14)
+        assert fld.accel[Phase.OVERSHOOT](z, above) == pytest.approx(
+            model.overshoot_acceleration(z, above, p), abs=1e-14
+        )
+        assert fld.accel[Phase.DETACHED](z, above) == pytest.approx(
+            model.detached_acceleration(z, above, p), abs=1e-14
+        )
+        nfs, nfo, minus_R = fld.stick_values(z)
+        assert nfs == pytest.approx(model.net_force_slip(z, p), abs=1e-14)
+        assert nfo == pytest.approx(model.net_force_overshoot(z, p), abs=1e-14)
+        assert minus_R == pytest.approx(-model.stick_contact_force(z, p), abs=1e-14)
+
+
+def test_stick_breaks_forward_into_overshoot():
+    """With weaker static friction the compressed spring pushes a stuck slider past the belt."""
+    p = Params(mu_s=0.5, mu_k=0.3)
+    s0 = hybrid.initial_state(0.2, p.V, p)
+    assert s0.phase is Phase.STICK
+    tr = hybrid.simulate(s0, 20.0, p)
+    first = tr.events[0]
+    assert first.kind is EventKind.OVERSHOOT_START and first.phase_before is Phase.STICK
+    assert abs(model.net_force_overshoot(first.z, p)) < 1e-12
+    assert first.tau == pytest.approx((first.z - 0.2) / p.V, abs=1e-12)
