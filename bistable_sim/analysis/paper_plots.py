@@ -150,6 +150,24 @@ def _mark_equilibria(ax: plt.Axes, equilibria: Sequence[dict[str, Any]]) -> list
     return handles
 
 
+def _zoom(ax: plt.Axes, data: dict[str, Any], cycle: dict[str, Any]) -> None:
+    """Add an inset that magnifies a small unstable ``cycle`` with the trajectories near it."""
+    cz, cv = np.asarray(cycle["z"]), np.asarray(cycle["z_dot"])
+    pad_z, pad_v = 0.6 * np.ptp(cz), 0.6 * np.ptp(cv)
+    inset = ax.inset_axes((0.57, 0.04, 0.27, 0.36))
+    for tr in data["trajectories"]:
+        inset.plot(tr["z"], tr["z_dot"], color="tab:gray", lw=0.5, alpha=0.7)
+    inset.plot(cz, cv, color="tab:orange", lw=2.0)
+    for eq in data["equilibria"]:
+        marker, color = KIND_MARKERS.get(eq["kind"], ("D", "gray"))
+        inset.plot([eq["z"]], [0.0], marker=marker, color=color, ms=5, ls="none")
+    inset.set_xlim(cz.min() - pad_z, cz.max() + pad_z)
+    inset.set_ylim(cv.min() - pad_v, cv.max() + pad_v)
+    inset.set_title("zoom: unstable cycle", fontsize=7)
+    inset.tick_params(labelsize=6)
+    ax.indicate_inset_zoom(inset, edgecolor="gray")
+
+
 def plot_portrait(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     """
     Draw one phase portrait (Figs. 5-8): equilibria by kind, separatrices, trajectories, orbits.
@@ -182,6 +200,10 @@ def plot_portrait(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     handles.append(Line2D([], [], color="tab:green", ls=":", label=f"belt speed V = {V:g}"))
     ax.set_xlim(*data["window"][0])
     ax.set_ylim(*data["window"][1])
+    (z_lo, z_hi), _ = data["window"]
+    small = [c for c in data["cycles"] if np.ptp(c["z"]) < 0.12 * (z_hi - z_lo)]
+    if small:
+        _zoom(ax, data, small[0])
     ax.set_xlabel("z = x/h")
     ax.set_ylabel("z_dot")
     p = data["params"]

@@ -295,7 +295,7 @@ def summary_markdown(results: dict[str, Any], rows: list[Row]) -> str:
             out.append(f"| Hopf speed, {name} spiral, zeta = {zeta} | {_fmt(h[name], 6) if h[name] else 'none'} | {paper} |")
     orbits = results.get("orbits")
     if orbits:
-        out += ["", "## Stick-slip orbits (the attractor from the rest state)", "",
+        out += ["", "## Stick-slip orbits (the attractor from `find_attractor`'s default start near the right spiral)", "",
                 "| case | regime | attractor | period | z range | amplitude | z_dot range | stick fraction | "
                 "stick onset z | stick-to-slip z | min R | overshoot | Floquet multiplier |",
                 "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -346,3 +346,60 @@ def summary_markdown(results: dict[str, Any], rows: list[Row]) -> str:
         out += ["", "## Notes on agreeing statements", ""]
         out += [f"- **{row['topic']}**: {row['note']}." for row in notes]
     return "\n".join(out) + "\n"
+
+
+GALLERY = (
+    ("fig2_equilibria.png", "Fig. 2: equilibria versus V, n and alpha (saddle dashed)"),
+    ("fig3_eigenvalues.png", "Fig. 3: real parts of the spirals' eigenvalues versus V, zeta = 0, 0.01, 0.05"),
+    ("fig5_portrait.png", "Fig. 5: V = 0.1, two spiral sources"),
+    ("fig6_portrait.png", "Fig. 6: V = 0.33, left source, right sink in its unstable cycle"),
+    ("fig7_portrait.png", "Fig. 7: V = 0.5, two sinks, each in an unstable cycle"),
+    ("fig8a_portrait.png", "Fig. 8a: n = 3, V = 0.1, one (node) source"),
+    ("fig8b_portrait.png", "Fig. 8b: n = 3, V = 0.5, one sink in its unstable cycle"),
+    ("fig9_net_force.png", "Fig. 9: stick-phase net force versus z for several alpha"),
+    ("fig10_cycle_amplitude.png", "Fig. 10: amplitude of the unstable cycles versus V"),
+    ("basins_V0.5.png", "Basins of attraction at V = 0.5"),
+)
+
+
+def gallery_markdown(results: dict[str, Any], rows: list[Row], *, figure_dir: str = "docs/figures") -> str:
+    """Return a short Markdown gallery of the figures with the key findings (numbers from ``results``)."""
+    local = results["local"]
+    h = local["hopf"]["0.01"]
+    out = ["## Gallery: the paper reproduced", "",
+           "Computed by `make paper` (`reproduce_paper`); the full side-by-side is `paper_out/summary.md`.", ""]
+    cells = [f"![{caption}]({figure_dir}/{name})<br>{caption}" for name, caption in GALLERY]
+    out += ["| | |", "|---|---|"]
+    for i in range(0, len(cells), 2):
+        pair = cells[i:i + 2] + [""] * (2 - len(cells[i:i + 2]))
+        out.append(f"| {pair[0]} | {pair[1]} |")
+    out += ["", "### What the package found", ""]
+    p_right, p_left = PAPER_NUMBERS["hopf_right"][0], PAPER_NUMBERS["hopf_left"][0]
+    out.append(f"- Hopf points (zeta = 0.01): right spiral V = {h['right']:.4f}, left V = {h['left']:.4f}; "
+               f"the paper's Section 10 prints {p_right:g} and {p_left:g} ({p_right / h['right']:.1f} and "
+               f"{p_left / h['left']:.1f} times ours), while its regimes V = 0.1, 0.33, 0.5 fit ours.")
+    fn, fa = local["fold_n"], local["fold_alpha"]
+    if fn and fa:
+        out.append(f"- Folds at V = 0.5: n = {fn[0]['value']:.4f} (paper {PAPER_NUMBERS['fold_n'][0]:g}), "
+                   f"alpha = {fa[0]['value']:.4f} (paper {PAPER_NUMBERS['fold_alpha'][0]:g}).")
+    orbits = results.get("orbits") or {}
+    if orbits:
+        out.append("- Stick-slip orbit around the right spiral (from `find_attractor`'s default start): "
+                   + "; ".join(f"V = {c.V:g}{', n = 3' if c.n != 1.0 else ''}: period {orbits[c.key]['period']:.3f}, "
+                               f"stick fraction {orbits[c.key]['stick_fraction']:.3f}"
+                               for c in CASES if c.key in orbits and orbits[c.key]["period"] is not None) + ".")
+    cycles = (results.get("cycles") or {}).get("fig7") or {}
+    if cycles.get("left") and cycles.get("right"):
+        out.append(f"- Unstable cycles at V = 0.5: half z span {cycles['left']['amplitude']:.3f} (left), "
+                   f"{cycles['right']['amplitude']:.3f} (right); Floquet multipliers "
+                   f"{cycles['left']['floquet_multiplier']:.3f}, {cycles['right']['floquet_multiplier']:.3f}.")
+    basins = results.get("basins")
+    if basins:
+        out.append("- Basins at V = 0.5: " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in basins["shares"].items()) + ".")
+    bad = [row["topic"] for row in rows if not row["agrees"]]
+    out.append(f"- {len(bad)} discrepancies with the paper's text ({', '.join(bad)}): see `paper_out/summary.md`.")
+    out += ["", "### How to run", "",
+            "- `make paper`: all figures, `paper_out/summary.md` and `paper_out/summary.json` (a few minutes on 2 cores).",
+            "- `make demo`: the live version, the sim node driven through the three regimes, recorded and analysed "
+            "(`demo_out/report/report.md`).", ""]
+    return "\n".join(out)

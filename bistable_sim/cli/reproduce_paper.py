@@ -2,8 +2,9 @@
 Reproduce the paper's figures and numbers with this package and put them side by side.
 
 Writes into ``--out`` (default ``paper_out/``) the counterparts of Figs. 2, 3, 5-8, 9 and 10, a
-basin map at V = 0.5, ``summary.json`` (every number computed) and ``summary.md`` (the paper's
-statements next to ours, and the discrepancies). A progress line goes to stderr; ``--quick``
+basin map at V = 0.5, ``summary.json`` (every number computed), ``summary.md`` (the paper's
+statements next to ours, and the discrepancies) and ``gallery.md`` (the figures with the key
+findings, for the README). A progress line goes to stderr; ``--quick``
 uses coarse grids and short runs (for tests); ``--json`` prints summary.json on stdout.
 """
 
@@ -217,7 +218,8 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
     (out / "summary.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
     progress.advance("summary.json")
     (out / "summary.md").write_text(paper_summary.summary_markdown(results, rows))
-    progress.advance("summary.md")
+    (out / "gallery.md").write_text(paper_summary.gallery_markdown(results, rows))
+    progress.advance("summary.md, gallery.md")
     return results
 
 
@@ -257,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(results, indent=1, allow_nan=False))
     else:
         bad = results["discrepancies"]
-        print(f"wrote {len(results['figures'])} figures, summary.md and summary.json to {out}/ "
+        print(f"wrote {len(results['figures'])} figures, summary.md, summary.json and gallery.md to {out}/ "
               f"in {results['wall_time_s']:.1f} s; {len(bad)} discrepancies with the paper's text: {', '.join(bad)}")
     return 0
 

@@ -63,6 +63,9 @@ def test_summary_md_lists_the_discrepancies(run):
     assert "## Discrepancies between the paper's text and the model" in text
     for topic in summary["discrepancies"]:
         assert f"**{topic}**" in text
+    gallery = (out / "gallery.md").read_text()
+    for name in EXPECTED_FIGURES:
+        assert f"(docs/figures/{name})" in gallery
     assert {row["topic"] for row in summary["comparisons"]} <= set(paper.PAPER_STATEMENTS)
 
 
