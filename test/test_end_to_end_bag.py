@@ -4,8 +4,8 @@ End to end: the real sim node records a session, ``analyze_bag`` tells what the 
 The node runs as a subprocess (its console script) over DDS on loopback, faster than real
 time; a listener in this process follows its states and events and sends the belt-speed
 commands. The bag is then analysed and set against ``core.orbits.find_attractor`` started
-from each segment's initial state. A second test kills the node with SIGKILL, recovers the
-bag with ``recover_bag`` and analyses the recovered bag.
+from each segment's initial state. A second test resets the node (``send_command reset``),
+kills it with SIGKILL, recovers the bag with ``recover_bag`` and analyses the recovered bag.
 """
 
 from __future__ import annotations
@@ -181,7 +181,14 @@ def test_session_at_three_belt_speeds_is_classified_as_the_model_predicts(tmp_pa
 def test_bag_of_a_killed_node_is_recovered_and_analysed(tmp_path, listener):
     proc = start_node(tmp_path, "killed")
     try:
-        listener.spin_until(lambda: listener.sim_time_s() >= 20.0, 60.0, "20 s of simulated time")
+        listener.spin_until(lambda: listener.sim_time_s() >= 15.0, 60.0, "15 s of simulated time")
+        script = Path(sys.prefix) / "bin" / "send_command"
+        reset = subprocess.run([str(script), "reset"], capture_output=True, text=True, timeout=60, check=False)
+        assert reset.returncode == 0, reset.stderr
+        listener.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_RESET for e in listener.events), 30.0,
+                            "the reset event")
+        t_reset = next(e for e in listener.events if e.kind == StickSlipEvent.KIND_RESET).header.stamp.sec
+        listener.spin_until(lambda: listener.sim_time_s() >= t_reset + 15.0, 60.0, "15 s after the reset")
         kill_ns = time.monotonic_ns()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
@@ -197,8 +204,9 @@ def test_bag_of_a_killed_node_is_recovered_and_analysed(tmp_path, listener):
     assert len(recovered) >= len(received_early)
     assert received_early <= set(recovered["stamp_ns"].tolist())
     analysis = analyze_bag(result.dst)
-    assert len(analysis.segments) == 1
-    seg = analysis.segments[0]
-    assert seg.steady.attractor == STICK_SLIP, seg.steady.reason
-    check_against_model(seg)
+    assert [s.segment.cause for s in analysis.segments] == ["start", "reset"]
+    assert analysis.segments[1].segment.z0 == 3.2 and analysis.segments[1].segment.z_dot0 == 0.0
+    for seg in analysis.segments:
+        assert seg.steady.attractor == STICK_SLIP, seg.steady.reason
+        check_against_model(seg)
     assert np.all(np.diff(recovered["stamp_ns"]) > 0)
