@@ -4,7 +4,7 @@ Benchmark the sim node as users run it: a subprocess over real DDS, watched by a
 Measures (1) the achieved real-time factor and the tick lateness (p50, p99) at real time with
 sample_rate 500; (2) the highest real-time factor with recording on at sample_rate 200: the
 capacity (real_time_factor 0, as fast as possible) and then a run at a set factor below it,
-which counts as sustained when it keeps up (no lag, no resync, nothing dropped from the bag);
+which counts as sustained when it keeps up (lag under 0.1 s, nothing dropped from the bag);
 (3) the command-to-effect latency (publish -> COMMAND_APPLIED event, publish -> first state
 with the new belt speed) at real time; (4) the resident memory of the node over 10 minutes of
 simulated time at the sustained factor. Prints a table, and as its last line a JSON object.
@@ -173,7 +173,7 @@ def bench_real_time(folder: Path, seconds: int) -> dict[str, float]:
         "real_time_tick_lateness_p50_ms": float(np.median(figure(windows, "tick_lateness_p50_ms"))),
         "real_time_tick_lateness_p99_ms": float(np.max(figure(windows, "tick_lateness_p99_ms"))),
         "real_time_tick_lateness_max_ms": float(np.max(figure(windows, "tick_lateness_max_ms"))),
-        "real_time_resyncs": float(windows[-1]["resyncs"]),
+        "real_time_lag_max_s": float(figure(windows, "lag_s").max()),
     }
 
 
@@ -210,7 +210,6 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
         "achieved_overall": overall_factor(windows),
         "achieved_window_min": float(achieved.min()),
         "lag_max_s": float(figure(steady, "lag_s").max()),
-        "resyncs": float(last["resyncs"]),
         "dropped": float(last["recording_messages_dropped"]),
         "recording_errors": float(last["recording_errors"]),
         "messages_written": float(last["recording_messages_written"]),
@@ -253,7 +252,7 @@ def bench_latency(folder: Path, commands: int) -> dict[str, float]:
 
 def keeps_up(run: dict[str, float]) -> bool:
     """Tell whether a run kept pace (within 2 %, lag under 0.1 s) with nothing lost from the bag."""
-    return (not run["resyncs"] and not run["dropped"] and not run["recording_errors"]
+    return (not run["dropped"] and not run["recording_errors"]
             and run["lag_max_s"] < 0.1 and run["achieved_overall"] >= 0.98 * run["factor"])
 
 
@@ -284,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         results["rss_after_10min_sim_mib" if not options.quick else "rss_after_2min_sim_mib"] = sustained["rss_at_end_mib"]
         results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_at_60s_sim_mib"]
         print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
-              f"{sustained['lag_max_s']:.3f} s, {sustained['resyncs']:g} resyncs, {sustained['dropped']:g} dropped, "
+              f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
               f"{sustained['messages_written']:g} messages recorded); RSS {sustained['rss_at_60s_sim_mib']:.1f} MiB at "
               f"60 s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
         results.update(bench_latency(folder, 10 if options.quick else 20))

@@ -2,12 +2,13 @@
 Wall-clock pacing of the simulation and the figures its diagnostics report.
 
 Pure bookkeeping (the node passes in monotonic wall times), so it is tested without ROS.
-Simulated time is anchored: ``target = sim_anchor + (wall - wall_anchor) * real_time_factor``,
-so per-tick rounding never accumulates into drift. A tick advances at most ``max_chunk_wall_s``
-of wall time's worth of simulated time, which keeps commands and messages flowing while the
-simulation catches up; if it falls more than ``max_lag_s`` behind, the anchor is moved (the
-lost time is counted as a resync and reported, never hidden). ``real_time_factor = 0`` runs
-as fast as possible in chunks sized to take about ``fast_tick_s`` of computing each.
+Simulated time is anchored: ``due = sim_anchor + (wall - wall_anchor) * real_time_factor``,
+so per-tick rounding never accumulates into drift. One tick advances at most ``chunk_ns`` of
+simulated time, sized from the measured throughput to take about ``tick_budget_s`` of
+computing, so that commands, services and messages keep flowing while the simulation catches
+up. Simulated time is never skipped: a simulation that cannot keep up shows a growing
+``lag_ns`` (reported in diagnostics) and catches up when it can. ``real_time_factor = 0`` runs
+as fast as possible, one full chunk per tick.
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 NS_PER_S = 1_000_000_000
+MAX_CHUNK_NS = 100 * NS_PER_S
 
 
 @dataclass
 class WindowStats:
-    """Figures accumulated since the last diagnostics report."""
+    """Figures accumulated since the last diagnostics report (times in ns)."""
 
     wall_ns: int = 0
     sim_ns: int = 0
@@ -37,24 +39,18 @@ class Pacer:
         self,
         real_time_factor: float,
         *,
-        max_chunk_wall_s: float = 0.1,
-        max_lag_s: float = 1.0,
-        fast_tick_s: float = 0.02,
+        tick_budget_s: float = 0.02,
         sample_period_ns: int = 5_000_000,
     ) -> None:
         self.real_time_factor = float(real_time_factor)
-        self.max_chunk_wall_ns = int(max_chunk_wall_s * NS_PER_S)
-        self.max_lag_ns = int(max_lag_s * NS_PER_S)
-        self.fast_tick_ns = int(fast_tick_s * NS_PER_S)
-        self.fast_chunk_ns = 10 * int(sample_period_ns)
-        self.sample_period_ns = int(sample_period_ns)
+        self.tick_budget_ns = int(tick_budget_s * NS_PER_S)
+        self.sample_period_ns = max(1, int(sample_period_ns))
+        self.chunk_ns = 10 * self.sample_period_ns
+        self.throughput = 0.0
         self.wall_anchor_ns = 0
         self.sim_anchor_ns = 0
         self.lag_ns = 0
-        self.resyncs = 0
-        self.lost_sim_ns = 0
         self.window = WindowStats()
-        self.total_ticks = 0
 
     def anchor(self, wall_ns: int, sim_ns: int) -> None:
         """Tie simulated time ``sim_ns`` to wall time ``wall_ns`` (start, resume, factor change)."""
@@ -68,32 +64,23 @@ class Pacer:
         self.anchor(wall_ns, sim_ns)
 
     def set_sample_period(self, sample_period_ns: int) -> None:
-        """Tell the pacer the sample period (the smallest useful as-fast-as-possible chunk)."""
+        """Tell the pacer the sample period (the smallest chunk worth a tick)."""
         self.sample_period_ns = max(1, int(sample_period_ns))
-        self.fast_chunk_ns = max(self.fast_chunk_ns, self.sample_period_ns)
+        self.chunk_ns = max(self.chunk_ns, self.sample_period_ns)
 
     def target(self, wall_ns: int, sim_ns: int) -> int:
         """
-        Return the simulated time [ns] this tick should reach, from the wall time ``wall_ns``.
+        Return the simulated time [ns] this tick should reach at wall time ``wall_ns``.
 
-        ``sim_ns`` is where the simulation stands. Updates ``lag_ns`` (how far, in wall time,
-        the simulation is behind after this tick) and re-anchors when the lag exceeds
-        ``max_lag_s``.
+        ``sim_ns`` is where the simulation stands. Updates ``lag_ns``: how far behind, in wall
+        time, the simulation will still be after this tick.
         """
         if self.real_time_factor <= 0.0:
             self.lag_ns = 0
-            return sim_ns + self.fast_chunk_ns
+            return sim_ns + self.chunk_ns
         rtf = self.real_time_factor
         due = self.sim_anchor_ns + round((wall_ns - self.wall_anchor_ns) * rtf)
-        behind_wall = (due - sim_ns) / rtf
-        if behind_wall > self.max_lag_ns:
-            self.resyncs += 1
-            lost = due - sim_ns - round(self.max_chunk_wall_ns * rtf)
-            self.lost_sim_ns += lost
-            self.sim_anchor_ns -= lost
-            due -= lost
-        cap = sim_ns + round(self.max_chunk_wall_ns * rtf)
-        reached = min(due, cap)
+        reached = min(due, sim_ns + self.chunk_ns)
         self.lag_ns = max(0, round((due - reached) / rtf))
         return reached
 
@@ -104,13 +91,13 @@ class Pacer:
     def record_tick(self, *, start_wall_ns: int, end_wall_ns: int, sim_advanced_ns: int,
                     newest_sample_ns: int | None, events: int) -> int:
         """
-        Account one tick and return its lateness [ns].
+        Account one tick, update the chunk size from the measured throughput, return the tick's lateness [ns].
 
         Lateness is the wall time from the instant the tick's newest sample was due to the
         instant it was published (``end_wall_ns``); at ``real_time_factor = 0`` nothing is
         due, and lateness is the tick's computing time.
         """
-        compute = end_wall_ns - start_wall_ns
+        compute = max(1, end_wall_ns - start_wall_ns)
         if self.real_time_factor > 0.0 and newest_sample_ns is not None:
             lateness = max(0, end_wall_ns - self.wall_due(newest_sample_ns))
         else:
@@ -122,10 +109,11 @@ class Pacer:
         w.lateness_max_ns = max(w.lateness_max_ns, lateness)
         w.events += events
         w.compute_ns += compute
-        self.total_ticks += 1
-        if self.real_time_factor <= 0.0 and compute > 0:
-            scaled = int(self.fast_chunk_ns * self.fast_tick_ns / compute)
-            self.fast_chunk_ns = max(self.sample_period_ns, min(scaled, 2 * self.fast_chunk_ns, 100 * NS_PER_S))
+        if sim_advanced_ns > 0:
+            rate = sim_advanced_ns / compute
+            self.throughput = rate if self.throughput == 0.0 else 0.8 * self.throughput + 0.2 * rate
+            wanted = int(self.throughput * self.tick_budget_ns)
+            self.chunk_ns = max(self.sample_period_ns, min(wanted, 2 * self.chunk_ns, MAX_CHUNK_NS))
         return lateness
 
     def take_window(self, wall_elapsed_ns: int) -> WindowStats:

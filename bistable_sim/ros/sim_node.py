@@ -60,6 +60,8 @@ from bistable_sim.ros.timeline import Timeline
 
 NODE_NAME = "bistable_sim"
 TICK_PERIOD_S = 0.01
+# Computing time one tick may take while catching up or running as fast as possible.
+TICK_BUDGET_S = 0.02
 DIAGNOSTICS_PERIOD_S = 1.0
 DIAGNOSTIC_NAME = "bistable_sim: simulation"
 # Falling behind the wall clock by more than this (wall time) turns diagnostics to WARN.
@@ -194,7 +196,8 @@ class SimNode(Node):
         self._state = hybrid.initial_state(self._values["z0"], self._values["z_dot0"], self._params)
         self._timeline = Timeline(base_ns=0, base_tau=self._state.tau, omega=self._params.omega,
                                   sample_rate=self._values["sample_rate"])
-        self._pacer = Pacer(self._values["real_time_factor"], sample_period_ns=self._sample_period_ns())
+        self._pacer = Pacer(self._values["real_time_factor"], tick_budget_s=TICK_BUDGET_S,
+                            sample_period_ns=self._sample_period_ns())
         self._lateness: collections.deque[int] = collections.deque(maxlen=10000)
         self._integrator_status = hybrid.STATUS_OK
         self._integrator_message = ""
@@ -535,9 +538,6 @@ class SimNode(Node):
         problems = []
         if not self._paused and rtf > 0.0 and lag_s > LAG_WARN_S:
             problems.append(f"falling behind the wall clock by {lag_s:.3f} s")
-        if self._pacer.resyncs:
-            problems.append(f"{self._pacer.resyncs} resyncs lost {self._pacer.lost_sim_ns / NS_PER_S:.3f} s "
-                            "of simulated time")
         if self._integrator_status != hybrid.STATUS_OK:
             problems.append(f"integrator: {self._integrator_message}")
         rec = self.recording_status()
@@ -547,7 +547,6 @@ class SimNode(Node):
             "real_time_factor_target": f"{rtf:g}",
             "real_time_factor_achieved": f"{achieved:.4f}",
             "lag_s": f"{lag_s:.6f}",
-            "resyncs": str(self._pacer.resyncs),
             "tick_lateness_mean_ms": f"{lateness.mean() if lateness.size else 0.0:.3f}",
             "tick_lateness_max_ms": f"{lateness.max() if lateness.size else 0.0:.3f}",
             "tick_lateness_p50_ms": f"{np.percentile(lateness, 50) if lateness.size else 0.0:.3f}",

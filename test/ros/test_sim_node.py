@@ -35,6 +35,7 @@ from std_msgs.msg import Float64
 
 from bistable_sim.bag import schemas
 from bistable_sim.bag.cdr import decode_states
+from bistable_sim.bag.recover import recover_bag
 from bistable_sim.core import hybrid
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.ros.sim_node import model_params
@@ -349,10 +350,7 @@ def test_sigterm_finishes_and_writes_metadata(tmp_path):
         probe.close()
 
 
-def test_sigkill_loses_at_most_the_last_tenth_of_a_second(tmp_path):
-    from mcap.exceptions import EndOfFile
-    from mcap.reader import NonSeekingReader
-
+def test_sigkill_loses_at_most_the_last_tenth_of_a_second_and_recovers(tmp_path):
     proc = start_node(tmp_path, "kill", "real_time_factor:=1.0", "sample_rate:=500.0")
     probe = Probe()
     try:
@@ -366,14 +364,14 @@ def test_sigkill_loses_at_most_the_last_tenth_of_a_second(tmp_path):
             proc.wait(timeout=10)
         probe.close()
     assert not (tmp_path / "kill" / "metadata.yaml").exists()
-    stamps = []
-    with (tmp_path / "kill" / "kill_0.mcap").open("rb") as f:
-        try:
-            for _schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
-                if channel.topic == "/state":
-                    stamps.append(message.log_time)
-        except EndOfFile:
-            pass  # the file ends inside the chunk that was open at SIGKILL
-    assert stamps, "complete chunks must hold states"
-    lost_s = (last_received - max(stamps)) * 1e-9
+    result = recover_bag(tmp_path / "kill")
+    bag = read_bag(result.dst)
+    assert bag["counts"] == bag["metadata_counts"] and bag["counts"]["/state"] == result.topics["/state"]
+    stamps = bag["states"]["stamp_ns"]
+    assert np.all(np.diff(stamps) == 2_000_000), "the recovered states are the complete run up to the cut"
+    lost_s = (last_received - stamps[-1]) * 1e-9
     assert lost_s <= 0.1, f"{lost_s:.3f} s of states lost"
+    received = {stamp_ns(m): m.z for _, m in probe.states if stamp_ns(m) <= stamps[-1]}
+    recorded = dict(zip(stamps.tolist(), bag["states"]["z"].tolist(), strict=True))
+    assert all(recorded[t] == z for t, z in received.items())
+    assert json.loads(bag["custom_data"]["bistable_sim.params"])["sample_rate"] == 500.0
