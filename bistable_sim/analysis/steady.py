@@ -175,14 +175,14 @@ def hermite_extrema(tau: np.ndarray, z: np.ndarray, z_dot: np.ndarray) -> tuple[
     c = h * va
     s_lin = va / (va - vb)
     disc = np.sqrt(np.maximum(b * b - 4.0 * a * c, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # Of the two roots (stable form; a ~ 0 leaves r2 = -c/b), take the one in [0, 1] nearest the
+    # linear-interpolation crossing; with none in [0, 1] (not expected), the linear crossing.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         q = -0.5 * (b + np.copysign(disc, b))
         r1, r2 = q / a, c / q
-    s = s_lin.copy()
-    for root in (r2, r1):
-        ok = np.isfinite(root) & (root >= 0.0) & (root <= 1.0)
-        s = np.where(ok & (np.abs(root - s_lin) <= np.abs(s - s_lin) + 1.0), root, s)
-    s = np.where(np.abs(a) < 1e-14 * (np.abs(b) + np.abs(c) + 1e-300), s_lin, s)
+        d1 = np.where(np.isfinite(r1) & (r1 >= 0.0) & (r1 <= 1.0), np.abs(r1 - s_lin), np.inf)
+        d2 = np.where(np.isfinite(r2) & (r2 >= 0.0) & (r2 <= 1.0), np.abs(r2 - s_lin), np.inf)
+    s = np.where(d1 < d2, r1, np.where(np.isfinite(d2), r2, s_lin))
     h00 = 2 * s**3 - 3 * s**2 + 1
     h10 = s**3 - 2 * s**2 + s
     h01 = -2 * s**3 + 3 * s**2

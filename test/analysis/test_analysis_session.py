@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bistable_sim.analysis import AnalysisError
-from bistable_sim.analysis.plots import envelope
+from bistable_sim.analysis.plots import envelope, stick_spans_s
 from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.analysis.report import summary_text, write_report
 from bistable_sim.analysis.session import analyze_bag, params_from_metadata
@@ -51,6 +51,15 @@ def test_paper_speeds_are_stick_slip_with_the_model_period(paper_analysis):
         assert seg.attractor_agrees is True
         assert seg.comparison["period"]["relative_difference"] < 1e-9
         assert seg.steady.overshoots == 0 and seg.steady.detachments == 0
+
+
+def test_stick_shading_spans_are_the_stick_phases_in_seconds(paper_analysis):
+    seg = paper_analysis.segments[0]
+    spans = np.array(stick_spans_s(paper_analysis.states, seg))
+    steady = spans[spans[:, 0] >= seg.steady.t_steady_ns * 1e-9][:-1]
+    stick_s = seg.steady.stick_fraction * seg.steady.period / seg.segment.params.omega
+    np.testing.assert_allclose(steady[:, 1], stick_s, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(steady[:, 0]), seg.steady.period / seg.segment.params.omega, rtol=1e-9)
 
 
 def test_json_object_has_the_documented_keys(paper_analysis):

@@ -115,6 +115,15 @@ def test_hermite_extrema_locate_a_sine_to_high_accuracy():
     np.testing.assert_array_equal(is_max, k % 2 == 0)
 
 
+def test_hermite_extrema_are_exact_for_a_parabola():
+    # z_dot is linear: the Hermite derivative's quadratic degenerates, the root is exact.
+    tau = np.arange(0.0, 2.0, 0.1)
+    tau_x, z_x, is_max = hermite_extrema(tau, 1.0 - (tau - 0.737) ** 2, -2.0 * (tau - 0.737))
+    np.testing.assert_allclose(tau_x, [0.737], rtol=1e-14)
+    np.testing.assert_allclose(z_x, [1.0], rtol=1e-14)
+    assert is_max.tolist() == [True]
+
+
 def test_stick_intervals_pair_entries_and_exits():
     states, events = stick_slip_recording([StickSlipSignal(0.1, 0.3, 1.0, 3.0)] * 3, tau_extra=1.0)
     intervals = stick_intervals(states, events)
