@@ -173,9 +173,17 @@ def test_session_at_three_belt_speeds_is_classified_as_the_model_predicts(tmp_pa
     capsys.readouterr()
     assert analyze_main([str(tmp_path / "session"), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
+    model_cli = Path(sys.prefix) / "bin" / "bistable_model"
     for seg in data["segments"]:
-        if seg["attractor"] == STICK_SLIP:
-            assert seg["comparison"]["period"]["relative_difference"] < 1e-6
+        if seg["attractor"] != STICK_SLIP:
+            continue
+        assert seg["comparison"]["period"]["relative_difference"] < 1e-6
+        # The same figure from the user's command: bistable_model orbit from the segment's start.
+        start = seg["initial_state"]
+        done = subprocess.run([str(model_cli), "orbit", "--V", repr(seg["belt_speed"]), "--z0", repr(start["z"]),
+                               "--z-dot0", repr(start["z_dot"]), "--json"],
+                              capture_output=True, text=True, timeout=120, check=True)
+        assert seg["period"] == pytest.approx(json.loads(done.stdout)["period"], rel=1e-6)
 
 
 def test_bag_of_a_killed_node_is_recovered_and_analysed(tmp_path, listener):
