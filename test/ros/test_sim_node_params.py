@@ -149,11 +149,14 @@ def test_clock_drives_a_use_sim_time_node_and_can_be_switched_off(harness):
         h.spin_until(lambda: len(h.clock) > 10, 5.0, "/clock")
         h.executor.add_node(follower)
         h.spin_until(lambda: follower.get_clock().now().nanoseconds > 0, 5.0, "the follower's sim time")
-        h.more_states(5)
-        last_clock = stamp_of_clock(h.clock[-1])
-        assert 0 <= last_clock - stamp(h.states[-1]) < 5_000_000, "the last state lies in the last clock tick"
+        newest = stamp(h.more_states(5)[-1])
+        h.spin_until(lambda: stamp_of_clock(h.clock[-1]) >= newest, 5.0, "/clock past the newest state")
+        clocks = np.array([stamp_of_clock(c) for c in h.clock])
+        assert np.all(np.diff(clocks) > 0)
+        tick_end = clocks[np.searchsorted(clocks, newest)]
+        assert tick_end - newest < 30_000_000, "a state is stamped within the clock tick that publishes it"
         now = follower.get_clock().now().nanoseconds
-        assert abs(now - last_clock) <= 50_000_000
+        assert abs(now - stamp_of_clock(h.clock[-1])) <= 50_000_000
         assert h.set(publish_clock=False)[0].successful
         h.spin_for(0.1)  # anything sent before the switch arrives in this bounded window
         count = len(h.clock)
