@@ -45,6 +45,14 @@ def _fmt(value: object, digits: int = 10) -> str:
     return str(value)
 
 
+def _eigenvalues(pairs: list[list[float]]) -> str:
+    """Format two eigenvalues ``[[re, im], [re, im]]``: a complex pair as ``re ± im i``."""
+    (re1, im1), (re2, im2) = pairs
+    if im1 != 0.0 and re1 == re2 and im1 == -im2:
+        return f"{re1:.6g} ± {abs(im1):.6g}i"
+    return ", ".join(f"{re:.6g}" if im == 0.0 else f"{re:.6g}{im:+.6g}i" for re, im in pairs)
+
+
 def _table(header: list[str], rows: list[list[object]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(_fmt(v) if not isinstance(v, str) else v for v in row) + " |" for row in rows]
@@ -75,9 +83,11 @@ def _segment_section(seg: SegmentAnalysis, image: str) -> list[str]:
         f"Measured: **{st.attractor}** — {st.reason}.",
     ]
     if st.tau_steady is not None:
-        lines.append(f"Steady part from t = {st.t_steady_ns * 1e-9:.6f} s (tau = {st.tau_steady:.10g}), "
-                     f"{st.n_cycles} cycles; period from {st.period_method or '-'}, cycle-to-cycle spread "
-                     f"{_fmt(st.period_spread, 3)} (relative {_fmt(st.relative_spread, 3)}).")
+        steady = f"Steady part from t = {st.t_steady_ns * 1e-9:.6f} s (tau = {st.tau_steady:.10g})"
+        if st.period is not None:
+            steady += (f", {st.n_cycles} cycles; period from {st.period_method}, cycle-to-cycle spread "
+                       f"{_fmt(st.period_spread, 3)} (relative {_fmt(st.relative_spread, 3)})")
+        lines.append(steady + ".")
     lines.append(f"Overshoot starts: {st.overshoots} ({st.overshoots_steady} in the steady part); "
                  f"detachments: {st.detachments} ({st.detachments_steady} in the steady part).")
     if seg.prediction is not None:
@@ -90,8 +100,8 @@ def _segment_section(seg: SegmentAnalysis, image: str) -> list[str]:
         rows = [[name, c["measured"], c["predicted"], _fmt(c["relative_difference"], 3)]
                 for name, c in seg.comparison.items()]
         lines += ["", *_table(["quantity", "measured", "predicted", "relative difference"], rows)]
-        eq_rows = [[e["label"], e["z"], e["kind"], f"{e['eigenvalues'][0][0]:.6g} ± {abs(e['eigenvalues'][0][1]):.6g}i",
-                    e["contact_force"]] for e in seg.prediction.equilibria]
+        eq_rows = [[e["label"], e["z"], e["kind"], _eigenvalues(e["eigenvalues"]), e["contact_force"]]
+                   for e in seg.prediction.equilibria]
         lines += ["", "Equilibria:", "", *_table(["name", "z", "kind", "eigenvalues", "R"], eq_rows)]
         if seg.prediction.unstable_cycles:
             cyc_rows = [[c["around"], c["z_min"], c["z_max"], c["period"], c["floquet_multiplier"]]

@@ -111,6 +111,11 @@ def test_report_and_summary(paper_analysis, tmp_path):
         assert f"({name})" in text
     assert text.count("| stick_slip | stick_slip_orbit |") == 3
     assert "Poincare section" in text and "period_rtol" in text
+    # Equilibria tables: the saddle's two real eigenvalues, a spiral's complex pair.
+    saddle = next(line for line in text.splitlines() if line.startswith("| saddle |"))
+    lam1, lam2 = (float(v) for v in saddle.split("|")[4].split(","))
+    assert lam1 > 0 > lam2
+    assert any(line.startswith("| right |") and "±" in line for line in text.splitlines())
     summary = summary_text(paper_analysis)
     rows = [line for line in summary.splitlines() if "stick_slip_orbit" in line]
     assert len(rows) == 3 and "0.33" in rows[1]
