@@ -3,7 +3,8 @@ Benchmark the sim node as users run it: a subprocess over real DDS, watched by a
 
 Measures (1) the achieved real-time factor and the tick lateness (p50, p99) at real time with
 sample_rate 500; (2) the highest real-time factor with recording on at sample_rate 200: the
-capacity (real_time_factor 0, as fast as possible) and then a run at a set factor below it,
+capacity (real_time_factor 0, as fast as possible; also without recording, to show what
+recording costs) and then a run at a set factor below it,
 which counts as sustained when it keeps up (lag under 0.1 s, nothing dropped from the bag);
 (3) the command-to-effect latency (publish -> COMMAND_APPLIED event, publish -> first state
 with the new belt speed) at real time; (4) the resident memory of the node over 10 minutes of
@@ -177,8 +178,8 @@ def bench_real_time(folder: Path, seconds: int) -> dict[str, float]:
     }
 
 
-def bench_capacity(folder: Path, seconds: int) -> float:
-    run = Run(folder, "capacity", sample_rate=200.0, real_time_factor=0.0, record=True)
+def bench_capacity(folder: Path, seconds: int, *, record: bool) -> float:
+    run = Run(folder, f"capacity_{record}", sample_rate=200.0, real_time_factor=0.0, record=record)
     try:
         run.windows(1, 30.0)
         windows = run.windows(seconds, seconds + 30.0)
@@ -270,9 +271,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"real time, sample_rate 500: achieved factor {results['real_time_achieved_rtf']:.4f}, tick lateness "
               f"p50 {results['real_time_tick_lateness_p50_ms']:.2f} ms, p99 "
               f"{results['real_time_tick_lateness_p99_ms']:.2f} ms", flush=True)
-        capacity = bench_capacity(folder, window_s)
+        capacity = bench_capacity(folder, window_s, record=True)
         results["capacity_rtf_sample_rate_200_recording"] = capacity
-        print(f"as fast as possible, sample_rate 200, recording: factor {capacity:.1f}", flush=True)
+        bare = bench_capacity(folder, window_s, record=False)
+        results["capacity_rtf_sample_rate_200_no_recording"] = bare
+        print(f"as fast as possible, sample_rate 200: factor {capacity:.1f} recording, {bare:.1f} not recording",
+              flush=True)
         factor = max(1.0, float(int(0.8 * capacity / 10) * 10) or 0.8 * capacity)
         sustained = bench_sustained(folder, factor, sim_seconds)
         while not keeps_up(sustained) and factor > 10:

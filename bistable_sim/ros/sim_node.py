@@ -638,8 +638,11 @@ def main(args: Sequence[str] | None = None) -> int:
     stop = []
 
     def request_stop(signum: int, _frame: object) -> None:
-        # Only a flag: the step in progress completes and the bag is closed by the main loop.
+        # Only a flag: the step in progress completes and the bag is closed by the main loop. A
+        # second signal gets the default behaviour (the bag is then left for recover_bag).
         stop.append(signum)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

@@ -223,3 +223,13 @@ def test_read_only_and_unknown_values_change_nothing(harness):
     assert not result.successful
     _, _, values = h.next_diagnostics()
     assert values["rejected_parameters"] == "2" and values["real_time_factor_target"] == "1"
+
+
+def test_an_unwritable_bag_dir_is_a_warning_not_a_crash(harness, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    h = harness(record=True, bag_dir=str(blocker))
+    h.more_states(10)
+    level, message, values = h.next_diagnostics()
+    assert level == DiagnosticStatus.WARN and "recording" in message
+    assert values["recording"] == "off" and values["recording_errors"] == "1"
