@@ -201,7 +201,7 @@ def plot_portrait(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     ax.set_xlim(*data["window"][0])
     ax.set_ylim(*data["window"][1])
     (z_lo, z_hi), _ = data["window"]
-    small = [c for c in data["cycles"] if np.ptp(c["z"]) < 0.12 * (z_hi - z_lo)]
+    small = [c for c in data["cycles"] if np.ptp(c["z"]) < 0.04 * (z_hi - z_lo)]
     if small:
         _zoom(ax, data, small[0])
     ax.set_xlabel("z = x/h")

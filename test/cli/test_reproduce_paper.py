@@ -154,3 +154,14 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
     assert main(["--jobs", "0", "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith("error: --jobs")
     assert main(["--no-such-option"]) == 2
+
+
+def test_fig10_branch_matches_bistable_model(run, capsys):
+    _, summary = run
+    for around in ("left", "right"):
+        ours = summary["cycle_branches"][around]
+        theirs = model_json(capsys, ["cycle-branch", "--around", around, "--num", str(len(ours["V"]))])
+        assert ours["hopf"] == theirs["V_hopf"] and ours["V_end"] == theirs["V_end"]
+        assert ours["V"] == [p["V"] for p in theirs["points"]]
+        assert ours["amplitude"] == pytest.approx([0.5 * (p["z_max"] - p["z_min"]) for p in theirs["points"]], rel=1e-9)
+        assert ours["hopf"] == summary["local"]["hopf"]["0.01"][around]
