@@ -153,20 +153,22 @@ def command(V: float) -> float:
 
 
 class ProgressLine:
-    """One line on stderr: the step running, the simulated time and the wall time."""
+    """One line on stderr: a bar over the planned segments, the simulated time, the wall time, the step."""
 
-    def __init__(self, total_s: float, stream: TextIO = sys.stderr) -> None:
-        self.total_s = total_s
+    def __init__(self, segments: int, stream: TextIO = sys.stderr) -> None:
+        self.segments = segments
         self.start = time.monotonic()
         self.stream = stream
         self.t_sim = 0.0
+        self.fraction = 0.0
 
-    def show(self, text: str, t_sim: float | None = None) -> None:
-        """Redraw the line with ``text`` and the simulated time reached (the last one when None)."""
+    def show(self, text: str, t_sim: float | None = None, *, fraction: float | None = None) -> None:
+        """Redraw the line; ``fraction`` of the plan done and ``t_sim`` keep their last values when None."""
         self.t_sim = self.t_sim if t_sim is None else t_sim
-        sim = f" sim {self.t_sim:6.1f} s of ~{self.total_s:.0f}"
+        self.fraction = self.fraction if fraction is None else min(1.0, fraction)
+        sim = f" sim t {self.t_sim:6.1f} s"
         width = 20
-        filled = min(width, round(width * self.t_sim / self.total_s))
+        filled = round(width * self.fraction)
         self.stream.write(f"\rdemo [{'#' * filled}{'.' * (width - filled)}]{sim} wall "
                           f"{time.monotonic() - self.start:5.1f} s  {text:<52}")
         self.stream.flush()
@@ -177,15 +179,21 @@ class ProgressLine:
         self.stream.flush()
 
 
-def wait_until(t_target: float, rtf: float, progress: ProgressLine, label: str) -> float:
-    """Wait until the node's clock reaches ``t_target`` [s simulated]; return the time read last."""
+def wait_until(t_start: float, duration: float, rtf: float, progress: ProgressLine, label: str,
+               done: int) -> float:
+    """Wait until the node's clock reaches ``t_start + duration`` [s simulated]; return the time read last."""
+    t_target = t_start + duration
+
+    def share(t: float) -> float:
+        return (done + min(1.0, max(0.0, (t - t_start) / duration))) / progress.segments
+
     t = sim_time(NODE_START_TIMEOUT_S)
     while t < t_target:
-        progress.show(label, t)
+        progress.show(label, t, fraction=share(t))
         # the node runs rtf simulated seconds per wall second; look again at most 1 s later
         time.sleep(min(1.0, max(0.05, (t_target - t) / rtf)))
         t = sim_time(10.0)
-    progress.show(label, t)
+    progress.show(label, t, fraction=share(t))
     return t
 
 
@@ -205,8 +213,8 @@ def run_node(z0: float, steps: list[Step], settings: Settings, out: Path, progre
             if i > 0:
                 progress.show(f"belt speed -> {step.V:g}")
                 t_start = command(step.V)
-            wait_until(t_start + step.duration_s, settings.real_time_factor, progress,
-                       f"segment {i}: V = {step.V:g}, {step.what[:26]}")
+            wait_until(t_start, step.duration_s, settings.real_time_factor, progress,
+                       f"segment {i + 1}/{len(steps)}: V = {step.V:g}, {step.what[:24]}", i)
         progress.show("stopping the node (SIGINT)")
         node.send_signal(signal.SIGINT)
         code = node.wait(timeout=STOP_TIMEOUT_S)
@@ -266,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     z0, steps = plan(settings)
-    progress = ProgressLine(sum(s.duration_s for s in steps))
+    progress = ProgressLine(len(steps))
     try:
         bag = run_node(z0, steps, settings, out, progress)
         progress.show("analyze_bag --report")

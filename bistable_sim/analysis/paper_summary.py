@@ -270,6 +270,11 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
+def _cell(text: str) -> str:
+    """Return ``text`` safe inside a Markdown table cell (pipes escaped)."""
+    return text.replace("|", "\\|")
+
+
 def summary_markdown(results: dict[str, Any], rows: list[Row]) -> str:
     """Return ``summary.md``: the numbers, then the paper-versus-package table and the discrepancies."""
     local = results["local"]
@@ -333,7 +338,8 @@ def summary_markdown(results: dict[str, Any], rows: list[Row]) -> str:
     out += ["", "## The paper's statements and ours", "", "| topic | paper | ours | agrees | evidence |",
             "|---|---|---|---|---|"]
     for row in rows:
-        out.append(f"| {row['topic']} | {row['paper']} | {row['ours']} | {_fmt(row['agrees'])} | {row['evidence']} |")
+        cells = [row["topic"], row["paper"], row["ours"], _fmt(row["agrees"]), row["evidence"]]
+        out.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     out += ["", "## Discrepancies between the paper's text and the model", ""]
     bad = [row for row in rows if not row["agrees"]]
     if not bad:
