@@ -14,7 +14,6 @@ from builtin_interfaces.msg import Time
 from std_msgs.msg import Header
 
 from bistable_sim.bag.cdr import STATE_DTYPE
-from bistable_sim.core import model
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
 
@@ -39,8 +38,8 @@ def state_rows(samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int, para
 
     ``samples`` has shape (k, 4): tau, z, z_dot, phase, as ``core.hybrid.advance`` returns
     them; ``stamps_ns`` (k,) their simulated times. Physical fields: ``x = h*z``,
-    ``x_dot = h*omega*z_dot``; forces and the friction coefficient come from ``core.model``
-    for the phase of each sample.
+    ``x_dot = h*omega*z_dot``; forces and the friction coefficient are ``core.model``'s
+    for the phase of each sample (``derived_forces``).
     """
     samples = np.asarray(samples, dtype=np.float64).reshape(-1, 4)
     rows = np.zeros(samples.shape[0], dtype=STATE_DTYPE)
@@ -56,21 +55,32 @@ def state_rows(samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int, para
     phases = samples[:, 3].astype(np.uint8)
     rows["phase"] = phases
     rows["stick"] = phases == Phase.STICK
-    contact = np.empty(samples.shape[0])
-    friction = np.empty(samples.shape[0])
-    coefficient = np.empty(samples.shape[0])
-    contact_force = model.contact_force
-    friction_force = model.friction_force
-    friction_coefficient = model.friction_coefficient_in_phase
-    for i, (z, z_dot, code) in enumerate(zip(samples[:, 1].tolist(), samples[:, 2].tolist(), phases.tolist(), strict=True)):
-        phase = Phase(code)
-        contact[i] = contact_force(z, z_dot, params)
-        friction[i] = friction_force(z, z_dot, phase, params)
-        coefficient[i] = friction_coefficient(z_dot, phase, params)
+    contact, friction, coefficient = derived_forces(samples[:, 1], samples[:, 2], phases, params)
     rows["contact_force"] = contact
     rows["friction_force"] = friction
     rows["friction_coefficient"] = coefficient
     return rows
+
+
+def derived_forces(z: np.ndarray, z_dot: np.ndarray, phases: np.ndarray,
+                   params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return contact force ``R``, friction force and friction coefficient, each shape (k,), for k states.
+
+    The vectorised form of ``core.model.contact_force``, ``friction_force`` and
+    ``friction_coefficient_in_phase`` (the paper's eqs. 5 and 11), equal to them to rounding
+    (a test holds them together).
+    """
+    p = params
+    zz = z * z
+    spring = 1.0 - p.alpha / np.sqrt(zz + 1.0)
+    contact = p.n - spring - p.zeta * z / (zz + 1.0) * z_dot
+    mu = p.mu_k + (p.mu_s - p.mu_k) * np.exp(-p.d * np.abs(p.V - z_dot))
+    held = p.zeta * zz / (zz + 1.0) * p.V + spring * z
+    stick, detached, slip = phases == Phase.STICK, phases == Phase.DETACHED, phases == Phase.SLIP
+    friction = np.select([stick, detached, slip], [held, 0.0, mu * contact], default=-mu * contact)
+    coefficient = np.select([stick, detached], [p.mu_s, 0.0], default=mu)
+    return contact, friction, coefficient
 
 
 def state_row(tau: float, z: float, z_dot: float, phase: int, stamp: int, *, segment: int, params: Params) -> np.ndarray:
