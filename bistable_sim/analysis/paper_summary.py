@@ -266,7 +266,9 @@ def _fmt(value: Any, digits: int = 4) -> str:
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
-        return "-" if not math.isfinite(value) else f"{value:.{digits}f}"
+        if not math.isfinite(value):
+            return "-"
+        return f"{value:.1e}" if 0.0 < abs(value) < 10.0 ** -digits else f"{value:.{digits}f}"
     return str(value)
 
 
@@ -281,7 +283,8 @@ def summary_markdown(results: dict[str, Any], rows: list[Row]) -> str:
     out = ["# The paper reproduced by bistable_sim", "",
            "All numbers are dimensionless and computed by this package (`reproduce_paper`); the "
            "paper's statements are quoted with their section or figure. Parameters: "
-           + ", ".join(f"{k} = {v:g}" for k, v in results["params"].items() if k not in ("omega", "h")) + ".", ""]
+           + ", ".join(f"{k} = {v:g}" for k, v in results["params"].items() if k not in ("omega", "h", "V"))
+           + "; V (and n where stated) per case.", ""]
     out += ["## Equilibria", "", "| case | V | n | name | z | kind | Re(lambda) | Im(lambda) | R |",
             "|---|---|---|---|---|---|---|---|---|"]
     for case in CASES:
@@ -326,6 +329,13 @@ def summary_markdown(results: dict[str, Any], rows: list[Row]) -> str:
                 out.append(f"| {case.figure} (V = {case.V:g}) | {name} | {_fmt(c['period'])} | "
                            f"[{_fmt(c['z_min'])}, {_fmt(c['z_max'])}] | {_fmt(c['amplitude'])} | "
                            f"{_fmt(c.get('area'))} | {_fmt(c.get('floquet_multiplier'))} |")
+    branches = results.get("cycle_branches")
+    if branches:
+        out += ["", "## Unstable cycles versus V (Fig. 10)", "",
+                "| spiral | Hopf V | last V with a slip-only cycle | amplitude there | why it ends |", "|---|---|---|---|---|"]
+        for name, br in branches.items():
+            amp = br["amplitude"][-1] if br["amplitude"] else None
+            out.append(f"| {name} | {_fmt(br['hopf'])} | {_fmt(br['V_end'])} | {_fmt(amp)} | {_cell(br['end_reason'])} |")
     out += ["", "## Margins", "", "| quantity | ours | paper |", "|---|---|---|"]
     for key, o in local["overshoot"].items():
         out.append(f"| overshoot margin, max(-F_req - mu_s R) on [{o['low']:g}, {o['high']:.4f}], {key} | "
