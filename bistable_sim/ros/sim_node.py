@@ -68,6 +68,8 @@ DIAGNOSTIC_NAME = "bistable_sim: simulation"
 LAG_WARN_S = 0.1
 # How long a normal stop waits for subscribers to acknowledge the last messages.
 ACK_TIMEOUT_S = 1.0
+# Integrator status after an exception in core.hybrid (its own statuses are "ok", "event_limit", ...).
+INTEGRATOR_ERROR = "error"
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -441,8 +443,17 @@ class SimNode(Node):
             return
         stamps, taus = self._timeline.take_until(target)
         tau_end = max(self._timeline.tau_at(target), float(taus[-1]) if len(taus) else -math.inf)
-        result = hybrid.advance(self._state, _dtau_reaching(self._state.tau, tau_end), self._params,
-                                sample_taus=taus)
+        try:
+            result = hybrid.advance(self._state, _dtau_reaching(self._state.tau, tau_end), self._params,
+                                    sample_taus=taus)
+        except Exception as err:  # an integrator bug must not kill the node or its recording
+            self._timeline.next_k -= len(stamps)
+            self._integrator_status = INTEGRATOR_ERROR
+            self._integrator_message = f"{type(err).__name__}: {err}; simulation paused: resume, after a reset, to go on"
+            self._paused = True
+            self._emit(EventKind.STATUS, self._state, self._state.phase, command=self._integrator_message)
+            self.get_logger().error(f"integrator failed at tau={self._state.tau!r}: {self._integrator_message}")
+            return
         for event in result.events:
             self._emit_event(event)
         advanced_from = self._sim_ns
@@ -506,6 +517,8 @@ class SimNode(Node):
                                            tau0=self._state.tau)
         self._timeline.rebase(base_ns=self._sim_ns, base_tau=self._state.tau, omega=self._params.omega,
                               sample_rate=self._values["sample_rate"], first_k=0)
+        if self._integrator_status == INTEGRATOR_ERROR:
+            self._integrator_status, self._integrator_message = hybrid.STATUS_OK, ""
         self._emit(EventKind.RESET, self._state, before)
         self._publish_first_state()
         response.success = True
@@ -574,7 +587,8 @@ class SimNode(Node):
             "recording_errors": str(rec.get("errors", 0)),
         }
         status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
+            level=(DiagnosticStatus.ERROR if self._integrator_status == INTEGRATOR_ERROR
+                   else DiagnosticStatus.WARN if problems else DiagnosticStatus.OK),
             name=DIAGNOSTIC_NAME,
             message="; ".join(problems) if problems else "running" if not self._paused else "paused",
             hardware_id=self.get_fully_qualified_name(),
