@@ -375,3 +375,29 @@ def test_sigkill_loses_at_most_the_last_tenth_of_a_second_and_recovers(tmp_path)
     recorded = dict(zip(stamps.tolist(), bag["states"]["z"].tolist(), strict=True))
     assert all(recorded[t] == z for t, z in received.items())
     assert json.loads(bag["custom_data"]["bistable_sim.params"])["sample_rate"] == 500.0
+
+
+@pytest.mark.slow
+def test_simulated_time_does_not_drift_from_the_wall_clock(tmp_path):
+    proc = start_node(tmp_path, "drift", "real_time_factor:=1.0", "sample_rate:=100.0", "record:=false")
+    probe = Probe()
+    try:
+        probe.spin_until(lambda: len(probe.states) >= 200, 30.0, "2 s of states")
+        # Offset of simulated time against the wall clock, at its smallest (least delayed) over 1 s.
+        def offset(window):
+            return min(stamp_ns(m) - wall for wall, m in window)
+        early = offset(probe.states[-100:])
+        start = len(probe.states)
+        probe.spin_until(lambda: len(probe.states) >= start + 3000, 45.0, "30 s more of states")
+        late = offset(probe.states[-100:])
+        assert abs(late - early) < 20_000_000, f"drift of {(late - early) / 1e6:.1f} ms over 30 s"
+        assert probe.diagnostic("lag_s") == "0.000000"
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+            probe.close()
