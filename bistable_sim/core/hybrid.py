@@ -62,6 +62,9 @@ DEFAULT_MAX_EVENTS = 10000
 _FIRST_STEP = 0.05
 _NEWTON_ITERATIONS = 2
 _MAX_STALLED = 50
+# Excursions from a boundary shorter than this (relative to max(1, |tau|)) count as grazing.
+_MIN_EXCURSION = 1e-12
+_SHRINK = object()
 
 STATUS_OK = "ok"
 STATUS_EVENT_LIMIT = "event_limit"
@@ -651,6 +654,10 @@ class _Engine:
                 t1 = tau_end if hh == tau_end - t else t + hh
                 if not inside(s.z1, s.v1):
                     hit = self._first_event(accel, phase, t, s, t1)
+                    if hit is _SHRINK:
+                        h = 0.1 * hh
+                        hit = None
+                        continue
                 dense_out: rk.Dense | None = None
                 if dense or (sample_index_ok() and samples_at[self.sample_index] < t1):
                     dense_out = rk.Dense(accel, t, s)
@@ -688,8 +695,13 @@ class _Engine:
 
     def _first_event(
         self, accel: Callable[[float, float], float], phase: Phase, t: float, s: rk.RKStep, t1: float
-    ) -> tuple[float, float, float, str] | None:
-        """Return the earliest boundary crossing ``(tau, z, z_dot, which)`` inside the accepted step ``s``."""
+    ) -> tuple[float, float, float, str] | object | None:
+        """
+        Return the earliest boundary crossing ``(tau, z, z_dot, which)`` inside the accepted step ``s``.
+
+        ``_SHRINK`` when the step starts on a boundary, moves inside and is outside again at its
+        end: the excursion must be resolved by a shorter step.
+        """
         best: tuple[float, float, float, str] | None = None
         dense_out: rk.Dense | None = None
         for g, dg, which in self.field.guards[phase]:
@@ -698,6 +710,10 @@ class _Engine:
                 continue
             g0 = g(s.z0, s.v0)
             if g0 >= 0.0:
+                if dg(s.z0, s.v0, s.a0) < 0.0 and s.h > _MIN_EXCURSION * max(1.0, abs(t)):
+                    # On the boundary and moving inside, yet outside again at the step's end: a
+                    # short excursion (e.g. a brief overshoot): resolve it with a smaller step.
+                    return _SHRINK
                 te, ze, ve = t, s.z0, s.v0
             else:
                 if dense_out is None:

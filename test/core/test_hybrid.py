@@ -269,3 +269,18 @@ def test_stick_breaks_forward_into_overshoot():
     assert first.kind is EventKind.OVERSHOOT_START and first.phase_before is Phase.STICK
     assert abs(model.net_force_overshoot(first.z, p)) < 1e-12
     assert first.tau == pytest.approx((first.z - 0.2) / p.V, abs=1e-12)
+
+
+def test_brief_overshoot_is_resolved_not_stalled():
+    """From far left at V = 0.5 the stretched spring pulls the slider just past the belt speed."""
+    p = PAPER.replace(V=0.5)
+    tr = hybrid.simulate(hybrid.initial_state(-3.5, 0.25, p), 30.0, p, dense=True)
+    assert tr.status == "ok"
+    start, stick = tr.events[0], tr.events[1]
+    assert (start.kind, stick.kind) == (EventKind.OVERSHOOT_START, EventKind.STICK_ONSET)
+    assert stick.phase_before is Phase.OVERSHOOT
+    assert model.net_force_overshoot(start.z, p) > 0.0
+    assert model.stick_holds(stick.z, p)
+    assert 0.0 < stick.tau - start.tau < 0.01
+    between = np.linspace(start.tau, stick.tau, 12)[1:-1]
+    assert np.all(tr.sol(between)[:, 1] > p.V)

@@ -1,0 +1,141 @@
+"""
+Basins of attraction: which attractor each start of a grid of initial conditions reaches.
+
+Labels (``BASIN_LABELS``): 0 the stick-slip orbit, 1 the right spiral sink, 2 the left spiral
+sink, -1 undetermined within the horizon. A start is followed with the hybrid integrator
+(``core.hybrid``) and classified as soon as its fate is certain:
+
+* a stick onset from which the slider rides the belt to the orbit's stick-to-slip point (every
+  later motion is then the orbit's: the stick segment forgets where it started);
+* a slip point inside the unstable slip cycle around a sink (``core.orbits``): a planar
+  trajectory cannot cross the cycle, so it converges to the sink;
+* within 1e-7 of a sink.
+
+The grid is split by rows over a ``multiprocessing`` pool ("spawn" start method, safe next to
+threads); every worker rebuilds nothing but receives the attractors located once up front.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from bistable_sim.core import hybrid, orbits
+from bistable_sim.core.hybrid import EventKind
+from bistable_sim.core.model import Phase
+from bistable_sim.core.params import Params
+
+BASIN_LABELS = {"stick_slip_orbit": 0, "right": 1, "left": 2, "undetermined": -1}
+_CHUNK = 200.0
+_EXIT_TOL = 1e-8
+
+
+@dataclass(frozen=True)
+class BasinContext:
+    """
+    The attractors of one parameter set, located once and shared by all starts.
+
+    ``orbit_exit_z`` is the stick-to-slip position of the stick-slip orbit (None if there is
+    none); ``sinks`` are ``(label, z)`` of the spiral sinks, ``polygons`` ``(label, ndarray (k, 2))``
+    the slip cycles around them.
+    """
+
+    params: Params
+    orbit_exit_z: float | None
+    sinks: tuple[tuple[int, float], ...]
+    polygons: tuple[tuple[int, np.ndarray], ...]
+
+
+def basin_context(params: Params) -> BasinContext:
+    """Locate the stick-slip orbit, the sinks and their slip cycles for ``params``."""
+    try:
+        orbit = orbits.attractor_details(params)
+    except orbits.OrbitError:
+        orbit = None
+    exit_z = orbit["stick_to_slip_z"] if orbit and orbit["attractor"] == "stick_slip_orbit" else None
+    named = orbits._named_equilibria(params)
+    names = ["right"] if "right" in named and named.get("left") is named["right"] else ["right", "left"]
+    sinks, polygons = [], []
+    for name in names:
+        eq = named.get(name)
+        if eq is None or eq.kind not in ("spiral_sink", "node_sink"):
+            continue
+        label = BASIN_LABELS[name]
+        sinks.append((label, eq.z))
+        cycle = orbits.find_slip_cycle(params, name)
+        if cycle is not None:
+            polygons.append((label, orbits.cycle_polygon(params, name, cycle)))
+    return BasinContext(params, exit_z, tuple(sinks), tuple(polygons))
+
+
+def classify_start(ctx: BasinContext, z0: float, z_dot0: float, *, tau_max: float = 3000.0) -> int:
+    """Return the basin label of the start ``(z0, z_dot0)`` (see the module docstring)."""
+    p = ctx.params
+    field = hybrid._Field(p)
+    state = hybrid.initial_state(z0, z_dot0, p)
+
+    def rides_to_orbit(z_onset: float) -> bool:
+        if ctx.orbit_exit_z is None or p.V == 0.0:
+            return False
+        exit_ = field.stick_exit(0.0, z_onset, 1e6)
+        return exit_ is not None and abs(z_onset + p.V * exit_[0] - ctx.orbit_exit_z) < _EXIT_TOL
+
+    if state.phase is Phase.STICK and rides_to_orbit(state.z):
+        return BASIN_LABELS["stick_slip_orbit"]
+    while state.tau < tau_max:
+        tr = hybrid.simulate(state, state.tau + _CHUNK, p, stop_on=(EventKind.STICK_ONSET,))
+        if tr.status != "ok":
+            return BASIN_LABELS["undetermined"]
+        if tr.events and tr.events[-1].kind is EventKind.STICK_ONSET and rides_to_orbit(tr.events[-1].z):
+            return BASIN_LABELS["stick_slip_orbit"]
+        slip = tr.phase == Phase.SLIP
+        for label, poly in ctx.polygons:
+            if np.any(orbits.inside_polygon(poly, tr.z[slip], tr.z_dot[slip])):
+                return label
+        end = tr.final_state
+        for label, z_eq in ctx.sinks:
+            if math.hypot(end.z - z_eq, end.z_dot) < 1e-7:
+                return label
+        state = end
+    return BASIN_LABELS["undetermined"]
+
+
+def _classify_row(args: tuple[BasinContext, float, tuple[float, ...], float]) -> list[int]:
+    ctx, z_dot0, z_values, tau_max = args
+    return [classify_start(ctx, z0, z_dot0, tau_max=tau_max) for z0 in z_values]
+
+
+def basin_map(
+    params: Params,
+    z_grid: Sequence[float] | np.ndarray,
+    z_dot_grid: Sequence[float] | np.ndarray,
+    *,
+    processes: int | None = None,
+    tau_max: float = 3000.0,
+) -> np.ndarray:
+    """
+    Return the basin labels of a grid of starts, shape ``(len(z_dot_grid), len(z_grid))``.
+
+    Element ``[i, j]`` is the label (``BASIN_LABELS``) of the start ``(z_grid[j], z_dot_grid[i])``.
+    ``processes``: worker processes (default: the CPU count; 1 runs in this process).
+    """
+    z_values = tuple(float(z) for z in np.asarray(z_grid, dtype=float).ravel())
+    z_dots = [float(v) for v in np.asarray(z_dot_grid, dtype=float).ravel()]
+    if not all(math.isfinite(x) for x in (*z_values, *z_dots)):
+        raise ValueError("z_grid and z_dot_grid must be finite")
+    if processes is not None and processes < 1:
+        raise ValueError(f"processes must be >= 1, got {processes!r}")
+    ctx = basin_context(params)
+    tasks = [(ctx, v, z_values, tau_max) for v in z_dots]
+    workers = min(processes or os.cpu_count() or 1, max(1, len(tasks)))
+    if workers == 1:
+        rows = [_classify_row(task) for task in tasks]
+    else:
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            rows = pool.map(_classify_row, tasks, chunksize=1)
+    return np.array(rows, dtype=np.int64).reshape(len(z_dots), len(z_values))
