@@ -32,6 +32,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from bistable_sim.bag import schemas
 from bistable_sim.bag.cdr import decode_states
@@ -263,8 +264,26 @@ def test_zero_normal_load_is_accepted_and_detachment_reported(scenario):
     probe.spin_until(lambda: probe.states[-1][1].normal_load == 1.0, 10.0, "a state with n = 1")
 
 
+def test_reset_starts_segment_1_from_the_initial_state(scenario):
+    probe = scenario["probe"]
+    client = probe.node.create_client(Trigger, "/reset")
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(Trigger.Request())
+    probe.spin_until(future.done, 10.0, "the reset response")
+    assert future.result().success
+    probe.spin_until(lambda: probe.states[-1][1].segment == 1, 10.0, "a state of segment 1")
+    first = next(m for _, m in probe.states if m.segment == 1)
+    assert (first.z, first.z_dot, first.belt_speed, first.normal_load) == (3.2, 0.0, 0.1, 1.0)
+    reset = next(e for e in probe.events if e.kind == EventKind.RESET)
+    assert reset.segment == 1 and stamp_ns(reset) == stamp_ns(first) and reset.tau == first.tau
+    probe.send("belt_speed", 0.5)
+    probe.spin_until(lambda: probe.states[-1][1].belt_speed == 0.5, 10.0, "V = 0.5 in segment 1")
+    start = len(probe.states)
+    probe.spin_until(lambda: len(probe.states) >= start + 100, 10.0, "1 s more of segment 1")
+
+
 def replay(states: np.ndarray, events: list, params) -> tuple[np.ndarray, list]:
-    """Re-run segment 0 offline: the first sample is the initial state, commands at their event's tau."""
+    """Re-run one segment offline: its first sample is the initial state, commands at their event's tau."""
     state = hybrid.initial_state(float(states["z"][0]), float(states["z_dot"][0]), params,
                                  tau0=float(states["tau"][0]))
     rows = [(state.tau, state.z, state.z_dot, float(state.phase))]
@@ -306,25 +325,31 @@ def test_sigint_closes_the_bag_with_all_messages_and_replay_agrees(scenario):
     np.testing.assert_array_equal(received, states["stamp_ns"][-expected:])
     np.testing.assert_array_equal([m.z for _, m in probe.states], states["z"][-expected:])
     assert [e.tau for e in probe.events] == [e.tau for e in bag["events"] if stamp_ns(e) >= first][-len(probe.events):]
-    assert len(bag["commands"]) == 1 + 8 + 2
-    assert sum(1 for topic, _ in bag["commands"] if topic == "/cmd/belt_speed") == 5
+    assert len(bag["commands"]) == 1 + 8 + 2 + 1
+    assert sum(1 for topic, _ in bag["commands"] if topic == "/cmd/belt_speed") == 6
     assert bag["counts"]["/diagnostics"] >= 1
     custom = bag["custom_data"]
     assert custom["bistable_sim.version"]
     recorded = json.loads(custom["bistable_sim.params"])
     assert recorded["sample_rate"] == SAMPLE_RATE and recorded["belt_speed"] == 0.1
 
-    assert np.all(states["segment"] == 0)
-    rows, events = replay(states, bag["events"], model_params(recorded))
-    assert rows.shape[0] == states.shape[0]
-    np.testing.assert_allclose(rows[:, 0], states["tau"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(rows[:, 1], states["z"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(rows[:, 2], states["z_dot"], rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(rows[:, 3].astype(int), states["phase"])
-    recorded_phase_events = [e for e in bag["events"] if e.kind not in (EventKind.COMMAND_APPLIED, EventKind.STATUS)]
-    assert [e.kind for e in events] == [e.kind for e in recorded_phase_events]
-    np.testing.assert_allclose([e.tau for e in events], [e.tau for e in recorded_phase_events], rtol=0, atol=1e-9)
-    assert any(e.kind == EventKind.DETACHMENT for e in events)
+    assert set(states["segment"].tolist()) == {0, 1}
+    detached = False
+    for segment in (0, 1):
+        seg_states = states[states["segment"] == segment]
+        seg_events = [e for e in bag["events"] if e.segment == segment]
+        rows, events = replay(seg_states, seg_events, model_params(recorded))
+        assert rows.shape[0] == seg_states.shape[0]
+        np.testing.assert_allclose(rows[:, 0], seg_states["tau"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(rows[:, 1], seg_states["z"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(rows[:, 2], seg_states["z_dot"], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(rows[:, 3].astype(int), seg_states["phase"])
+        phase_events = [e for e in seg_events if e.kind not in (
+            EventKind.COMMAND_APPLIED, EventKind.STATUS, EventKind.RESET)]
+        assert [e.kind for e in events] == [e.kind for e in phase_events]
+        np.testing.assert_allclose([e.tau for e in events], [e.tau for e in phase_events], rtol=0, atol=1e-9)
+        detached = detached or any(e.kind == EventKind.DETACHMENT for e in events)
+    assert detached
 
 
 def test_sigterm_finishes_and_writes_metadata(tmp_path):
