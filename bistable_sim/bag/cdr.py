@@ -154,15 +154,110 @@ def encode_states(states: np.ndarray, frame_id: str = "belt") -> list[bytes]:
     return [bytes(view[i : i + size]) for i in range(0, len(buffer), size)]
 
 
-def _from_wire(rows: np.ndarray) -> np.ndarray:
-    out = np.empty(rows.shape[0], dtype=STATE_DTYPE)
-    out["stamp_ns"] = rows["sec"].astype(np.int64) * _NS_PER_S + rows["nanosec"].astype(np.int64)
-    out["segment"] = rows["segment"]
+_BLOCK_FIELDS = (*FLOAT_FIELDS, "phase", "stick")
+_BLOCK_SIZE = 8 * len(FLOAT_FIELDS) + 2
+_ENCAPSULATION_LE_U4 = int.from_bytes(ENCAPSULATION_LE, "little")
+
+
+def _sliding(buf: np.ndarray, dtype: np.dtype | str) -> np.ndarray:
+    """View ``buf`` (1-d uint8) as one ``dtype`` item starting at every byte offset (no copy)."""
+    dtype = np.dtype(dtype)
+    return np.ndarray(
+        shape=(max(0, buf.size - dtype.itemsize + 1),), dtype=dtype, buffer=buf, strides=(1,)
+    )
+
+
+@cache
+def _block_offset(dtype: np.dtype) -> int | None:
+    """
+    Return the offset of ``tau`` in ``dtype`` if the wire's 82-byte block is laid out there too.
+
+    That is ``tau`` ... ``normal_load`` (float64), ``phase`` (uint8), ``stick`` (bool), one after
+    another without gaps; None otherwise.
+    """
+    fields = dtype.fields or {}
+    if any(name not in fields for name in _BLOCK_FIELDS):
+        return None
+    start = fields["tau"][1]
+    pos = start
+    for name in _BLOCK_FIELDS:
+        kind, offset = fields[name][:2]
+        expected = np.dtype(np.bool_) if name == "stick" else np.dtype(np.uint8 if name == "phase" else "<f8")
+        if offset != pos or kind != expected:
+            return None
+        pos += kind.itemsize
+    return start
+
+
+def _decode_layout(buf: np.ndarray, starts: np.ndarray, wire: np.dtype, out: np.ndarray) -> None:
+    """Decode the payloads of layout ``wire`` at ``starts`` of ``buf`` into ``out`` (same length)."""
+    offset = {name: wire.fields[name][1] for name in ("sec", "nanosec", "segment", "tau")}
+    sec = _sliding(buf, "<i4")[starts + offset["sec"]]
+    nanosec = _sliding(buf, "<u4")[starts + offset["nanosec"]]
+    out["stamp_ns"] = sec.astype(np.int64) * _NS_PER_S + nanosec.astype(np.int64)
+    out["segment"] = _sliding(buf, "<u4")[starts + offset["segment"]]
+    target = _block_offset(out.dtype)
+    if target is not None and out.flags.c_contiguous and out.dtype.itemsize > 0:
+        # The ten floats, phase and stick are 82 contiguous bytes in both layouts: one gather,
+        # one memcpy per row. CDR bools are bytes: any non-zero byte is True, stored as 1.
+        matrix = out.view(np.uint8).reshape(out.shape[0], out.dtype.itemsize)
+        matrix[:, target : target + _BLOCK_SIZE].view(f"V{_BLOCK_SIZE}")[:, 0] = _sliding(
+            buf, f"V{_BLOCK_SIZE}"
+        )[starts + offset["tau"]]
+        stick = matrix[:, target + _BLOCK_SIZE - 1]
+        np.minimum(stick, 1, out=stick)
+        return
+    rows = _sliding(buf, wire)[starts]
     for name in FLOAT_FIELDS:
         out[name] = rows[name]
     out["phase"] = rows["phase"]
     out["stick"] = rows["stick"] != 0
-    return out
+
+
+def decode_into(buf: np.ndarray, starts: np.ndarray, size: int, out: np.ndarray) -> np.ndarray:
+    """
+    Decode the SliderState payloads of ``size`` bytes at byte offsets ``starts`` of ``buf`` into ``out``.
+
+    ``buf`` is a 1-d uint8 array, ``starts`` (n,) integer offsets with ``starts + size <=
+    buf.size``, ``out`` a 1-d array (n,) with the ``STATE_DTYPE`` fields (other fields are left
+    alone). Every payload that is little-endian CDR with a NUL-terminated frame_id is decoded
+    with a few numpy gathers per frame_id length. Returns a bool mask (n,) of the rows decoded;
+    the others (big-endian CDR, a malformed layout) are left as they were: decode those
+    payloads with ``decode_states``.
+    """
+    starts = np.asarray(starts, dtype=np.int64)
+    done = np.zeros(starts.shape[0], dtype=bool)
+    if starts.size == 0 or size < 16:
+        return done
+    if starts.min() < 0 or starts.max() + size > buf.size:
+        raise BagError(f"payloads of {size} bytes at offsets up to {starts.max()} overrun a {buf.size}-byte buffer")
+    words = _sliding(buf, "<u4")
+    little = words[starts] == _ENCAPSULATION_LE_U4
+    frame_id_len = words[starts + 12]
+    first = int(frame_id_len[0])
+    if little.all() and np.all(frame_id_len == first):
+        lengths = [first]
+    else:
+        lengths = np.unique(frame_id_len[little]).tolist()
+    for length in lengths:
+        if length < 1 or 16 + length > size:
+            continue
+        try:
+            wire = wire_dtype(length - 1, size)
+        except BagError:
+            continue
+        chosen = little & (frame_id_len == length)
+        chosen[chosen] = buf[starts[chosen] + 16 + length - 1] == 0
+        if chosen.all():
+            _decode_layout(buf, starts, wire, out)
+        else:
+            rows = np.flatnonzero(chosen)
+            part = np.empty(rows.size, dtype=STATE_DTYPE)
+            _decode_layout(buf, starts[rows], wire, part)
+            for name in STATE_DTYPE.names:
+                out[name][rows] = part[name]
+        done |= chosen
+    return done
 
 
 def decode_matrix(rows: np.ndarray) -> np.ndarray | None:
@@ -170,28 +265,16 @@ def decode_matrix(rows: np.ndarray) -> np.ndarray | None:
     Decode an (n, size) uint8 array, one SliderState payload per row, into ``STATE_DTYPE``.
 
     Returns None (decode those payloads with ``decode_states`` instead) unless every row is
-    little-endian CDR with the same frame_id length.
+    little-endian CDR that ``decode_into`` decodes.
     """
     if rows.ndim != 2 or rows.dtype != np.uint8 or rows.shape[0] == 0 or rows.shape[1] < 16:
         return None
-    first = rows[0, :16].tobytes()
-    if first[:4] != ENCAPSULATION_LE:
+    n, size = rows.shape
+    out = np.empty(n, dtype=STATE_DTYPE)
+    flat = np.ascontiguousarray(rows).reshape(-1)
+    if not decode_into(flat, np.arange(n, dtype=np.int64) * size, size, out).all():
         return None
-    frame_id_len = int.from_bytes(first[12:16], "little")
-    if frame_id_len < 1:
-        return None
-    try:
-        dtype = wire_dtype(frame_id_len - 1, rows.shape[1])
-    except BagError:
-        return None
-    wire = np.ascontiguousarray(rows).view(dtype)[:, 0]
-    if not (
-        np.all(wire["encapsulation"] == np.frombuffer(ENCAPSULATION_LE, np.uint8))
-        and np.all(wire["frame_id_len"] == frame_id_len)
-        and np.all(wire["frame_id"][:, -1] == 0)
-    ):
-        return None
-    return _from_wire(wire)
+    return out
 
 
 def _decode_uniform(payloads: Sequence[bytes | memoryview]) -> np.ndarray | None:

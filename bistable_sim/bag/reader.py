@@ -2,9 +2,10 @@
 Read bistable_sim bags: rosbag2 folders (``metadata.yaml`` + MCAP files) or bare ``.mcap`` files.
 
 Topics are found by message type, not by name. ``read_states`` has a fast path that reads
-the MCAP chunks itself, finds the state messages through the chunks' message indexes and
-decodes all of a chunk's SliderState payloads in one numpy view (``cdr.decode_matrix``);
-the slow path deserialises every message with rosbags. Both give the same array.
+the MCAP chunks itself, finds the state messages through the chunks' message indexes, and
+decodes the SliderState records of a few MiB of chunks at a time with numpy gathers
+(``cdr.decode_into``) straight into one output array sized from the summary's message
+counts; the slow path deserialises every message with rosbags. Both give the same array.
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import ChunkIndex
 from mcap.summary import Summary
-from numpy.lib.stride_tricks import as_strided
 
 from bistable_sim.bag import cdr
 from bistable_sim.bag.errors import BagError
@@ -291,47 +291,6 @@ def _scan_offsets(data: bytes | memoryview, channel_ids: set[int]) -> np.ndarray
     return np.asarray(found, dtype=np.int64)
 
 
-@dataclass
-class _Batch:
-    """The state messages of one chunk: log times and payloads, as a uint8 matrix when all share a size."""
-
-    log_times: np.ndarray
-    rows: np.ndarray | None
-    payloads: list[bytes] | None
-
-
-def _chunk_batch(data: bytes | memoryview, offsets: np.ndarray) -> _Batch:
-    """Cut the message records at ``offsets`` out of one uncompressed chunk."""
-    buf = np.frombuffer(data, dtype=np.uint8)
-    if offsets.size == 0:
-        return _Batch(np.empty(0, np.int64), np.empty((0, 0), np.uint8), None)
-    if offsets.max() + _MESSAGE_HEADER > buf.size or np.any(buf[offsets] != _MESSAGE_OPCODE):
-        raise BagError("a message index points outside the chunk or not at a message record")
-    first = int(offsets[0])
-    length = int.from_bytes(data[first + 1 : first + 9], "little")
-    width = 9 + length
-    if length >= _MESSAGE_HEADER - 9 and offsets.max() + width <= buf.size:
-        # Row gather from a zero-copy overlapping view: one memcpy per record, no 2-d index array.
-        records = as_strided(buf, shape=(buf.size - width + 1, width), strides=(1, 1), writeable=False)[
-            offsets
-        ]
-        lengths = records[:, 1:9].copy().view("<u8")[:, 0]
-        if np.all(lengths == length):
-            log_times = records[:, 15:23].copy().view("<i8")[:, 0]
-            return _Batch(log_times, records[:, _MESSAGE_HEADER:], None)
-    heads = as_strided(
-        buf, shape=(buf.size - _MESSAGE_HEADER + 1, _MESSAGE_HEADER), strides=(1, 1), writeable=False
-    )[offsets]
-    lengths = heads[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
-    log_times = heads[:, 15:23].copy().view("<i8")[:, 0]
-    if np.any(offsets + 9 + lengths > buf.size):
-        raise BagError("a message record runs past the end of its chunk")
-    payloads = [
-        data[o + _MESSAGE_HEADER : o + 9 + n] for o, n in zip(offsets.tolist(), lengths.tolist(), strict=True)
-    ]
-    return _Batch(log_times, None, payloads)
-
-
 def _iter_chunks(
     file: Path, summary: Summary, channel_ids: set[int]
 ) -> Iterator[tuple[bytes, ChunkIndex, Any]]:
@@ -354,57 +313,111 @@ def _sorted(rows: np.ndarray) -> np.ndarray:
     return rows[np.argsort(times, kind="stable")]
 
 
-def _assemble(batches: list[_Batch]) -> np.ndarray:
-    """Decode all batches, grouping equal-size payload matrices into one ``cdr.decode_matrix`` call."""
-    sizes = [b.log_times.size for b in batches]
-    out = np.empty(sum(sizes), dtype=STATES_DTYPE)
-    if out.size == 0:
-        return out
-    out["log_time_ns"] = np.concatenate([b.log_times for b in batches])
-    starts = np.cumsum([0, *sizes])
-    groups: dict[int, list[int]] = {}
-    for i, batch in enumerate(batches):
-        if batch.rows is not None and batch.rows.shape[0]:
-            groups.setdefault(batch.rows.shape[1], []).append(i)
-    parts: list[tuple[list[int], np.ndarray]] = []
-    for members in groups.values():
-        rows = np.concatenate([batches[i].rows for i in members])
-        decoded = cdr.decode_matrix(rows)
-        if decoded is None:
-            decoded = cdr.decode_states([r.tobytes() for r in rows])
-        parts.append((members, decoded))
-    for i, batch in enumerate(batches):
-        if batch.payloads is not None:
-            parts.append(([i], cdr.decode_states(batch.payloads)))
-    names = list(cdr.STATE_DTYPE.names)
-    if len(parts) == 1:
-        # One payload layout throughout (the usual case): rows are already in batch order.
-        where: slice | np.ndarray = slice(None)
-        for name in names:
-            out[name][where] = parts[0][1][name]
-        return out
-    for members, decoded in parts:
-        where = np.concatenate([np.arange(starts[i], starts[i + 1]) for i in members])
-        for name in names:
-            out[name][where] = decoded[name]
-    return out
+def _sliding(buf: np.ndarray, dtype: str) -> np.ndarray:
+    """View ``buf`` (1-d uint8) as one ``dtype`` item starting at every byte offset (no copy)."""
+    item = np.dtype(dtype)
+    return np.ndarray(shape=(max(0, buf.size - item.itemsize + 1),), dtype=item, buffer=buf, strides=(1,))
+
+
+def _decode_records(buf: np.ndarray, offsets: np.ndarray, out: np.ndarray) -> None:
+    """
+    Decode the SliderState message records at ``offsets`` of ``buf`` into ``out`` (same length).
+
+    ``buf`` holds uncompressed MCAP records (uint8, 1-d). The records' opcodes and lengths are
+    checked in numpy; payloads are decoded by ``cdr.decode_into``, one call per payload size
+    (one call in a bag written by one node), and only payloads it declines one by one.
+    """
+    n = offsets.size
+    if n == 0:
+        return
+    if offsets.min() < 0 or offsets.max() + _MESSAGE_HEADER > buf.size or np.any(buf[offsets] != _MESSAGE_OPCODE):
+        raise BagError("a message index points outside the chunk or not at a message record")
+    lengths = _sliding(buf, "<u8")[offsets + 1]
+    if np.any(lengths < _MESSAGE_HEADER - 9):
+        raise BagError("a message record is shorter than a message record's header")
+    if np.any(lengths > (buf.size - 9 - offsets).astype(np.uint64)):
+        raise BagError("a message record runs past the end of its chunk")
+    out["log_time_ns"] = _sliding(buf, "<i8")[offsets + 15]
+    starts = offsets + _MESSAGE_HEADER
+    sizes = lengths.astype(np.int64) - (_MESSAGE_HEADER - 9)
+    first = int(sizes[0])
+    if np.all(sizes == first):
+        groups: list[tuple[int, np.ndarray | None]] = [(first, None)]
+    else:
+        groups = [(int(size), np.flatnonzero(sizes == size)) for size in np.unique(sizes)]
+    for size, rows in groups:
+        if rows is None:
+            done = cdr.decode_into(buf, starts, size, out)
+            left = np.flatnonzero(~done)
+        else:
+            part = np.empty(rows.size, dtype=cdr.STATE_DTYPE)
+            done = cdr.decode_into(buf, starts[rows], size, part)
+            for name in cdr.STATE_DTYPE.names:
+                out[name][rows[done]] = part[name][done]
+            left = rows[~done]
+        if left.size:
+            decoded = cdr.decode_states([buf[o : o + size].tobytes() for o in starts[left].tolist()])
+            for name in cdr.STATE_DTYPE.names:
+                out[name][left] = decoded[name]
+
+
+class _Pending:
+    """Uncompressed chunks waiting to be decoded together (a few MiB): their data and state offsets."""
+
+    LIMIT = 4 * 2**20
+    """Bytes of chunk data gathered before they are decoded: big enough to amortise numpy's per-call cost."""
+
+    def __init__(self) -> None:
+        self.data: list[bytes | memoryview] = []
+        self.offsets: list[np.ndarray] = []
+        self.size = 0
+
+    def add(self, data: bytes | memoryview, offsets: np.ndarray) -> None:
+        if offsets.size:
+            self.offsets.append(offsets + self.size)
+            self.data.append(data)
+            self.size += len(data)
+
+    def take(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the data as one uint8 array and the offsets into it, and empty the queue."""
+        joined = self.data[0] if len(self.data) == 1 else b"".join(self.data)
+        buf = np.frombuffer(joined, dtype=np.uint8)
+        offsets = self.offsets[0] if len(self.offsets) == 1 else np.concatenate(self.offsets)
+        self.data, self.offsets, self.size = [], [], 0
+        return buf, offsets
 
 
 def _read_states_fast(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
     total = sum(bag.topics[t].message_count for t in topics)
-    done = 0
-    batches = []
+    out = np.empty(total, dtype=STATES_DTYPE)
+    filled = done = 0
+    pending = _Pending()
+
+    def decode_pending() -> None:
+        nonlocal out, filled
+        buf, offsets = pending.take()
+        end = filled + offsets.size
+        if end > out.size:  # the summary's message counts were short
+            grown = np.empty(max(end, 2 * out.size), dtype=STATES_DTYPE)
+            grown[:filled] = out[:filled]
+            out = grown
+        _decode_records(buf, offsets, out[filled:end])
+        filled = end
+
     for file, summary in zip(bag.files, bag.summaries, strict=True):
         channel_ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
         for data, _index, offsets in _iter_chunks(file, summary, channel_ids):
             if offsets is None:
                 offsets = _scan_offsets(data, channel_ids)
-            batch = _chunk_batch(data, offsets)
-            batches.append(batch)
-            done += batch.log_times.size
+            pending.add(data, offsets)
+            if pending.size >= pending.LIMIT:
+                decode_pending()
+            done += offsets.size
             if progress is not None:
                 progress(done, total)
-    return _sorted(_assemble(batches))
+    if pending.data:
+        decode_pending()
+    return _sorted(out[:filled] if filled < out.size else out)
 
 
 def _rosbags_messages(bag: Bag, topics: list[str], progress: Progress | None) -> Iterator[tuple[int, Any]]:
