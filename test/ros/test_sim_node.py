@@ -262,6 +262,8 @@ def test_zero_normal_load_is_accepted_and_detachment_reported(scenario):
     assert probe.states[-1][1].friction_force == 0.0 and probe.states[-1][1].friction_coefficient == 0.0
     probe.send("normal_load", 1.0)
     probe.spin_until(lambda: probe.states[-1][1].normal_load == 1.0, 10.0, "a state with n = 1")
+    probe.spin_until(lambda: any(e.kind == EventKind.CONTACT_REGAINED for e in probe.events), 10.0,
+                     "the CONTACT_REGAINED event")
 
 
 def test_reset_starts_segment_1_from_the_initial_state(scenario):

@@ -21,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 
 from bistable_sim.ros.sim_node import SimNode
 
@@ -233,3 +234,18 @@ def test_an_unwritable_bag_dir_is_a_warning_not_a_crash(harness, tmp_path):
     level, message, values = h.next_diagnostics()
     assert level == DiagnosticStatus.WARN and "recording" in message
     assert values["recording"] == "off" and values["recording_errors"] == "1"
+
+
+def test_belt_speed_parameter_is_a_command_and_the_value_a_reset_returns_to(harness):
+    h = harness()
+    assert h.set(belt_speed=0.33)[0].successful
+    h.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_COMMAND_APPLIED for e in h.events), 5.0, "the command")
+    assert [(e.command, e.value) for e in h.events if e.kind == StickSlipEvent.KIND_COMMAND_APPLIED] == [
+        ("belt_speed", 0.33)]
+    h.spin_until(lambda: h.states[-1].belt_speed == 0.33, 5.0, "V = 0.33 in state")
+    request = Trigger.Request()
+    client = h.probe.create_client(Trigger, "reset")
+    future = client.call_async(request)
+    h.spin_until(future.done, 5.0, "the reset")
+    h.spin_until(lambda: h.states[-1].segment == 1, 5.0, "segment 1")
+    assert h.states[-1].belt_speed == 0.33 and h.states[-1].normal_load == 1.0
