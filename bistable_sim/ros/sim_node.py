@@ -641,7 +641,12 @@ def _parser() -> argparse.ArgumentParser:
         description=__doc__.strip().splitlines()[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="ROS parameters (--ros-args -p NAME:=VALUE or --params-file FILE):\n" + "\n".join(lines)
-        + "\n\nSIGINT and SIGTERM finish the current step and close the bag.",
+        + "\n\nPublishes state (bistable_sim_msgs/SliderState), events (StickSlipEvent), /clock,"
+        " diagnostics;\nsubscribes cmd/belt_speed and cmd/normal_load (std_msgs/Float64, see send_command);"
+        "\nservices reset (std_srvs/Trigger) and pause (std_srvs/SetBool)."
+        "\n\nexample: sim_node --ros-args --params-file config/default.yaml -p real_time_factor:=10.0"
+        "\n\nSIGINT and SIGTERM finish the current step and close the bag (metadata.yaml with the true"
+        " counts).",
     )
 
 
