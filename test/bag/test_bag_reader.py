@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -189,6 +190,81 @@ def test_mcap_without_message_indexes_is_scanned(tmp_path):
     np.testing.assert_array_equal(fast[list(cdr.STATE_DTYPE.names)], states)
     np.testing.assert_array_equal(fast["log_time_ns"], 2 * np.arange(1000))
     # rosbags 0.11.9 finds messages through the message indexes only and reads none here.
+
+
+def odd_payloads(store, states: np.ndarray) -> list[bytes]:
+    """Payloads of every layout the fast path must decode or hand to rosbags, cycling through them."""
+    payloads = []
+    for i, row in enumerate(states):
+        kind = i % 6
+        if kind == 0:
+            payload = cdr.encode_states(row[None], "belt")[0]
+        elif kind == 1:
+            payload = cdr.encode_states(row[None], "")[0]
+        elif kind == 2:
+            payload = cdr.encode_states(row[None], "abcdefgh")[0] + b"\x00\x00"  # trailing padding
+        elif kind == 3:
+            msg = rosbags_message(store, row, "belt")
+            payload = bytes(store.serialize_cdr(msg, schemas.SLIDER_STATE, little_endian=False))
+        elif kind == 4:
+            raw = bytearray(cdr.encode_states(row[None], "belt")[0])
+            raw[-1] = 2 * raw[-1]  # a CDR bool byte other than 1 is True too
+            payload = bytes(raw)
+        else:
+            payload = cdr.encode_states(row[None], "b")[0]
+        payloads.append(payload)
+    return payloads
+
+
+def rosbags_message(store, row, frame_id: str):
+    types = store.types
+    sec, nanosec = divmod(int(row["stamp_ns"]), 10**9)
+    header = types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id
+    )
+    return types[schemas.SLIDER_STATE](
+        header=header,
+        segment=int(row["segment"]),
+        phase=int(row["phase"]),
+        stick=bool(row["stick"]),
+        **{name: float(row[name]) for name in cdr.FLOAT_FIELDS},
+    )
+
+
+@pytest.mark.parametrize("limit", [1, 10**9])
+def test_chunks_mixing_payload_layouts_and_topics_read_like_rosbags(tmp_path, store, monkeypatch, limit):
+    # limit 1 decodes chunk by chunk, 10**9 all chunks at once.
+    monkeypatch.setattr(reader._Pending, "LIMIT", limit)
+    states = make_states(1500, seed=6)
+    folder = tmp_path / "odd"
+    float64 = store.types[schemas.FLOAT64]
+    with BagRecorder(folder, chunk_size=4096) as rec:
+        rec.add_topic("/a", schemas.SLIDER_STATE)
+        rec.add_topic("/b", schemas.SLIDER_STATE)
+        rec.add_topic("/f", schemas.FLOAT64)
+        for i, payload in enumerate(odd_payloads(store, states)):
+            # Two state topics, out of log-time order between them, and other records in between.
+            rec.write("/a" if i % 3 else "/b", payload, 10**9 + 1000 * i - (500 if i % 3 == 0 else 0))
+            if i % 7 == 0:
+                rec.write("/f", bytes(store.serialize_cdr(float64(data=float(i)), schemas.FLOAT64)), 10**9)
+    fast = reader.read_states(folder)
+    slow = reader.read_states(folder, fast=False)
+    assert fast.shape == (1500,)
+    np.testing.assert_array_equal(fast, slow)
+    np.testing.assert_array_equal(fast["stick"].view(np.uint8), slow["stick"].view(np.uint8))  # 0/1 only
+    order = np.argsort(10**9 + 1000 * np.arange(1500) - np.where(np.arange(1500) % 3 == 0, 500, 0))
+    np.testing.assert_array_equal(fast[list(cdr.STATE_DTYPE.names)], states[order])
+
+
+@pytest.mark.parametrize("change", [-700, 700])
+def test_summary_message_counts_off_still_read_every_state(bag, monkeypatch, change):
+    folder, states = bag
+    opened = reader.open_bag(folder)
+    info = opened.topics["/state"]
+    topics = {**opened.topics, "/state": reader.TopicInfo(info.name, info.msgtype, info.message_count + change)}
+    monkeypatch.setattr(reader, "open_bag", lambda path: replace(opened, topics=topics))
+    fast = reader.read_states(folder)
+    np.testing.assert_array_equal(fast[list(cdr.STATE_DTYPE.names)], states)
 
 
 def test_bag_errors(tmp_path, bag):
