@@ -52,7 +52,7 @@ FIXED_POINT_TOL = 1e-11
 _ONSET_HORIZON = 2000.0  # tau allowed between two stick onsets
 _ATTRACTOR_HORIZON = 30000.0
 _CHUNK = 200.0
-_EQUILIBRIUM_DISTANCE = 1e-7
+_SINK_RADIUS = 1e-3
 _FD_STEP = 1e-6
 _SLIP_RTOL = 1e-12
 _OVERSHOOT_TOL = 1e-9
@@ -254,11 +254,12 @@ def slip_return(
         if (s.z1 < z_fence) if right_side else (s.z1 > z_fence):
             out.reason = "leaves the well (passes the saddle)"
             return out
-        dense = rk.Dense(accel, t, s) if keep or (left_section and v > 0.0 >= s.v1) else None
+        crossing = left_section and v > 0.0 >= s.v1
         if s.v1 < 0.0:
             left_section = True
+        dense = rk.Dense(accel, t, s) if keep or crossing else None
         out.v_max = max(out.v_max, s.v1)
-        if left_section and v > 0.0 >= s.v1:
+        if crossing:
             tc = brentq(lambda x, d=dense: d(x)[1], t, t + s.h, xtol=1e-15, rtol=1e-15)
             zc, vc = dense(tc)
             for _ in range(3):
@@ -551,7 +552,9 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
     The trajectory is followed with the hybrid integrator until it either sticks (then the
     stick-slip orbit is located as the fixed point of the onset return map), enters the region
     inside the unstable slip cycle of a sink (it then converges to that sink: ``equilibrium``, with
-    the equilibrium's z), or comes within 1e-7 of a sink. Keys: ``ORBIT_KEYS``, plus ``z0``,
+    the equilibrium's z), or comes within 1e-3 of a sink (a tenth of its slip cycle's reach if
+    smaller), where the linearisation decides. A stable slip-only cycle is not looked for: none
+    was found in a scan of the paper's parameter ranges, and such a start ends in ``OrbitError``. Keys: ``ORBIT_KEYS``, plus ``z0``,
     ``z_dot0`` (the start) and, for an equilibrium, ``equilibrium`` (its name). Raises
     ``OrbitError`` when nothing is reached within tau = 30000.
     """
@@ -562,10 +565,15 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
     named = _named_equilibria(params)
     sinks = {k: e for k, e in named.items() if e.kind in ("spiral_sink", "node_sink")}
     polygons = {}
-    for name in sinks:
+    # Within this distance of a sink the linearisation decides: a tenth of its slip cycle's
+    # reach, or 1e-3 when no slip-only cycle bounds its basin.
+    radius = {}
+    for name, eq in sinks.items():
         cycle = find_slip_cycle(params, name)
+        radius[name] = _SINK_RADIUS
         if cycle is not None:
             polygons[name] = cycle_polygon(params, name, cycle)
+            radius[name] = min(_SINK_RADIUS, 0.1 * (cycle["z_max"] - eq.z))
     state = hybrid.initial_state(z0, z_dot0, params)
     start = {"z0": z0, "z_dot0": z_dot0}
     while state.tau < _ATTRACTOR_HORIZON:
@@ -579,7 +587,7 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
             if np.any(inside_polygon(poly, tr.z[slip], tr.z_dot[slip])):
                 return {**_equilibrium_result(sinks[name]), **start, "equilibrium": name}
         for name, eq in sinks.items():
-            if math.hypot(tr.z[-1] - eq.z, tr.z_dot[-1]) < _EQUILIBRIUM_DISTANCE:
+            if tr.phase[-1] == Phase.SLIP and math.hypot(tr.z[-1] - eq.z, tr.z_dot[-1]) < radius[name]:
                 return {**_equilibrium_result(eq), **start, "equilibrium": name}
         state = tr.final_state
     raise OrbitError(
