@@ -284,3 +284,32 @@ def test_brief_overshoot_is_resolved_not_stalled():
     assert 0.0 < stick.tau - start.tau < 0.01
     between = np.linspace(start.tau, stick.tau, 12)[1:-1]
     assert np.all(tr.sol(between)[:, 1] > p.V)
+
+
+def test_stopped_belt_comes_to_rest_where_static_friction_holds():
+    p = PAPER.replace(V=0.0)
+    tr = hybrid.simulate(hybrid.initial_state(4.0, 0.0, p), 100.0, p)
+    assert [e.kind for e in tr.events] == [EventKind.STICK_ONSET]
+    end = tr.final_state
+    assert end.phase is Phase.STICK and end.z_dot == 0.0 and end.z == tr.events[0].z
+    assert model.stick_holds(end.z, p)
+    assert np.all(np.diff(tr.z[tr.tau <= tr.events[0].tau]) < 0)  # it slid back monotonically
+
+
+def test_start_on_the_stick_to_slip_point_does_not_chatter():
+    p = PAPER
+    z_exit = brentq_root(lambda z: model.net_force_slip(z, p), 3.0, 3.6)
+    for z in (math.nextafter(z_exit, 0.0), z_exit, math.nextafter(z_exit, 10.0)):
+        r = hybrid.advance(hybrid.initial_state(z, p.V, p), 5.0, p)
+        assert r.status == "ok"
+        assert r.state.tau == 5.0
+        # at most: slip starts at once, then one stick onset (the orbit's slip arc lasts 4.19)
+        kinds = [e.kind for e in r.events]
+        assert kinds in ([EventKind.STICK_ONSET], [EventKind.STICK_TO_SLIP, EventKind.STICK_ONSET])
+        assert r.events[0].tau < 1e-12 or kinds == [EventKind.STICK_ONSET]
+
+
+def brentq_root(f, a, b):
+    from scipy.optimize import brentq
+
+    return brentq(f, a, b, xtol=1e-15)
