@@ -501,9 +501,12 @@ def _dense_root(
             tb = t
         slope = dg(z, v, accel(z, v))
         tn = t - gt / slope if slope != 0.0 else 0.5 * (ta + tb)
+        tol = 1e-14 * max(1.0, abs(t))
+        if abs(tn - t) <= tol and ta <= tn <= tb:
+            return tn
         if not ta < tn < tb:
             tn = 0.5 * (ta + tb)
-        if abs(tn - t) <= 1e-14 * max(1.0, abs(t)) or tb - ta <= 1e-14 * max(1.0, abs(t)):
+        if tb - ta <= tol:
             return tn
         t = tn
     return t
