@@ -39,7 +39,7 @@ from bistable_sim.bag.cdr import decode_states
 from bistable_sim.bag.recover import recover_bag
 from bistable_sim.core import hybrid
 from bistable_sim.core.hybrid import EventKind
-from bistable_sim.ros.sim_node import model_params
+from bistable_sim.ros.parameters import model_params
 
 pytestmark = pytest.mark.ros
 
