@@ -159,12 +159,10 @@ _BLOCK_SIZE = 8 * len(FLOAT_FIELDS) + 2
 _ENCAPSULATION_LE_U4 = int.from_bytes(ENCAPSULATION_LE, "little")
 
 
-def _sliding(buf: np.ndarray, dtype: np.dtype | str) -> np.ndarray:
-    """View ``buf`` (1-d uint8) as one ``dtype`` item starting at every byte offset (no copy)."""
-    dtype = np.dtype(dtype)
-    return np.ndarray(
-        shape=(max(0, buf.size - dtype.itemsize + 1),), dtype=dtype, buffer=buf, strides=(1,)
-    )
+def _column(rows: np.ndarray, offset: int, dtype: str) -> np.ndarray:
+    """View the ``dtype`` value at byte ``offset`` of every row of ``rows`` (n, width), no copy."""
+    item = np.dtype(dtype)
+    return rows[:, offset : offset + item.itemsize].view(item)[:, 0]
 
 
 @cache
@@ -189,51 +187,51 @@ def _block_offset(dtype: np.dtype) -> int | None:
     return start
 
 
-def _decode_layout(buf: np.ndarray, starts: np.ndarray, wire: np.dtype, out: np.ndarray) -> None:
-    """Decode the payloads of layout ``wire`` at ``starts`` of ``buf`` into ``out`` (same length)."""
-    offset = {name: wire.fields[name][1] for name in ("sec", "nanosec", "segment", "tau")}
-    sec = _sliding(buf, "<i4")[starts + offset["sec"]]
-    nanosec = _sliding(buf, "<u4")[starts + offset["nanosec"]]
-    out["stamp_ns"] = sec.astype(np.int64) * _NS_PER_S + nanosec.astype(np.int64)
-    out["segment"] = _sliding(buf, "<u4")[starts + offset["segment"]]
+def _decode_layout(rows: np.ndarray, wire: np.dtype, out: np.ndarray) -> None:
+    """Decode ``rows`` (n, size), payloads of layout ``wire``, into ``out`` (n,)."""
+    sec = _column(rows, wire.fields["sec"][1], "<i4")
+    nanosec = _column(rows, wire.fields["nanosec"][1], "<u4")
+    out["stamp_ns"] = sec.astype(np.int64) * _NS_PER_S + nanosec
+    out["segment"] = _column(rows, wire.fields["segment"][1], "<u4")
     target = _block_offset(out.dtype)
-    if target is not None and out.flags.c_contiguous and out.dtype.itemsize > 0:
-        # The ten floats, phase and stick are 82 contiguous bytes in both layouts: one gather,
-        # one memcpy per row. CDR bools are bytes: any non-zero byte is True, stored as 1.
+    if target is not None and out.flags.c_contiguous:
+        # The ten floats, phase and stick are 82 contiguous bytes in both layouts: one memcpy
+        # per row. CDR bools are bytes, any non-zero byte True: stored as 1.
         matrix = out.view(np.uint8).reshape(out.shape[0], out.dtype.itemsize)
-        matrix[:, target : target + _BLOCK_SIZE].view(f"V{_BLOCK_SIZE}")[:, 0] = _sliding(
-            buf, f"V{_BLOCK_SIZE}"
-        )[starts + offset["tau"]]
+        _column(matrix, target, f"V{_BLOCK_SIZE}")[:] = _column(rows, wire.fields["tau"][1], f"V{_BLOCK_SIZE}")
         stick = matrix[:, target + _BLOCK_SIZE - 1]
         np.minimum(stick, 1, out=stick)
         return
-    rows = _sliding(buf, wire)[starts]
+    fields = rows.view(wire)[:, 0]
     for name in FLOAT_FIELDS:
-        out[name] = rows[name]
-    out["phase"] = rows["phase"]
-    out["stick"] = rows["stick"] != 0
+        out[name] = fields[name]
+    out["phase"] = fields["phase"]
+    out["stick"] = fields["stick"] != 0
 
 
-def decode_into(buf: np.ndarray, starts: np.ndarray, size: int, out: np.ndarray) -> np.ndarray:
+def decode_into(rows: np.ndarray, out: np.ndarray, *, start: int = 0) -> np.ndarray:
     """
-    Decode the SliderState payloads of ``size`` bytes at byte offsets ``starts`` of ``buf`` into ``out``.
+    Decode SliderState payloads, ``rows[i, start:]`` for each row of ``rows``, into ``out[i]``.
 
-    ``buf`` is a 1-d uint8 array, ``starts`` (n,) integer offsets with ``starts + size <=
-    buf.size``, ``out`` a 1-d array (n,) with the ``STATE_DTYPE`` fields (other fields are left
-    alone). Every payload that is little-endian CDR with a NUL-terminated frame_id is decoded
-    with a few numpy gathers per frame_id length. Returns a bool mask (n,) of the rows decoded;
-    the others (big-endian CDR, a malformed layout) are left as they were: decode those
-    payloads with ``decode_states``.
+    ``rows`` is an (n, width) uint8 array whose last axis is contiguous (rows may be strided,
+    e.g. whole MCAP message records with the payload from column ``start``); ``out`` a 1-d
+    array (n,) with the ``STATE_DTYPE`` fields (its other fields are left alone). Every payload
+    that is little-endian CDR with a NUL-terminated frame_id is decoded from column views, a
+    few numpy operations per frame_id length. Returns a bool mask (n,) of the rows decoded; the
+    others (big-endian CDR, a malformed layout) are left as they were: decode those payloads
+    with ``decode_states``.
     """
-    starts = np.asarray(starts, dtype=np.int64)
-    done = np.zeros(starts.shape[0], dtype=bool)
-    if starts.size == 0 or size < 16:
+    if rows.ndim != 2 or rows.dtype != np.uint8 or (rows.shape[1] > 1 and rows.strides[1] != 1):
+        raise BagError(f"rows must be a 2-d uint8 array with contiguous rows, got {rows.dtype} {rows.shape}")
+    if out.shape != rows.shape[:1]:
+        raise BagError(f"out must have shape ({rows.shape[0]},), got {out.shape}")
+    payloads = rows[:, start:]
+    size = payloads.shape[1]
+    done = np.zeros(rows.shape[0], dtype=bool)
+    if rows.shape[0] == 0 or size < 16:
         return done
-    if starts.min() < 0 or starts.max() + size > buf.size:
-        raise BagError(f"payloads of {size} bytes at offsets up to {starts.max()} overrun a {buf.size}-byte buffer")
-    words = _sliding(buf, "<u4")
-    little = words[starts] == _ENCAPSULATION_LE_U4
-    frame_id_len = words[starts + 12]
+    little = _column(payloads, 0, "<u4") == _ENCAPSULATION_LE_U4
+    frame_id_len = _column(payloads, 12, "<u4")
     first = int(frame_id_len[0])
     if little.all() and np.all(frame_id_len == first):
         lengths = [first]
@@ -246,16 +244,14 @@ def decode_into(buf: np.ndarray, starts: np.ndarray, size: int, out: np.ndarray)
             wire = wire_dtype(length - 1, size)
         except BagError:
             continue
-        chosen = little & (frame_id_len == length)
-        chosen[chosen] = buf[starts[chosen] + 16 + length - 1] == 0
+        chosen = little & (frame_id_len == length) & (payloads[:, 16 + length - 1] == 0)
         if chosen.all():
-            _decode_layout(buf, starts, wire, out)
+            _decode_layout(payloads, wire, out)
         else:
-            rows = np.flatnonzero(chosen)
-            part = np.empty(rows.size, dtype=STATE_DTYPE)
-            _decode_layout(buf, starts[rows], wire, part)
+            part = np.empty(int(chosen.sum()), dtype=STATE_DTYPE)
+            _decode_layout(payloads[chosen], wire, part)
             for name in STATE_DTYPE.names:
-                out[name][rows] = part[name]
+                out[name][chosen] = part[name]
         done |= chosen
     return done
 
@@ -269,10 +265,10 @@ def decode_matrix(rows: np.ndarray) -> np.ndarray | None:
     """
     if rows.ndim != 2 or rows.dtype != np.uint8 or rows.shape[0] == 0 or rows.shape[1] < 16:
         return None
-    n, size = rows.shape
-    out = np.empty(n, dtype=STATE_DTYPE)
-    flat = np.ascontiguousarray(rows).reshape(-1)
-    if not decode_into(flat, np.arange(n, dtype=np.int64) * size, size, out).all():
+    out = np.empty(rows.shape[0], dtype=STATE_DTYPE)
+    if rows.strides[1] != 1:
+        rows = np.ascontiguousarray(rows)
+    if not decode_into(rows, out).all():
         return None
     return out
 

@@ -162,22 +162,21 @@ def test_decode_into_decodes_in_place_and_reports_what_it_declined():
     store = schemas.typestore()
     states = random_states(9, seed=8)
     payloads = cdr.encode_states(states[:4], "belt") + cdr.encode_states(states[4:], "")
-    assert {len(p) for p in payloads} == {len(payloads[0])}  # two frame_id lengths, one size
-    big = rosbags_message(store, states[6], "")
-    payloads[6] = bytes(store.serialize_cdr(big, schemas.SLIDER_STATE, little_endian=False))[: len(payloads[0])]
     size = len(payloads[0])
-    buf = np.frombuffer(b"\xff" * 3 + b"".join(payloads), np.uint8)
-    starts = 3 + np.arange(9) * size
+    assert {len(p) for p in payloads} == {size}  # two frame_id lengths, one size
+    big = rosbags_message(store, states[6], "")
+    payloads[6] = bytes(store.serialize_cdr(big, schemas.SLIDER_STATE, little_endian=False))[:size]
+    # Each payload after 3 other bytes, every other row of a matrix: strided rows, payload at column 3.
+    blob = b"".join(b"\xff" * 3 + p + b"\xee" * (3 + size) for p in payloads)
+    rows = np.frombuffer(blob, np.uint8).reshape(18, 3 + size)[::2]
     wide = np.dtype([("log_time_ns", np.int64), *cdr.STATE_FIELDS], align=True)
     reordered = np.dtype([("stick", np.bool_), *cdr.STATE_FIELDS[:-1], ("extra", np.int8)])
-    for dtype in (cdr.STATE_DTYPE, wide, reordered):
-        out = np.zeros(9, dtype=dtype)
-        done = cdr.decode_into(buf, starts, size, out)
+    for out in (np.zeros(9, cdr.STATE_DTYPE), np.zeros(9, wide), np.zeros(9, reordered), np.zeros(18, wide)[::2]):
+        done = cdr.decode_into(rows, out, start=3)
         np.testing.assert_array_equal(done, np.arange(9) != 6)
         np.testing.assert_array_equal(out[list(cdr.STATE_DTYPE.names)][done], states[done])
         assert out["stamp_ns"][6] == 0 and out["z"][6] == 0
-    strided = np.zeros(18, dtype=wide)[::2]
-    assert cdr.decode_into(buf, starts, size, strided).sum() == 8
-    np.testing.assert_array_equal(strided[list(cdr.STATE_DTYPE.names)][:6], states[:6])
-    with pytest.raises(BagError, match="overrun"):
-        cdr.decode_into(buf, starts + 1, size, np.zeros(9, dtype=cdr.STATE_DTYPE))
+    with pytest.raises(BagError, match="shape"):
+        cdr.decode_into(rows, np.zeros(8, cdr.STATE_DTYPE), start=3)
+    with pytest.raises(BagError, match="contiguous rows"):
+        cdr.decode_into(rows[:, ::2], np.zeros(9, cdr.STATE_DTYPE))
