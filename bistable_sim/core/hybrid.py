@@ -301,6 +301,8 @@ def reclassify(state: State, params: Params) -> tuple[State, list[Event]]:
     return new, [event]
 
 
+# Sign of the friction force in each smooth phase (``rk.step_friction``'s ``sign``).
+_FRICTION_SIGN = {Phase.SLIP: 1.0, Phase.OVERSHOOT: -1.0, Phase.DETACHED: 0.0}
 # Phase after stick when the k-th of ``_Field.stick_values`` reaches 0.
 _STICK_EXITS = (Phase.SLIP, Phase.OVERSHOOT, Phase.DETACHED)
 
@@ -580,7 +582,10 @@ class _Engine:
             self.sample_index += 1
         fld = self.field
         rtol, atol = self.rtol, self.atol
-        step, step_factor, predictive_factor = rk.step, rk.step_factor, rk.predictive_factor
+        step, step_factor = rk.step_friction, rk.step_factor
+        constants = (p.zeta, p.alpha, p.n, p.V, p.mu_k, p.mu_s - p.mu_k, p.d)
+        safety, exponent = rk.SAFETY, rk.ERROR_EXPONENT
+        min_factor, max_factor = rk.MIN_FACTOR, rk.MAX_FACTOR
         dense, record, rows, samples_at = self.dense, self.record_steps, self.rows, self.samples_at
 
         def sample_index_ok() -> bool:
@@ -626,6 +631,7 @@ class _Engine:
                 continue
             accel = fld.accel[phase]
             inside = fld.inside[phase]
+            sign = _FRICTION_SIGN[phase]
             if a_at is not None and a_at[0] == t:
                 a = a_at[1]
             else:
@@ -637,16 +643,22 @@ class _Engine:
                 rejected = False
                 while True:
                     hh = h if h < tau_end - t else tau_end - t
-                    s = step(accel, z, v, a, hh, rtol, atol)
-                    if s.error <= 1.0:
+                    s = step(z, v, a, hh, rtol, atol, sign, *constants)
+                    err = s.error
+                    if err <= 1.0:
                         if hh == h:
-                            factor = step_factor(s.error)
-                            if history is not None and s.error > 0.0:
-                                # Gustafsson's predictive controller: anticipates errors that
-                                # grow along the trajectory (the Stribeck layer near z_dot = V).
-                                factor = min(factor, predictive_factor(s.error, hh, *history))
+                            if err > 0.0:
+                                factor = err**exponent
+                                if history is not None:
+                                    # Gustafsson's predictive controller: anticipates errors that
+                                    # grow along the trajectory (the Stribeck layer near z_dot = V).
+                                    factor *= min(1.0, (hh / history[1]) * (err / history[0]) ** exponent)
+                                factor = min(max_factor, max(min_factor, safety * factor))
+                                history = (err, hh)
+                            else:
+                                factor = max_factor
+                                history = None
                             h = hh * (min(1.0, factor) if rejected else factor)
-                            history = (s.error, hh) if s.error > 0.0 else None
                         break
                     rejected = True
                     h = hh * step_factor(s.error)
@@ -738,10 +750,15 @@ class _Engine:
         root: float,
         t1: float,
     ) -> tuple[float, float, float]:
-        """Refine an event time by Newton iterations on exact RK re-steps from the step start."""
+        """
+        Refine an event time by Newton iterations on exact RK re-steps from the step start.
+
+        At loose tolerances (``rtol >= 1e-10``) the dense-output root is already closer than the
+        trajectory itself is accurate: only the state is recomputed there by one re-step.
+        """
         te = root
         ze, ve = self._restep(accel, s, te - t)
-        for _ in range(_NEWTON_ITERATIONS):
+        for _ in range(_NEWTON_ITERATIONS if self.rtol < 1e-10 else 0):
             slope = dg(ze, ve, accel(ze, ve))
             if slope == 0.0 or not math.isfinite(slope):
                 break

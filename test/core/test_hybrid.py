@@ -50,6 +50,21 @@ def test_dop853_step_matches_harmonic_oscillator_closed_form():
     assert v == pytest.approx(-math.sin(10.0), abs=1e-10)
 
 
+@pytest.mark.parametrize(("phase", "sign"), [(Phase.SLIP, 1.0), (Phase.OVERSHOOT, -1.0), (Phase.DETACHED, 0.0)])
+def test_inline_step_equals_generic_step(phase, sign):
+    p = PAPER
+    accel = hybrid._Field(p).accel[phase]
+    for z, v, h in ((3.0, -0.1, 0.1), (-2.0, 0.4, 0.3), (0.5, 0.099, 0.02)):
+        a = accel(z, v)
+        generic = rk.step(accel, z, v, a, h, 1e-10, 1e-10)
+        inline = rk.step_friction(z, v, a, h, 1e-10, 1e-10, sign, p.zeta, p.alpha, p.n, p.V, p.mu_k,
+                                  p.mu_s - p.mu_k, p.d)
+        assert inline.z1 == pytest.approx(generic.z1, abs=1e-14)
+        assert inline.v1 == pytest.approx(generic.v1, abs=1e-14)
+        assert inline.error == pytest.approx(generic.error, rel=1e-6, abs=1e-12)
+        np.testing.assert_allclose(inline.kv, generic.kv, rtol=0, atol=1e-13)
+
+
 @pytest.mark.parametrize(
     ("z", "z_dot", "params", "phase"),
     [
