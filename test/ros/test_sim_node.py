@@ -84,6 +84,7 @@ class Probe:
                                       lambda m: self.states.append((time.monotonic_ns(), m)), RELIABLE)
         self.node.create_subscription(StickSlipEvent, f"{prefix}events", self.events.append, RELIABLE)
         self.node.create_subscription(DiagnosticArray, f"{prefix}diagnostics", self.diagnostics.append, RELIABLE)
+        self.sent: list[tuple[str, float]] = []
         self.commands = {name: self.node.create_publisher(Float64, f"{prefix}cmd/{name}", RELIABLE)
                          for name in ("belt_speed", "normal_load")}
 
@@ -98,6 +99,7 @@ class Probe:
         publisher = self.commands[name]
         self.spin_until(lambda: publisher.get_subscription_count() > 0, 10.0, f"a subscriber of cmd/{name}")
         publisher.publish(Float64(data=value))
+        self.sent.append((publisher.topic_name, value))
 
     def diagnostic(self, key: str) -> str | None:
         if not self.diagnostics:
@@ -204,6 +206,7 @@ BAD_VALUES = [math.nan, math.inf, -1.0, 1e9]
 def test_bad_commands_are_rejected_counted_and_change_nothing(scenario):
     probe = scenario["probe"]
     applied = sum(e.kind == EventKind.COMMAND_APPLIED for e in probe.events)
+    before = probe.states[-1][1]
     for name in ("belt_speed", "normal_load"):
         for value in BAD_VALUES:
             probe.send(name, value)
@@ -212,7 +215,7 @@ def test_bad_commands_are_rejected_counted_and_change_nothing(scenario):
     probe.spin_until(lambda: len(probe.states) > seen + 50, 10.0, "states after the bad commands")
     assert sum(e.kind == EventKind.COMMAND_APPLIED for e in probe.events) == applied
     last = probe.states[-1][1]
-    assert last.belt_speed == 0.33 and last.normal_load == 1.0
+    assert (last.belt_speed, last.normal_load) == (before.belt_speed, before.normal_load)
     log = scenario["log"].read_text()
     assert "V must be finite and in [0, 50], got nan" in log
     assert "n must be finite and in [0, 1000], got 1000000000.0" in log
@@ -327,17 +330,18 @@ def test_sigint_closes_the_bag_with_all_messages_and_replay_agrees(scenario):
     np.testing.assert_array_equal(received, states["stamp_ns"][-expected:])
     np.testing.assert_array_equal([m.z for _, m in probe.states], states["z"][-expected:])
     assert [e.tau for e in probe.events] == [e.tau for e in bag["events"] if stamp_ns(e) >= first][-len(probe.events):]
-    assert len(bag["commands"]) == 1 + 8 + 2 + 1
-    assert sum(1 for topic, _ in bag["commands"] if topic == "/cmd/belt_speed") == 6
+    # Every command received, the rejected ones too (nan compares by its text; commands received
+    # between the same two ticks share a log time, so their order in the bag is not kept).
+    assert sorted((t, repr(v)) for t, v in bag["commands"]) == sorted((t, repr(v)) for t, v in probe.sent)
     assert bag["counts"]["/diagnostics"] >= 1
     custom = bag["custom_data"]
     assert custom["bistable_sim.version"]
     recorded = json.loads(custom["bistable_sim.params"])
     assert recorded["sample_rate"] == SAMPLE_RATE and recorded["belt_speed"] == 0.1
 
-    assert set(states["segment"].tolist()) == {0, 1}
+    assert set(states["segment"].tolist()) == {m.segment for _, m in probe.states} | {0}
     detached = False
-    for segment in (0, 1):
+    for segment in sorted(set(states["segment"].tolist())):
         seg_states = states[states["segment"] == segment]
         seg_events = [e for e in bag["events"] if e.segment == segment]
         rows, events = replay(seg_states, seg_events, model_params(recorded))
@@ -351,7 +355,7 @@ def test_sigint_closes_the_bag_with_all_messages_and_replay_agrees(scenario):
         assert [e.kind for e in events] == [e.kind for e in phase_events]
         np.testing.assert_allclose([e.tau for e in events], [e.tau for e in phase_events], rtol=0, atol=1e-9)
         detached = detached or any(e.kind == EventKind.DETACHMENT for e in events)
-    assert detached
+    assert detached == (("/cmd/normal_load", 0.0) in probe.sent)
 
 
 def test_sigterm_finishes_and_writes_metadata(tmp_path):
