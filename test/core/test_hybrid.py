@@ -54,7 +54,8 @@ def test_dop853_step_matches_harmonic_oscillator_closed_form():
 def test_inline_step_equals_generic_step(phase, sign):
     p = PAPER
     accel = hybrid._Field(p).accel[phase]
-    for z, v, h in ((3.0, -0.1, 0.1), (-2.0, 0.4, 0.3), (0.5, 0.099, 0.02)):
+    for z, dv, h in ((3.0, 0.2, 0.1), (-2.0, 0.5, 0.3), (0.5, 0.001, 0.02)):
+        v = p.V - dv if phase is Phase.SLIP else p.V + dv  # inside the phase
         a = accel(z, v)
         generic = rk.step(accel, z, v, a, h, 1e-10, 1e-10)
         inline = rk.step_friction(z, v, a, h, 1e-10, 1e-10, sign, p.zeta, p.alpha, p.n, p.V, p.mu_k,
