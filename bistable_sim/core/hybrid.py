@@ -327,7 +327,7 @@ class _Field:
                 R = n - sf - zeta * z / q * v
                 # exp(-d*|V - v|) continued smoothly from the phase's own side: Runge-Kutta stages
                 # that step across z_dot = V must not see the kink of |V - v|.
-                mu = mu_k + dmu * exp(-d * sign * (V - v))
+                mu = mu_k + dmu * exp(min(-d * sign * (V - v), rk._EXP_CAP))
                 return a + sign * mu * R
 
             return accel

@@ -21,6 +21,9 @@ SAFETY = 0.9
 MIN_FACTOR = 1.0 / 3.0
 MAX_FACTOR = 6.0
 ERROR_EXPONENT = -1.0 / 8.0
+# Cap of the Stribeck exponent continued past z_dot = V: a trial stage far on the other side
+# then gives a huge but finite force (the step is rejected) instead of an overflow.
+_EXP_CAP = 50.0
 
 _C = (
     0.0,
@@ -302,7 +305,8 @@ def step_friction(
 
     ``z'' = -(zeta*z^2/(z^2+1)*z' + sf*z) + sign*(mu_k + dmu*exp(sign*d*(z' - V)))*R`` with
     ``sf = 1 - alpha/sqrt(z^2+1)`` and ``R = n - sf - zeta*z/(z^2+1)*z'``: ``sign`` is +1 in slip,
-    -1 in overshoot (the Stribeck law continued smoothly from the phase's side) and 0 detached.
+    -1 in overshoot (the Stribeck law continued smoothly from the phase's side, its exponent
+    capped at ``_EXP_CAP``) and 0 detached.
     The same result as ``step`` with that acceleration, without a call per stage.
     """
     sqrt = math.sqrt
@@ -314,73 +318,73 @@ def step_friction(
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q1 = sign * (mu_k + dmu * exp(sign * d * (p1 - V))) * (n - sf - zeta * zs / qq * p1) - zeta * zz / qq * p1 - sf * zs
+    q1 = sign * (mu_k + dmu * exp(min(sign * d * (p1 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p1) - zeta * zz / qq * p1 - sf * zs
     p2 = v0 + h * (0.0197250569845379 * q0 + 0.0591751709536137 * q1)
     zs = z0 + h * (0.0197250569845379 * p0 + 0.0591751709536137 * p1)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q2 = sign * (mu_k + dmu * exp(sign * d * (p2 - V))) * (n - sf - zeta * zs / qq * p2) - zeta * zz / qq * p2 - sf * zs
+    q2 = sign * (mu_k + dmu * exp(min(sign * d * (p2 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p2) - zeta * zz / qq * p2 - sf * zs
     p3 = v0 + h * (0.02958758547680685 * q0 + 0.08876275643042054 * q2)
     zs = z0 + h * (0.02958758547680685 * p0 + 0.08876275643042054 * p2)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q3 = sign * (mu_k + dmu * exp(sign * d * (p3 - V))) * (n - sf - zeta * zs / qq * p3) - zeta * zz / qq * p3 - sf * zs
+    q3 = sign * (mu_k + dmu * exp(min(sign * d * (p3 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p3) - zeta * zz / qq * p3 - sf * zs
     p4 = v0 + h * (0.2413651341592667 * q0 - 0.8845494793282861 * q2 + 0.924834003261792 * q3)
     zs = z0 + h * (0.2413651341592667 * p0 - 0.8845494793282861 * p2 + 0.924834003261792 * p3)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q4 = sign * (mu_k + dmu * exp(sign * d * (p4 - V))) * (n - sf - zeta * zs / qq * p4) - zeta * zz / qq * p4 - sf * zs
+    q4 = sign * (mu_k + dmu * exp(min(sign * d * (p4 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p4) - zeta * zz / qq * p4 - sf * zs
     p5 = v0 + h * (0.037037037037037035 * q0 + 0.17082860872947386 * q3 + 0.12546768756682242 * q4)
     zs = z0 + h * (0.037037037037037035 * p0 + 0.17082860872947386 * p3 + 0.12546768756682242 * p4)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q5 = sign * (mu_k + dmu * exp(sign * d * (p5 - V))) * (n - sf - zeta * zs / qq * p5) - zeta * zz / qq * p5 - sf * zs
+    q5 = sign * (mu_k + dmu * exp(min(sign * d * (p5 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p5) - zeta * zz / qq * p5 - sf * zs
     p6 = v0 + h * (0.037109375 * q0 + 0.17025221101954405 * q3 + 0.06021653898045596 * q4 - 0.017578125 * q5)
     zs = z0 + h * (0.037109375 * p0 + 0.17025221101954405 * p3 + 0.06021653898045596 * p4 - 0.017578125 * p5)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q6 = sign * (mu_k + dmu * exp(sign * d * (p6 - V))) * (n - sf - zeta * zs / qq * p6) - zeta * zz / qq * p6 - sf * zs
+    q6 = sign * (mu_k + dmu * exp(min(sign * d * (p6 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p6) - zeta * zz / qq * p6 - sf * zs
     p7 = v0 + h * (0.03709200011850479 * q0 + 0.17038392571223998 * q3 + 0.10726203044637328 * q4 - 0.015319437748624402 * q5 + 0.008273789163814023 * q6)
     zs = z0 + h * (0.03709200011850479 * p0 + 0.17038392571223998 * p3 + 0.10726203044637328 * p4 - 0.015319437748624402 * p5 + 0.008273789163814023 * p6)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q7 = sign * (mu_k + dmu * exp(sign * d * (p7 - V))) * (n - sf - zeta * zs / qq * p7) - zeta * zz / qq * p7 - sf * zs
+    q7 = sign * (mu_k + dmu * exp(min(sign * d * (p7 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p7) - zeta * zz / qq * p7 - sf * zs
     p8 = v0 + h * (0.6241109587160757 * q0 - 3.3608926294469414 * q3 - 0.868219346841726 * q4 + 27.59209969944671 * q5 + 20.154067550477894 * q6 - 43.48988418106996 * q7)
     zs = z0 + h * (0.6241109587160757 * p0 - 3.3608926294469414 * p3 - 0.868219346841726 * p4 + 27.59209969944671 * p5 + 20.154067550477894 * p6 - 43.48988418106996 * p7)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q8 = sign * (mu_k + dmu * exp(sign * d * (p8 - V))) * (n - sf - zeta * zs / qq * p8) - zeta * zz / qq * p8 - sf * zs
+    q8 = sign * (mu_k + dmu * exp(min(sign * d * (p8 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p8) - zeta * zz / qq * p8 - sf * zs
     p9 = v0 + h * (0.47766253643826434 * q0 - 2.4881146199716677 * q3 - 0.590290826836843 * q4 + 21.230051448181193 * q5 + 15.279233632882423 * q6 - 33.28821096898486 * q7 - 0.020331201708508627 * q8)
     zs = z0 + h * (0.47766253643826434 * p0 - 2.4881146199716677 * p3 - 0.590290826836843 * p4 + 21.230051448181193 * p5 + 15.279233632882423 * p6 - 33.28821096898486 * p7 - 0.020331201708508627 * p8)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q9 = sign * (mu_k + dmu * exp(sign * d * (p9 - V))) * (n - sf - zeta * zs / qq * p9) - zeta * zz / qq * p9 - sf * zs
+    q9 = sign * (mu_k + dmu * exp(min(sign * d * (p9 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p9) - zeta * zz / qq * p9 - sf * zs
     p10 = v0 + h * (-0.9371424300859873 * q0 + 5.186372428844064 * q3 + 1.0914373489967295 * q4 - 8.149787010746927 * q5 - 18.52006565999696 * q6 + 22.739487099350505 * q7 + 2.4936055526796523 * q8 - 3.0467644718982196 * q9)
     zs = z0 + h * (-0.9371424300859873 * p0 + 5.186372428844064 * p3 + 1.0914373489967295 * p4 - 8.149787010746927 * p5 - 18.52006565999696 * p6 + 22.739487099350505 * p7 + 2.4936055526796523 * p8 - 3.0467644718982196 * p9)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q10 = sign * (mu_k + dmu * exp(sign * d * (p10 - V))) * (n - sf - zeta * zs / qq * p10) - zeta * zz / qq * p10 - sf * zs
+    q10 = sign * (mu_k + dmu * exp(min(sign * d * (p10 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p10) - zeta * zz / qq * p10 - sf * zs
     p11 = v0 + h * (2.273310147516538 * q0 - 10.53449546673725 * q3 - 2.0008720582248625 * q4 - 17.9589318631188 * q5 + 27.94888452941996 * q6 - 2.8589982771350235 * q7 - 8.87285693353063 * q8 + 12.360567175794303 * q9 + 0.6433927460157636 * q10)
     zs = z0 + h * (2.273310147516538 * p0 - 10.53449546673725 * p3 - 2.0008720582248625 * p4 - 17.9589318631188 * p5 + 27.94888452941996 * p6 - 2.8589982771350235 * p7 - 8.87285693353063 * p8 + 12.360567175794303 * p9 + 0.6433927460157636 * p10)
     zz = zs * zs
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    q11 = sign * (mu_k + dmu * exp(sign * d * (p11 - V))) * (n - sf - zeta * zs / qq * p11) - zeta * zz / qq * p11 - sf * zs
+    q11 = sign * (mu_k + dmu * exp(min(sign * d * (p11 - V), _EXP_CAP))) * (n - sf - zeta * zs / qq * p11) - zeta * zz / qq * p11 - sf * zs
     z1 = z0 + h * (0.054293734116568765 * p0 + 4.450312892752409 * p5 + 1.8915178993145003 * p6 - 5.801203960010585 * p7 + 0.3111643669578199 * p8 - 0.1521609496625161 * p9 + 0.20136540080403034 * p10 + 0.04471061572777259 * p11)
     v1 = v0 + h * (0.054293734116568765 * q0 + 4.450312892752409 * q5 + 1.8915178993145003 * q6 - 5.801203960010585 * q7 + 0.3111643669578199 * q8 - 0.1521609496625161 * q9 + 0.20136540080403034 * q10 + 0.04471061572777259 * q11)
     zz = z1 * z1
     qq = zz + 1.0
     sf = 1.0 - alpha / sqrt(qq)
-    a1 = sign * (mu_k + dmu * exp(sign * d * (v1 - V))) * (n - sf - zeta * z1 / qq * v1) - zeta * zz / qq * v1 - sf * z1
+    a1 = sign * (mu_k + dmu * exp(min(sign * d * (v1 - V), _EXP_CAP))) * (n - sf - zeta * z1 / qq * v1) - zeta * zz / qq * v1 - sf * z1
     p12 = v1
     q12 = a1
     sz = atol + rtol * max(abs(z0), abs(z1))

@@ -329,3 +329,10 @@ def brentq_root(f, a, b):
     from scipy.optimize import brentq
 
     return brentq(f, a, b, xtol=1e-15)
+
+
+def test_steep_stribeck_law_does_not_overflow():
+    p = PAPER.replace(d=1e4)
+    tr = hybrid.simulate(hybrid.initial_state(2.5, 0.0, p), 30.0, p)
+    assert tr.status == "ok"
+    assert {e.kind for e in tr.events} == {EventKind.STICK_ONSET, EventKind.STICK_TO_SLIP}
