@@ -194,9 +194,11 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
     try:
         windows: list[dict[str, str]] = []
         rss_early = None
+        series: list[tuple[float, float]] = []
         while True:
             windows += run.windows(1, 30.0)
             sim_s = float(windows[-1]["sim_time_s"])
+            series.append((round(sim_s, 1), round(rss_kib(run.proc.pid) / 1024.0, 2)))
             if rss_early is None and sim_s >= 60.0:
                 rss_early = rss_kib(run.proc.pid)
             if sim_s >= sim_seconds and len(windows) >= 3:
@@ -217,6 +219,7 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
         "sim_time_s": float(last["sim_time_s"]),
         "rss_at_60s_sim_mib": (rss_early or rss_end) / 1024.0,
         "rss_at_end_mib": rss_end / 1024.0,
+        "rss_series_sim_s_mib": series,
     }
 
 
