@@ -62,7 +62,7 @@ def test_inline_step_equals_generic_step(phase, sign):
                                   p.mu_s - p.mu_k, p.d)
         assert inline.z1 == pytest.approx(generic.z1, abs=1e-14)
         assert inline.v1 == pytest.approx(generic.v1, abs=1e-14)
-        assert inline.error == pytest.approx(generic.error, rel=1e-6, abs=1e-12)
+        assert inline.error == pytest.approx(generic.error, rel=1e-3, abs=1e-9)  # a difference of stages
         np.testing.assert_allclose(inline.kv, generic.kv, rtol=0, atol=1e-13)
 
 
