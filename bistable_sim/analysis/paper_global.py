@@ -3,8 +3,8 @@ The paper's global analysis recomputed: phase portraits (Figs. 5-8), unstable cy
 
 Every number comes from the core: trajectories from ``core.hybrid.simulate``, the stick-slip orbit
 and the attractor of each start from ``core.orbits.find_attractor``, the unstable slip cycles from
-``core.orbits.find_slip_cycle`` / ``cycle_polygon`` / ``cycle_branch``. The only integration done
-here is for drawing: the saddle's stable separatrices are the slip field followed backward in time
+``core.orbits.find_slip_cycle`` / ``cycle_polygon`` / ``cycle_branch``, the basin map from
+``core.basins.basin_map``. The only integration done here is for drawing: the saddle's stable separatrices are the slip field followed backward in time
 with ``scipy.integrate.solve_ivp`` (backward motion is unique only in slip, so they stop where
 ``z_dot`` reaches ``V``). Functions return plain dicts of arrays and floats; ``paper_plots`` draws
 them. All quantities are dimensionless.
@@ -20,7 +20,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from bistable_sim.analysis.paper import Case, equilibria_table
-from bistable_sim.core import hybrid, orbits
+from bistable_sim.core import basins, hybrid, orbits
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase, contact_force, slip_acceleration
@@ -297,21 +297,27 @@ def cycle_amplitudes(params: Params, around: str, *, num: int = 24) -> dict[str,
     }
 
 
+# core.basins labels -> the names used in the figures and the summary.
+BASIN_NAMES = {
+    basins.BASIN_LABELS["stick_slip_orbit"]: "stick-slip orbit (right)",
+    basins.BASIN_LABELS["right"]: "sink (right)",
+    basins.BASIN_LABELS["left"]: "sink (left)",
+    basins.BASIN_LABELS["undetermined"]: "undetermined",
+}
+
+
 def basin_codes(params: Params, z: np.ndarray, z_dot: np.ndarray) -> tuple[np.ndarray, list[str]]:
     """
-    Return the attractor code of each start on the grid ``z`` x ``z_dot`` (shape (len(z_dot), len(z))) and the labels.
+    Return the basin of each start on the grid ``z`` x ``z_dot`` and the labels.
 
-    Each start is classified by ``identify``; labels are ``stick-slip orbit (right)``, ``sink (left)``,
-    ``sink (right)``, ``sink (single)`` and any other ``identify`` returns (``not identified``).
+    ``core.basins.basin_map`` (in this process) classifies the starts; the codes, shape
+    (len(z_dot), len(z)), index the returned labels (``BASIN_NAMES``: ``stick-slip orbit
+    (right)``, ``sink (right)``, ``sink (left)``, ``undetermined``).
     """
-    labels = ["stick-slip orbit (right)", "sink (left)", "sink (right)", "sink (single)"]
-    codes = np.zeros((len(z_dot), len(z)), dtype=int)
-    for i, v in enumerate(z_dot):
-        for j, x in enumerate(z):
-            label = identify(params, (float(x), float(v)))
-            if label not in labels:
-                labels.append(label)
-            codes[i, j] = labels.index(label)
+    raw = basins.basin_map(params, z, z_dot, processes=1)
+    labels = [BASIN_NAMES[k] for k in sorted(BASIN_NAMES, key=lambda k: (k < 0, k))]
+    index = {k: labels.index(name) for k, name in BASIN_NAMES.items()}
+    codes = np.vectorize(index.__getitem__, otypes=[int])(raw)
     return codes, labels
 
 

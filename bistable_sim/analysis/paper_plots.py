@@ -17,6 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 
 DPI = 90
@@ -237,16 +238,17 @@ def plot_basins(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     fig, ax = plt.subplots(figsize=(6.8, 4.8), constrained_layout=True)
     labels = list(data["labels"])
     codes = np.asarray(data["codes"])
-    cmap = plt.get_cmap("tab10")
+    palette = ["tab:blue", "tab:orange", "tab:purple", "tab:red", "tab:gray", "tab:olive"]
+    cmap = ListedColormap(palette[:max(len(labels), 1)])
     extent = (data["z"][0], data["z"][-1], data["z_dot"][0], data["z_dot"][-1])
-    ax.imshow(codes, origin="lower", extent=extent, aspect="auto", cmap=cmap, vmin=-0.5, vmax=9.5,
-              interpolation="nearest")
+    ax.imshow(codes, origin="lower", extent=extent, aspect="auto", cmap=cmap, vmin=-0.5,
+              vmax=len(labels) - 0.5, interpolation="nearest")
     handles = []
     for code, label in enumerate(labels):
         share = float(np.mean(codes == code))
         if share > 0.0:
             handles.append(Line2D([], [], marker="s", ls="none", ms=9, color=cmap(code),
-                                  label=f"{label} ({100 * share:.1f}%)"))
+                                  label=f"{label} ({100 * share:.2f}%)"))
     handles += _mark_equilibria(ax, data["equilibria"])
     for cyc in data.get("cycles", []):
         ax.plot(cyc["z"], cyc["z_dot"], color="white", lw=1.2)

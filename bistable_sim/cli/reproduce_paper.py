@@ -41,8 +41,8 @@ class Settings:
     basin_shape: tuple[int, int]
 
 
-FULL = Settings(fig2_num=201, fig3_num=241, fig9_num=801, tau_end=200.0, branch_num=20, basin_shape=(40, 26))
-QUICK = Settings(fig2_num=41, fig3_num=61, fig9_num=161, tau_end=40.0, branch_num=4, basin_shape=(8, 5))
+FULL = Settings(fig2_num=201, fig3_num=241, fig9_num=801, tau_end=200.0, branch_num=20, basin_shape=(120, 80))
+QUICK = Settings(fig2_num=41, fig3_num=61, fig9_num=161, tau_end=40.0, branch_num=4, basin_shape=(24, 12))
 BASIN_Z = (-4.5, 5.5)
 BASIN_Z_DOT = (-1.6, 0.5)
 
@@ -128,7 +128,8 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
     nz, nv = settings.basin_shape
     basin_z = np.linspace(*BASIN_Z, nz)
     basin_v = np.linspace(*BASIN_Z_DOT, nv)
-    chunks = [(i, basin_v[i:i + 2]) for i in range(0, nv, 2)]
+    rows_per_job = max(2, nv // 10)
+    chunks = [(i, basin_v[i:i + rows_per_job]) for i in range(0, nv, rows_per_job)]
     total = 4 + len(paper.CASES) + 3 + len(chunks) + 2
     progress = progress or Progress(total)
     progress.total = total

@@ -14,11 +14,14 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.image as mpimg
+import numpy as np
 import pytest
 
 from bistable_sim.analysis import paper, paper_summary
 from bistable_sim.cli import model
 from bistable_sim.cli.reproduce_paper import main
+from bistable_sim.core import basins
+from bistable_sim.core.params import Params
 
 EXPECTED_FIGURES = {
     "fig2_equilibria.png", "fig3_eigenvalues.png", "fig9_net_force.png", "fig10_cycle_amplitude.png",
@@ -165,3 +168,17 @@ def test_fig10_branch_matches_bistable_model(run, capsys):
         assert ours["V"] == [p["V"] for p in theirs["points"]]
         assert ours["amplitude"] == pytest.approx([0.5 * (p["z_max"] - p["z_min"]) for p in theirs["points"]], rel=1e-9)
         assert ours["hopf"] == summary["local"]["hopf"]["0.01"][around]
+
+
+def test_basin_shares_are_core_basin_map(run):
+    _, summary = run
+    b = summary["basins"]
+    z = np.linspace(*b["z_range"], b["grid"][0])
+    z_dot = np.linspace(*b["z_dot_range"], b["grid"][1])
+    raw = basins.basin_map(Params(V=b["V"]), z, z_dot, processes=1)
+    names = {basins.BASIN_LABELS["stick_slip_orbit"]: "stick-slip orbit (right)",
+             basins.BASIN_LABELS["right"]: "sink (right)", basins.BASIN_LABELS["left"]: "sink (left)",
+             basins.BASIN_LABELS["undetermined"]: "undetermined"}
+    expected = {names[k]: float(np.mean(raw == k)) for k in names if np.any(raw == k)}
+    assert b["shares"] == pytest.approx(expected, abs=1e-12)
+    assert b["shares"]["stick-slip orbit (right)"] > 0.5  # the paper's dominant attractor
