@@ -75,6 +75,8 @@ DIAGNOSTIC_NAME = "bistable_sim: simulation"
 LAG_WARN_S = 0.1
 # How long a normal stop waits for subscribers to acknowledge the last messages.
 ACK_TIMEOUT_S = 1.0
+# Bad commands logged one by one; beyond that, at most one warning per 5 s (all are counted).
+UNTHROTTLED_REJECTIONS = 100
 # Integrator status after an exception in core.hybrid (its own statuses are "ok", "event_limit", ...).
 INTEGRATOR_ERROR = "error"
 
@@ -411,7 +413,12 @@ class SimNode(Node):
         except Exception as err:  # a malformed payload is as much bad input as a bad value
             self._rejected_commands += 1
             current = getattr(self._params, COMMANDED[name])
-            self.get_logger().warning(f"rejected command on {topic}: {err}; {name} stays {current!r}")
+            message = f"rejected command on {topic}: {err}; {name} stays {current!r}"
+            if self._rejected_commands <= UNTHROTTLED_REJECTIONS:
+                self.get_logger().warning(message)
+            else:  # a flood of bad commands must not turn into a flood of log lines
+                self.get_logger().warning(f"{message} ({self._rejected_commands} rejected so far)",
+                                          throttle_duration_sec=5.0)
             return
         self._apply_command(name, value)
 
