@@ -398,17 +398,15 @@ def _slip_cycle_properties(z_eq: float, A: float, fence: float, params: Params) 
     delta = _FD_STEP * max(1.0, A) if A > 1e-3 else 1e-3 * A
     up = slip_return(z_eq + A + delta, params, z_fence=fence).z1
     down = slip_return(z_eq + A - delta, params, z_fence=fence).z1
-    z_lo, v_lo, R_lo = math.inf, math.inf, math.inf
-    for t0, t1, d in r.pieces:
-        for t in np.linspace(t0, t1, 6).tolist():
-            z, v = d(t)
-            z_lo, v_lo = min(z_lo, z), min(v_lo, v)
-            R_lo = min(R_lo, contact_force(z, v, params))
+    ext = _segment_extremes(
+        hybrid.DenseSolution([(t0, t1, d, Phase.SLIP) for t0, t1, d in r.pieces]), params
+    )
+    R_lo = ext["min_contact_force"]
     return {
-        "z_min": z_lo,
+        "z_min": ext["z_min"],
         "z_max": z_eq + A,
-        "z_dot_min": v_lo,
-        "z_dot_max": r.v_max,
+        "z_dot_min": ext["z_dot_min"],
+        "z_dot_max": max(ext["z_dot_max"], r.v_max),
         "period": r.period,
         "floquet_multiplier": _difference(up, down, z_eq + A, delta),
         "floquet_multiplier_liouville": math.exp(_divergence_integral(r.pieces, params)),

@@ -87,6 +87,10 @@ def test_right_slip_cycle_is_an_unstable_fixed_point(V):
     assert r.z1 == pytest.approx(c["z_max"], abs=1e-9)
     assert r.period == pytest.approx(c["period"], rel=1e-12)
     assert c["z_dot_max"] < V  # slip-only
+    ring = orbits.cycle_polygon(p, "right", c, points=4000)
+    assert c["z_min"] == pytest.approx(ring[:, 0].min(), abs=1e-5) and c["z_min"] <= ring[:, 0].min() + 1e-12
+    assert c["z_dot_min"] == pytest.approx(ring[:, 1].min(), abs=1e-5)
+    assert c["z_dot_max"] == pytest.approx(ring[:, 1].max(), abs=1e-5)
     assert c["z_min"] < c["equilibrium_z"] < c["z_max"]
     # Finite-difference multiplier against Liouville's formula exp(integral of div f).
     assert c["floquet_multiplier"] > 1.0
