@@ -6,11 +6,15 @@ stick (``z_dot = V`` exactly, ``z = z0 + V*(tau - tau0)`` in closed form), overs
 (``z_dot > V``, friction ``-mu*R``) and detachment (``R <= 0``, no friction). Inside a smooth
 phase the state is advanced by adaptive DOP853 steps (``core.rk``, rtol = atol = 1e-12); each
 phase boundary is an event function whose sign is checked at every accepted step, its root
-bracketed on the step's dense output, found by Brent's method and then polished by Newton
-iterations on exact Runge-Kutta re-steps from the start of the step, so that event times are
-correct to about 1e-12 whatever the step or tick length. Stick is not integrated: its end is
-the first root, along ``z = z0 + V*(tau - tau0)``, of ``net_force_slip`` (stick-to-slip),
-``net_force_overshoot`` (overshoot) or ``-R`` (detachment).
+bracketed on the step's dense output and found there by safeguarded Newton iterations, then
+polished by Newton iterations on exact Runge-Kutta re-steps from the start of the step (below
+rtol = 1e-10), so that event times are correct to about 1e-12 whatever the step or tick length.
+Each phase integrates its own field with the Stribeck law continued smoothly past ``z_dot = V``
+(trial stages may cross it; the kink of ``|V - z_dot|`` would wreck the error control). Stick is
+not integrated: its end is the first root, along ``z = z0 + V*(tau - tau0)``, of
+``net_force_slip`` (stick-to-slip), ``net_force_overshoot`` (overshoot) or ``-R`` (detachment).
+A step that starts on a boundary, moves inside and is outside again at its end is retried ten
+times shorter, so that brief excursions (a short overshoot) are resolved, not skipped.
 
 Filippov's sliding condition on the switching line ``z_dot = V``: with ``F_req`` the force that
 holds the slider (``model.required_stick_force``) the slip field there is
@@ -411,8 +415,8 @@ class _Field:
         None when stick lasts at least until ``t_end``. The three exit functions of ``z``
         (``net_force_slip``, ``net_force_overshoot``, ``-R``) are stepped along the exact
         stick motion with steps ``|f|/L`` (``L`` a bound on their slopes, so no sign change is
-        stepped over; steps are at least ``STICK_MIN_DZ``), then the first root is found by
-        Brent's method in time.
+        stepped over; steps are at least ``STICK_MIN_DZ``), then the first root is found in
+        time by the Illinois method to 1e-14.
         """
         p = self.p
         V = p.V
