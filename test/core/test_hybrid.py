@@ -336,3 +336,19 @@ def test_steep_stribeck_law_does_not_overflow():
     tr = hybrid.simulate(hybrid.initial_state(2.5, 0.0, p), 30.0, p)
     assert tr.status == "ok"
     assert {e.kind for e in tr.events} == {EventKind.STICK_ONSET, EventKind.STICK_TO_SLIP}
+
+
+def test_transient_overshoot_with_the_papers_parameters():
+    """
+    Left of z = -3.388 the stretched spring pulls forward harder than mu_s*R can hold.
+
+    The paper (Sec. 10) bounds overshoot onsets to [mu_s, sqrt(alpha^2 - 1)] and rules overshoot
+    out; a start at z = -4 reaches the belt speed beyond that range and overshoots for ~2.9.
+    """
+    p = PAPER
+    tr = hybrid.simulate(hybrid.initial_state(-4.0, 0.0, p), 10.0, p)
+    first, second = tr.events[:2]
+    assert first.kind is EventKind.OVERSHOOT_START and first.z < -3.388
+    assert model.net_force_overshoot(first.z, p) > 0.0
+    assert second.kind is EventKind.STICK_ONSET and second.phase_before is Phase.OVERSHOOT
+    assert second.tau - first.tau > 2.0
