@@ -12,7 +12,8 @@ onset: the period. Accuracy is the relative error of that period against the ref
 (``core.hybrid`` at rtol = 1e-12, checked against solve_ivp DOP853 at rtol = 1e-13). For 1 and 2
 the tolerance is swept and the cheapest setting within 1e-8 relative is kept (equal accuracy);
 for 3 the step is halved until the period has 5 correct digits. Times are the best of several
-repeats (wall clock, seconds per period). The last line printed is a JSON object.
+repeats (process CPU time, seconds per period; the two settings compared are timed again in
+alternation). The last line printed is a JSON object.
 """
 
 from __future__ import annotations
@@ -35,17 +36,22 @@ PARAMS = Params(V=0.1, n=1.0, alpha=3.0, zeta=0.01)
 
 
 def best_time(fn: Callable[[], float], *, budget: float = 0.6, repeats: int = 5) -> tuple[float, float]:
-    """Return ``(seconds per call, result)``: best of ``repeats`` batches of about ``budget/repeats`` s."""
-    t0 = time.perf_counter()
+    """
+    Return ``(CPU seconds per call, result)``: best of ``repeats`` batches of about ``budget/repeats`` s.
+
+    Process CPU time, not wall time: the machine is shared and both contenders are
+    single-threaded, so time spent descheduled is left out of both.
+    """
+    t0 = time.process_time()
     result = fn()
-    once = max(time.perf_counter() - t0, 1e-6)
+    once = max(time.process_time() - t0, 1e-6)
     number = max(1, int(budget / repeats / once))
     best = math.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(number):
             fn()
-        best = min(best, (time.perf_counter() - t0) / number)
+        best = min(best, (time.process_time() - t0) / number)
     return best, result
 
 
@@ -123,7 +129,7 @@ def main() -> int:
     print(f"stick-slip orbit at V={p.V:g}: onset z*={z_star:.12f}, period {reference:.12f}"
           f" (solve_ivp DOP853 rtol=1e-13: {check:.12f}, rel. diff {abs(check - reference) / reference:.1e});"
           f" located in {time.perf_counter() - t_setup:.3f} s")
-    print(f"target: period within {TARGET:g} relative; times are seconds per period (best of 5)")
+    print(f"target: period within {TARGET:g} relative; times are CPU seconds per period (best of 5)")
 
     def rel(value: float) -> float:
         return abs(value - reference) / reference
