@@ -36,6 +36,7 @@ status on the result, not a hang, so a chattering (Zeno) sequence is reported.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
@@ -542,6 +543,9 @@ class _Engine:
         self.stopped = False
         self.params = params
         self.samples_at = [] if sample_taus is None else [float(s) for s in np.asarray(sample_taus).ravel()]
+        at = self.samples_at
+        if any(b < a for a, b in itertools.pairwise(at)) or not all(map(math.isfinite, at)):
+            raise ValueError("sample_taus must be finite and ascending")
         self.sample_index = 0
         self.samples: list[tuple[float, float, float, float]] = []
         self.record_steps = record_steps

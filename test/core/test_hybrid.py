@@ -352,3 +352,9 @@ def test_transient_overshoot_with_the_papers_parameters():
     assert model.net_force_overshoot(first.z, p) > 0.0
     assert second.kind is EventKind.STICK_ONSET and second.phase_before is Phase.OVERSHOOT
     assert second.tau - first.tau > 2.0
+
+
+def test_unsorted_sample_times_are_rejected():
+    s0 = hybrid.initial_state(2.5, 0.0, PAPER)
+    with pytest.raises(ValueError, match="ascending"):
+        hybrid.advance(s0, 1.0, PAPER, sample_taus=[0.5, 0.2])
