@@ -415,7 +415,8 @@ def gallery_markdown(results: dict[str, Any], rows: list[Row], *, figure_dir: st
     bad = [row["topic"] for row in rows if not row["agrees"]]
     out.append(f"- {len(bad)} discrepancies with the paper's text ({', '.join(bad)}): see `paper_out/summary.md`.")
     out += ["", "### How to run", "",
-            "- `make paper`: all figures, `paper_out/summary.md` and `paper_out/summary.json` (a few minutes on 2 cores).",
+            "- `make paper`: all figures, `paper_out/summary.md` and `paper_out/summary.json`"
+            + (f" ({results['wall_time_s']:.0f} s for the run that made these figures)." if "wall_time_s" in results else "."),
             "- `make demo`: the live version, the sim node driven through the three regimes, recorded and analysed "
             "(`demo_out/report/report.md`).", ""]
     return "\n".join(out)

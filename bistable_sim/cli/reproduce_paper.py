@@ -41,7 +41,7 @@ class Settings:
     basin_shape: tuple[int, int]
 
 
-FULL = Settings(fig2_num=201, fig3_num=241, fig9_num=801, tau_end=200.0, branch_num=20, basin_shape=(120, 80))
+FULL = Settings(fig2_num=201, fig3_num=241, fig9_num=801, tau_end=200.0, branch_num=20, basin_shape=(180, 120))
 QUICK = Settings(fig2_num=41, fig3_num=61, fig9_num=161, tau_end=40.0, branch_num=4, basin_shape=(24, 12))
 BASIN_Z = (-4.5, 5.5)
 BASIN_Z_DOT = (-1.6, 0.5)
