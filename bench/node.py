@@ -193,14 +193,11 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
     run = Run(folder, f"sustained_{factor:g}", sample_rate=200.0, real_time_factor=factor, record=True)
     try:
         windows: list[dict[str, str]] = []
-        rss_early = None
         series: list[tuple[float, float]] = []
         while True:
             windows += run.windows(1, 30.0)
             sim_s = float(windows[-1]["sim_time_s"])
             series.append((round(sim_s, 1), round(rss_kib(run.proc.pid) / 1024.0, 2)))
-            if rss_early is None and sim_s >= 60.0:
-                rss_early = rss_kib(run.proc.pid)
             if sim_s >= sim_seconds and len(windows) >= 3:
                 break
         rss_end = rss_kib(run.proc.pid)
@@ -217,7 +214,8 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
         "recording_errors": float(last["recording_errors"]),
         "messages_written": float(last["recording_messages_written"]),
         "sim_time_s": float(last["sim_time_s"]),
-        "rss_at_60s_sim_mib": (rss_early or rss_end) / 1024.0,
+        "rss_first_window_mib": series[0][1],
+        "rss_first_window_sim_s": series[0][0],
         "rss_at_end_mib": rss_end / 1024.0,
         "rss_series_sim_s_mib": series,
     }
@@ -288,11 +286,11 @@ def main(argv: list[str] | None = None) -> int:
         results["sustained_rtf_sample_rate_200_recording"] = factor
         results["sustained_run"] = sustained
         results["rss_after_10min_sim_mib" if not options.quick else "rss_after_2min_sim_mib"] = sustained["rss_at_end_mib"]
-        results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_at_60s_sim_mib"]
+        results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_first_window_mib"]
         print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
               f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
-              f"{sustained['messages_written']:g} messages recorded); RSS {sustained['rss_at_60s_sim_mib']:.1f} MiB at "
-              f"60 s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
+              f"{sustained['messages_written']:g} messages recorded); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
+              f"{sustained['rss_first_window_sim_s']:.0f} s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
         results.update(bench_latency(folder, 10 if options.quick else 20))
         print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
               f"{results['command_to_event_max_ms']:.1f}), to state p50 {results['command_to_state_p50_ms']:.1f} ms "
