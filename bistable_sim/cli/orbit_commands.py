@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -70,11 +71,24 @@ def run_cycle(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     return data, "\n".join(lines)
 
 
+def _progress_line(label: str):
+    """Return a callback that redraws ``label [####    ] k/n`` on stderr."""
+
+    def show(done: int, total: int) -> None:
+        width = 30
+        filled = width * done // max(total, 1)
+        end = "\n" if done >= total else ""
+        print(f"\r{label} [{'#' * filled}{' ' * (width - filled)}] {done}/{total}", end=end, file=sys.stderr, flush=True)
+
+    return show
+
+
 def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """Follow the slip cycle around ``--around`` versus V, from its Hopf point to where it ends."""
     if args.num < 1:
         raise ValueError(f"--num must be >= 1, got {args.num}")
-    branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max)
+    progress = _progress_line("cycle-branch") if sys.stderr.isatty() else None
+    branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max, progress=progress)
     data = {
         "around": branch["around"],
         "V_hopf": _num(branch["V_hopf"]),

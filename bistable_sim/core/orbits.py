@@ -23,7 +23,7 @@ The Floquet multiplier ``P'(A*)`` is computed by finite differences and, indepen
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -437,7 +437,14 @@ def inside_polygon(polygon: np.ndarray, z: np.ndarray, z_dot: np.ndarray) -> np.
     return np.count_nonzero(straddle & (x < x_cross), axis=-1) % 2 == 1
 
 
-def cycle_branch(params: Params, around: str, *, num: int = 24, V_max: float = 5.0) -> dict[str, Any]:
+def cycle_branch(
+    params: Params,
+    around: str,
+    *,
+    num: int = 24,
+    V_max: float = 5.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
     """
     Follow the unstable slip cycle around ``around`` versus ``V``, from its Hopf point up.
 
@@ -445,6 +452,9 @@ def cycle_branch(params: Params, around: str, *, num: int = 24, V_max: float = 5
     ends at ``V_end``, where the cycle stops being slip-only (it touches ``z_dot = V``) or leaves
     the well; ``V_end`` is found by bisection to 1e-6. ``num`` speeds in between (uniform in
     ``sqrt(V - V_hopf)``, as the amplitude grows like it) are returned as ``points``.
+    ``progress(done, total)`` is called after each of them. The branch ends either where the
+    cycle would touch the belt speed or where it reaches the saddle (a homoclinic loop: the
+    period grows without bound); ``end_reason`` says which.
     """
     hopf = [
         h
@@ -485,11 +495,13 @@ def cycle_branch(params: Params, around: str, *, num: int = 24, V_max: float = 5
         reason = slip_cycle_or_reason(params.replace(V=hi), around)[1]
     s = np.linspace(0.0, math.sqrt(V_end - V_h), num + 1)[1:]
     points = []
-    for V in (V_h + s * s).tolist():
+    for k, V in enumerate((V_h + s * s).tolist()):
         V = min(max(V, V_lo), V_end)
         c = find_slip_cycle(params.replace(V=V), around)
         if c is not None:
             points.append({"V": V, **c})
+        if progress is not None:
+            progress(k + 1, num)
     return {"around": around, "V_hopf": V_h, "V_end": V_end, "end_reason": reason, "points": points}
 
 

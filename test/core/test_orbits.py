@@ -132,7 +132,9 @@ def test_inside_polygon():
 
 
 def test_cycle_branch_grows_from_the_hopf_point():
-    b = orbits.cycle_branch(PAPER, "right", num=3)
+    calls = []
+    b = orbits.cycle_branch(PAPER, "right", num=3, progress=lambda k, n: calls.append((k, n)))
+    assert calls == [(1, 3), (2, 3), (3, 3)]
     hopf = next(h for h in bifurcation.find_hopf(PAPER) if h.equilibrium == "right")
     assert b["V_hopf"] == pytest.approx(hopf.V, abs=1e-12)
     assert b["V_end"] > b["V_hopf"]
@@ -140,3 +142,10 @@ def test_cycle_branch_grows_from_the_hopf_point():
     assert len(amplitudes) == 3 and amplitudes == sorted(amplitudes)
     assert all(q["z_dot_max"] < q["V"] for q in b["points"])
     assert orbits.find_slip_cycle(PAPER.replace(V=b["V_end"] + 1e-4), "right") is None
+    # It ends at the saddle (a homoclinic loop), still below the belt speed.
+    at_end = PAPER.replace(V=b["V_end"])
+    saddle = equilibria.label_equilibria(equilibria.find_equilibria(at_end))["saddle"].z
+    last = b["points"][-1]
+    assert last["z_min"] == pytest.approx(saddle, abs=0.01) and last["z_dot_max"] < last["V"]
+    assert last["period"] > 2.0 * b["points"][0]["period"]
+    assert "saddle" in b["end_reason"]
