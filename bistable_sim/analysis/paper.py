@@ -27,7 +27,7 @@ from bistable_sim.core.bifurcation import (
     find_hopf,
 )
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
-from bistable_sim.core.model import net_force_overshoot, net_force_slip, stick_contact_force
+from bistable_sim.core.model import net_force_overshoot, net_force_slip
 from bistable_sim.core.params import Params
 from bistable_sim.core.stick import fnet_zeros, max_overshoot_force
 
@@ -222,11 +222,6 @@ def overshoot_margin(params: Params) -> dict[str, float]:
     low, high = params.mu_s, math.sqrt(params.alpha**2 - 1.0)
     z, value = max_overshoot_force(params, low=low, high=high)
     return {"low": low, "high": high, "z": z, "value": value}
-
-
-def min_stick_contact_force(params: Params, z_range: tuple[float, float], num: int = 2001) -> float:
-    """Return the smallest contact force ``R`` while stuck (``z_dot = V``) over ``z`` in ``z_range``."""
-    return float(min(stick_contact_force(float(z), params) for z in np.linspace(*z_range, num)))
 
 
 def fnet_window_max(params: Params) -> float | None:

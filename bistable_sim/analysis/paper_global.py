@@ -12,7 +12,6 @@ them. All quantities are dimensionless.
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from typing import Any
 
@@ -325,7 +324,3 @@ def basin_shares(codes: np.ndarray, labels: list[str]) -> dict[str, float]:
     """Return the share of the grid that each attractor takes (labels with a nonzero share)."""
     return {label: float(np.mean(codes == k)) for k, label in enumerate(labels) if np.any(codes == k)}
 
-
-def finite(value: float | None) -> float | None:
-    """Return ``value`` when it is a finite number, else ``None`` (JSON has no NaN)."""
-    return float(value) if value is not None and math.isfinite(value) else None
