@@ -7,7 +7,7 @@ capacity (real_time_factor 0, as fast as possible; also without recording, to sh
 recording costs) and then a run at a set factor below it,
 which counts as sustained when it keeps up (lag under 0.1 s, nothing dropped from the bag);
 (3) the command-to-effect latency (publish -> COMMAND_APPLIED event, publish -> first state
-with the new belt speed) at real time; (4) the resident memory of the node over 10 minutes of
+with the new belt speed) at real time; (4) the resident memory of the node over 30 minutes of
 simulated time at the sustained factor. Prints a table, and as its last line a JSON object.
 
     .venv/bin/python bench/node.py [--quick]
@@ -263,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="shorter windows and 2 minutes of simulated time")
     options = parser.parse_args(argv)
     window_s = 4 if options.quick else 10
-    sim_seconds = 120.0 if options.quick else 600.0
+    sim_seconds = 120.0 if options.quick else 1800.0
     results: dict[str, object] = {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp:
         folder = Path(tmp)
@@ -285,7 +285,8 @@ def main(argv: list[str] | None = None) -> int:
             sustained = bench_sustained(folder, factor, sim_seconds)
         results["sustained_rtf_sample_rate_200_recording"] = factor
         results["sustained_run"] = sustained
-        results["rss_after_10min_sim_mib" if not options.quick else "rss_after_2min_sim_mib"] = sustained["rss_at_end_mib"]
+        series = sustained["rss_series_sim_s_mib"]
+        results["rss_after_10min_sim_mib"] = next((mib for sim_s, mib in series if sim_s >= 600.0), None)
         results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_first_window_mib"]
         print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
               f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
