@@ -149,3 +149,30 @@ def test_cycle_branch_grows_from_the_hopf_point():
     assert last["z_min"] == pytest.approx(saddle, abs=0.01) and last["z_dot_max"] < last["V"]
     assert last["period"] > 2.0 * b["points"][0]["period"]
     assert "saddle" in b["end_reason"]
+
+
+def test_period_agrees_with_solve_ivp_phase_by_phase(orbit_01):
+    """Independent method: scipy DOP853, one call per phase with terminal events, rtol 1e-12."""
+    from scipy.integrate import solve_ivp
+
+    p, V = PAPER, PAPER.V
+
+    def release(_t, y):
+        return model.net_force_slip(y[0], p)
+
+    def reach_belt(_t, y):
+        return y[1] - V
+
+    release.terminal = reach_belt.terminal = True
+    release.direction = reach_belt.direction = 1
+    tol = {"rtol": 1e-12, "atol": 1e-14, "method": "DOP853"}
+    z_star = orbit_01["stick_onset_z"]
+    stick = solve_ivp(lambda _t, y: [V, 0.0], (0.0, 50.0), [z_star, V], events=release, **tol)
+    t1, z1 = stick.t_events[0][0], stick.y_events[0][0][0]
+    slip = solve_ivp(
+        lambda _t, y: [y[1], model.slip_acceleration(y[0], y[1], p)], (t1, t1 + 50.0), [z1, V],
+        events=reach_belt, **tol,
+    )
+    assert z1 == pytest.approx(orbit_01["stick_to_slip_z"], abs=1e-10)
+    assert slip.t_events[0][0] == pytest.approx(orbit_01["period"], rel=1e-10)
+    assert slip.y_events[0][0][0] == pytest.approx(z_star, abs=1e-9)
