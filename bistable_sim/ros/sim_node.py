@@ -478,6 +478,8 @@ class SimNode(Node):
         rec = self.recording_status()
         if rec.get("errors"):
             problems.append(f"recording: {rec.get('last_error', '')}")
+        if rec.get("messages_dropped"):
+            problems.append(f"recording dropped {rec['messages_dropped']} messages")
         values = {
             "real_time_factor_target": f"{rtf:g}",
             "real_time_factor_achieved": f"{achieved:.4f}",
