@@ -87,7 +87,16 @@ DEFAULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=
 COMMAND_QOS = DEFAULT_QOS
 
 class SimNode(Node):
-    """The simulation node: parameters in, ``core.hybrid`` ticks, messages and a bag out."""
+    """
+    The simulation node: parameters in, ``core.hybrid`` ticks, messages and a bag out.
+
+    Every ``TICK_PERIOD_S`` of wall time (steady clock) the pacer names the simulated time due;
+    one ``hybrid.advance`` call takes the state there and returns the samples of the grid in
+    between, each exact at its stamp, and the events with their exact times. States go out
+    as CDR bytes built in bulk (``bag.cdr``), the same bytes go to the recorder, whose thread
+    does the writing. Commands, services and parameter changes run in callbacks of the same
+    mutually exclusive group, so they land between two steps.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(kwargs.pop("node_name", NODE_NAME), **kwargs)
