@@ -287,6 +287,13 @@ def reclassify(state: State, params: Params) -> tuple[State, list[Event]]:
     """
     if _consistent(state, params):
         return state, []
+    if (
+        state.phase is Phase.STICK
+        and abs(state.z_dot - params.V) <= PHASE_TOL * (1.0 + params.V)
+        and stick_holds(state.z, params)
+    ):
+        # A belt speed changed by rounding only: still stuck, at the new speed.
+        return State(state.tau, state.z, params.V, Phase.STICK, state.step_hint), []
     if state.phase is Phase.STICK and state.z_dot == params.V:
         after = _phase_at_belt_speed(state.z, params)
     else:

@@ -358,3 +358,10 @@ def test_unsorted_sample_times_are_rejected():
     s0 = hybrid.initial_state(2.5, 0.0, PAPER)
     with pytest.raises(ValueError, match="ascending"):
         hybrid.advance(s0, 1.0, PAPER, sample_taus=[0.5, 0.2])
+
+
+def test_rounding_change_of_belt_speed_keeps_the_slider_stuck():
+    stuck = hybrid.initial_state(2.9, 0.1, PAPER)
+    q = PAPER.replace(V=0.1 + 1e-15)
+    same, ev = hybrid.reclassify(stuck, q)
+    assert ev == [] and same.phase is Phase.STICK and same.z_dot == q.V
