@@ -12,34 +12,23 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from enum import IntEnum
 from typing import Any
 
 import numpy as np
+
+from bistable_sim.core.hybrid import EventKind
+from bistable_sim.core.model import Phase
 
 
 class AnalysisError(Exception):
     """A recording cannot be analysed (missing data, inconsistent events, empty segment)."""
 
 
-class EventKind(IntEnum):
-    """Event kinds; values equal the ``KIND_*`` constants of ``StickSlipEvent.msg``."""
-
-    STICK_ONSET = 0
-    STICK_TO_SLIP = 1
-    OVERSHOOT_START = 2
-    OVERSHOOT_END = 3
-    DETACHMENT = 4
-    CONTACT_REGAINED = 5
-    COMMAND_APPLIED = 6
-    RESET = 7
-    STATUS = 8
-
-
-PHASE_SLIP = 0
-PHASE_STICK = 1
-PHASE_OVERSHOOT = 2
-PHASE_DETACHED = 3
+# The event kinds and phases are the core's (equal to the message constants), re-exported here.
+PHASE_SLIP = int(Phase.SLIP)
+PHASE_STICK = int(Phase.STICK)
+PHASE_OVERSHOOT = int(Phase.OVERSHOOT)
+PHASE_DETACHED = int(Phase.DETACHED)
 
 STATE_FIELDS = (
     "stamp_ns", "segment", "tau", "z", "z_dot", "contact_force", "friction_force",
