@@ -187,10 +187,10 @@ def _block_offset(dtype: np.dtype) -> int | None:
     return start
 
 
-def _decode_layout(rows: np.ndarray, wire: np.dtype, out: np.ndarray) -> None:
-    """Decode ``rows`` (n, size), payloads of layout ``wire``, into ``out`` (n,)."""
-    sec = _column(rows, wire.fields["sec"][1], "<i4")
-    nanosec = _column(rows, wire.fields["nanosec"][1], "<u4")
+def _decode_layout(rows: np.ndarray, head: np.ndarray, wire: np.dtype, out: np.ndarray) -> None:
+    """Decode ``rows`` (n, size), payloads of layout ``wire`` whose first 16 bytes are ``head``, into ``out``."""
+    sec = _column(head, wire.fields["sec"][1], "<i4")
+    nanosec = _column(head, wire.fields["nanosec"][1], "<u4")
     out["stamp_ns"] = sec.astype(np.int64) * _NS_PER_S + nanosec
     out["segment"] = _column(rows, wire.fields["segment"][1], "<u4")
     target = _block_offset(out.dtype)
@@ -199,8 +199,9 @@ def _decode_layout(rows: np.ndarray, wire: np.dtype, out: np.ndarray) -> None:
         # per row. CDR bools are bytes, any non-zero byte True: stored as 1.
         matrix = out.view(np.uint8).reshape(out.shape[0], out.dtype.itemsize)
         _column(matrix, target, f"V{_BLOCK_SIZE}")[:] = _column(rows, wire.fields["tau"][1], f"V{_BLOCK_SIZE}")
-        stick = matrix[:, target + _BLOCK_SIZE - 1]
-        np.minimum(stick, 1, out=stick)
+        if np.any(rows[:, wire.fields["stick"][1]] > 1):
+            stick = matrix[:, target + _BLOCK_SIZE - 1]
+            np.minimum(stick, 1, out=stick)
         return
     fields = rows.view(wire)[:, 0]
     for name in FLOAT_FIELDS:
@@ -230,8 +231,10 @@ def decode_into(rows: np.ndarray, out: np.ndarray, *, start: int = 0) -> np.ndar
     done = np.zeros(rows.shape[0], dtype=bool)
     if rows.shape[0] == 0 or size < 16:
         return done
-    little = _column(payloads, 0, "<u4") == _ENCAPSULATION_LE_U4
-    frame_id_len = _column(payloads, 12, "<u4")
+    # Encapsulation, stamp and frame_id length: one pass over the rows, then contiguous.
+    head = np.ascontiguousarray(payloads[:, :16])
+    little = _column(head, 0, "<u4") == _ENCAPSULATION_LE_U4
+    frame_id_len = _column(head, 12, "<u4")
     first = int(frame_id_len[0])
     if little.all() and np.all(frame_id_len == first):
         lengths = [first]
@@ -246,10 +249,10 @@ def decode_into(rows: np.ndarray, out: np.ndarray, *, start: int = 0) -> np.ndar
             continue
         chosen = little & (frame_id_len == length) & (payloads[:, 16 + length - 1] == 0)
         if chosen.all():
-            _decode_layout(payloads, wire, out)
+            _decode_layout(payloads, head, wire, out)
         else:
             part = np.empty(int(chosen.sum()), dtype=STATE_DTYPE)
-            _decode_layout(payloads[chosen], wire, part)
+            _decode_layout(payloads[chosen], head[chosen], wire, part)
             for name in STATE_DTYPE.names:
                 out[name][chosen] = part[name]
         done |= chosen

@@ -222,20 +222,36 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
     )
 
 
-def _decompress(compression: str, data: memoryview, size: int, zstd: Any) -> bytes | memoryview:
+def _decompress_into(compression: str, data: memoryview, dest: memoryview, zstd: Any) -> int:
+    """Decompress one chunk's records into ``dest``; return the number of bytes written."""
     if compression == "zstd":
-        return zstd.decompress(data, max_output_size=size)
+        stream = zstd.stream_reader(data, read_across_frames=True)
+        done = 0
+        while done < len(dest):
+            got = stream.readinto(dest[done:])
+            if not got:
+                break
+            done += got
+        return done
     if compression == "lz4":
         import lz4.frame  # only needed for lz4 bags
 
-        return lz4.frame.decompress(data)
-    if compression == "":
-        return data
-    raise BagError(f"unsupported chunk compression {compression!r}")
+        data = memoryview(lz4.frame.decompress(data))
+    elif compression != "":
+        raise BagError(f"unsupported chunk compression {compression!r}")
+    size = min(len(data), len(dest))
+    dest[:size] = data[:size]
+    return size
 
 
-def _read_chunk(f: io.BufferedReader, index: ChunkIndex, zstd: Any) -> tuple[bytes | memoryview, memoryview]:
-    """Read a chunk record and the message indexes after it in one read; return (records, raw bytes)."""
+def _read_chunk(
+    f: io.BufferedReader, index: ChunkIndex, zstd: Any, space: Callable[[int], memoryview]
+) -> tuple[memoryview, memoryview]:
+    """
+    Read a chunk record and the message indexes after it in one read; return (records, raw bytes).
+
+    The records are decompressed into ``space(uncompressed size)``, the view returned first.
+    """
     f.seek(index.chunk_start_offset)
     blob = memoryview(f.read(index.chunk_length + index.message_index_length))
     if len(blob) < index.chunk_length or blob[0] != 0x06:
@@ -246,8 +262,14 @@ def _read_chunk(f: io.BufferedReader, index: ChunkIndex, zstd: Any) -> tuple[byt
     compression = bytes(blob[pos : pos + name_len]).decode()
     pos += name_len
     (data_len,) = struct.unpack_from("<Q", blob, pos)
-    data = blob[pos + 8 : pos + 8 + data_len]
-    return _decompress(compression, data, size, zstd), blob
+    dest = space(size)
+    written = _decompress_into(compression, blob[pos + 8 : pos + 8 + data_len], dest, zstd)
+    if written != size:
+        raise BagError(
+            f"the chunk at offset {index.chunk_start_offset} holds {written} bytes of records,"
+            f" its header says {size}: the file is damaged"
+        )
+    return dest, blob
 
 
 def _index_offsets(
@@ -293,8 +315,9 @@ def _scan_offsets(data: bytes | memoryview, channel_ids: set[int]) -> np.ndarray
 
 
 def _iter_chunks(
-    file: Path, summary: Summary, channel_ids: set[int]
-) -> Iterator[tuple[bytes, ChunkIndex, Any]]:
+    file: Path, summary: Summary, channel_ids: set[int], space: Callable[[int], memoryview]
+) -> Iterator[tuple[memoryview, ChunkIndex, np.ndarray | None]]:
+    """Yield the chunks holding ``channel_ids``: records (decompressed into ``space``), index, offsets."""
     import zstandard
 
     zstd = zstandard.ZstdDecompressor()
@@ -302,7 +325,7 @@ def _iter_chunks(
         for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             if index.message_index_offsets and not channel_ids & set(index.message_index_offsets):
                 continue
-            data, blob = _read_chunk(f, index, zstd)
+            data, blob = _read_chunk(f, index, zstd, space)
             offsets = _index_offsets(f, index, blob, channel_ids)
             yield data, index, offsets
 
@@ -376,7 +399,11 @@ def _decode_records(buf: np.ndarray, offsets: np.ndarray, out: np.ndarray) -> No
 
 
 class _Pending:
-    """Uncompressed chunks waiting to be decoded together: their data and state record offsets."""
+    """
+    Uncompressed chunks waiting to be decoded together: one reused buffer and the state offsets.
+
+    Chunks are decompressed straight into the buffer (``space``), so a batch needs no copy.
+    """
 
     LIMIT = 2**20
     """
@@ -387,22 +414,30 @@ class _Pending:
     """
 
     def __init__(self) -> None:
-        self.data: list[bytes | memoryview] = []
+        self.buffer = bytearray()
         self.offsets: list[np.ndarray] = []
         self.size = 0
 
-    def add(self, data: bytes | memoryview, offsets: np.ndarray) -> None:
+    def space(self, size: int) -> memoryview:
+        """Return a writable view of the ``size`` bytes after the chunks added so far."""
+        if self.size + size > len(self.buffer):
+            # A new buffer, not a resize: numpy views of the last batch may still export the old one.
+            bigger = bytearray(max(2 * len(self.buffer), self.size + size))
+            bigger[: self.size] = memoryview(self.buffer)[: self.size]
+            self.buffer = bigger
+        return memoryview(self.buffer)[self.size : self.size + size]
+
+    def add(self, size: int, offsets: np.ndarray) -> None:
+        """Keep the ``size`` bytes last written into ``space`` if they hold state records."""
         if offsets.size:
             self.offsets.append(offsets + self.size)
-            self.data.append(data)
-            self.size += len(data)
+            self.size += size
 
     def take(self) -> tuple[np.ndarray, np.ndarray]:
-        """Return the data as one uint8 array and the offsets into it, and empty the queue."""
-        joined = self.data[0] if len(self.data) == 1 else b"".join(self.data)
-        buf = np.frombuffer(joined, dtype=np.uint8)
+        """Return the chunks as one uint8 array and the offsets into it, and empty the batch."""
+        buf = np.frombuffer(self.buffer, dtype=np.uint8, count=self.size)
         offsets = self.offsets[0] if len(self.offsets) == 1 else np.concatenate(self.offsets)
-        self.data, self.offsets, self.size = [], [], 0
+        self.offsets, self.size = [], 0
         return buf, offsets
 
 
@@ -425,16 +460,16 @@ def _read_states_fast(bag: Bag, topics: list[str], progress: Progress | None) ->
 
     for file, summary in zip(bag.files, bag.summaries, strict=True):
         channel_ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
-        for data, _index, offsets in _iter_chunks(file, summary, channel_ids):
+        for data, _index, offsets in _iter_chunks(file, summary, channel_ids, pending.space):
             if offsets is None:
                 offsets = _scan_offsets(data, channel_ids)
-            pending.add(data, offsets)
+            pending.add(len(data), offsets)
             if pending.size >= pending.LIMIT:
                 decode_pending()
             done += offsets.size
             if progress is not None:
                 progress(done, total)
-    if pending.data:
+    if pending.offsets:
         decode_pending()
     return _sorted(out[:filled] if filled < out.size else out)
 

@@ -256,6 +256,36 @@ def test_chunks_mixing_payload_layouts_and_topics_read_like_rosbags(tmp_path, st
     np.testing.assert_array_equal(fast[list(cdr.STATE_DTYPE.names)], states[order])
 
 
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_every_chunk_compression_and_chunks_bigger_than_a_batch(tmp_path, monkeypatch, compression):
+    monkeypatch.setattr(reader._Pending, "LIMIT", 1000)  # every 64 KiB chunk outgrows the batch buffer
+    states = make_states(3000, seed=9)
+    folder = tmp_path / compression
+    with BagRecorder(folder, compression=compression, chunk_size=64 * 1024) as rec:
+        rec.add_topic("/s", schemas.SLIDER_STATE)
+        for i, payload in enumerate(cdr.encode_states(states)):
+            rec.write("/s", payload, 5 + i)
+    fast = reader.read_states(folder)
+    np.testing.assert_array_equal(fast[list(cdr.STATE_DTYPE.names)], states)
+    np.testing.assert_array_equal(fast, reader.read_states(folder, fast=False))
+
+
+def test_chunk_shorter_than_its_header_says_is_a_bag_error(tmp_path):
+    folder = tmp_path / "short"
+    with BagRecorder(folder, compression="none") as rec:
+        rec.add_topic("/s", schemas.SLIDER_STATE)
+        for i, payload in enumerate(cdr.encode_states(make_states(50))):
+            rec.write("/s", payload, i)
+    mcap = folder / "short_0.mcap"
+    start = reader.open_bag(folder).summaries[0].chunk_indexes[0].chunk_start_offset
+    raw = bytearray(mcap.read_bytes())
+    size_at = start + 9 + 16  # opcode, record length, start and end time, then the uncompressed size
+    raw[size_at : size_at + 8] = (int.from_bytes(raw[size_at : size_at + 8], "little") + 1).to_bytes(8, "little")
+    mcap.write_bytes(bytes(raw))
+    with pytest.raises(BagError, match=r"holds \d+ bytes of records, its header says"):
+        reader.read_states(folder)
+
+
 @pytest.mark.parametrize("change", [-700, 700])
 def test_summary_message_counts_off_still_read_every_state(bag, monkeypatch, change):
     folder, states = bag
