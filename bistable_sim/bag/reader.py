@@ -410,7 +410,8 @@ class _Pending:
     Bytes of chunk data gathered before they are decoded.
 
     Big enough to amortise numpy's per-call cost over thousands of records, small enough that
-    the column passes over them stay in a core's L2 cache (1 MiB: ~30% faster than 4 MiB).
+    the buffer and the record matrix stay in a core's L2 cache (on the one-hour bench bag,
+    4 MiB batches read ~10% slower, 16 MiB ~35%).
     """
 
     def __init__(self) -> None:
