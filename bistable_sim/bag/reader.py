@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import ChunkIndex
@@ -263,7 +264,12 @@ def _read_chunk(
     pos += name_len
     (data_len,) = struct.unpack_from("<Q", blob, pos)
     dest = space(size)
-    written = _decompress_into(compression, blob[pos + 8 : pos + 8 + data_len], dest, zstd)
+    try:
+        written = _decompress_into(compression, blob[pos + 8 : pos + 8 + data_len], dest, zstd)
+    except (zstandard.ZstdError, RuntimeError) as err:  # lz4.frame raises RuntimeError
+        raise BagError(
+            f"the chunk at offset {index.chunk_start_offset} cannot be decompressed ({err}): the file is damaged"
+        ) from err
     if written != size:
         raise BagError(
             f"the chunk at offset {index.chunk_start_offset} holds {written} bytes of records,"
@@ -318,8 +324,6 @@ def _iter_chunks(
     file: Path, summary: Summary, channel_ids: set[int], space: Callable[[int], memoryview]
 ) -> Iterator[tuple[memoryview, ChunkIndex, np.ndarray | None]]:
     """Yield the chunks holding ``channel_ids``: records (decompressed into ``space``), index, offsets."""
-    import zstandard
-
     zstd = zstandard.ZstdDecompressor()
     with file.open("rb") as f:
         for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):

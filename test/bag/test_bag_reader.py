@@ -270,6 +270,23 @@ def test_every_chunk_compression_and_chunks_bigger_than_a_batch(tmp_path, monkey
     np.testing.assert_array_equal(fast, reader.read_states(folder, fast=False))
 
 
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_chunk_that_does_not_decompress_is_a_bag_error(tmp_path, compression):
+    folder = tmp_path / compression
+    with BagRecorder(folder, compression=compression) as rec:
+        rec.add_topic("/s", schemas.SLIDER_STATE)
+        for i, payload in enumerate(cdr.encode_states(make_states(50))):
+            rec.write("/s", payload, i)
+    mcap = folder / f"{compression}_0.mcap"
+    index = reader.open_bag(folder).summaries[0].chunk_indexes[0]
+    raw = bytearray(mcap.read_bytes())
+    data_at = index.chunk_start_offset + index.chunk_length - index.compressed_size
+    raw[data_at : data_at + 16] = bytes(16)  # the compressed stream's header
+    mcap.write_bytes(bytes(raw))
+    with pytest.raises(BagError, match="cannot be decompressed"):
+        reader.read_states(folder)
+
+
 def test_chunk_shorter_than_its_header_says_is_a_bag_error(tmp_path):
     folder = tmp_path / "short"
     with BagRecorder(folder, compression="none") as rec:
