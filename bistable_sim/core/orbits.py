@@ -6,10 +6,12 @@ All quantities are dimensionless (tau = omega*t, z = x/h, forces in units of k*h
 *Stick-slip orbit.* Located as a fixed point of the return map ``P`` on the section
 ``z_dot = V`` at stick onset, parametrised by ``z``: from a stick onset at ``z`` the hybrid
 integrator (``core.hybrid``) runs to the next stick onset ``P(z)``; the fixed point is found by
-secant iterations on ``P(z) - z``. Its nontrivial Floquet multiplier is ``P'(z*)`` (central finite
-difference). Every onset inside a hold interval rides the belt to the same stick-to-slip point
-(the root of ``net_force_slip``), so ``P`` is locally constant and the multiplier is exactly 0:
-the stick segment collapses the neighbourhood of the orbit to a point in one period.
+safeguarded secant iterations on ``P(z) - z`` (a map step where onsets lie in different hold
+intervals), started once the trajectory's stick episodes have settled (``attractor_details``).
+Its nontrivial Floquet multiplier is ``P'(z*)`` (central finite difference). Every onset inside a
+hold interval rides the belt to the same stick-to-slip point (the root of ``net_force_slip``), so
+``P`` is locally constant and the multiplier is exactly 0: the stick segment collapses the
+neighbourhood of the orbit to a point in one period.
 
 *Slip-only cycles.* Around a spiral sink born at the subcritical Hopf point an unstable limit cycle
 of the smooth slip field exists while it stays below the belt speed. It is found by shooting on
@@ -56,6 +58,7 @@ _SINK_RADIUS = 1e-3
 _FD_STEP = 1e-6
 _SLIP_RTOL = 1e-12
 _OVERSHOOT_TOL = 1e-9
+_EXIT_TOL = 1e-9  # stick exits closer than this (relative) are one hold interval's end
 
 
 class OrbitError(Exception):
@@ -86,25 +89,43 @@ def onset_map(z_onset: float, params: Params) -> float:
     return onset_return(z_onset, params).events[-1].z
 
 
+def _onset_step(z_onset: float, params: Params) -> tuple[float, float]:
+    """Return ``(P(z), exit)``: the next stick onset and where the stick from ``z`` ended."""
+    events = onset_return(z_onset, params).events
+    return events[-1].z, events[0].z
+
+
+def _same_point(a: float, b: float) -> bool:
+    """Tell whether two stick exits are the same hold interval's end (to the event tolerance)."""
+    return abs(a - b) <= _EXIT_TOL * (1.0 + abs(a))
+
+
 def locate_stick_slip_orbit(z_guess: float, params: Params, *, max_iter: int = 50) -> float:
     """
-    Return the fixed point ``z*`` of the stick-onset return map near ``z_guess``.
+    Return the fixed point ``z*`` of the stick-onset return map ``P`` reached from ``z_guess``.
 
-    Secant iterations on ``F(z) = P(z) - z`` to ``|dz| <= 1e-11 * (1 + |z|)``; ``OrbitError``
-    when they do not converge.
+    Secant iterations on ``F(z) = P(z) - z`` to ``|F| <= 1e-11 * (1 + |z|)``, safeguarded: a
+    secant step is taken only when the last two onsets left the belt at the same point (they lie
+    in the same hold interval, where ``F`` is linear) and ``|F|`` decreased; otherwise the next
+    iterate is ``P(z)``, the trajectory followed to its next onset (across transient stick
+    episodes in another hold interval). ``OrbitError`` when they do not converge.
     """
     z0 = z_guess
-    f0 = onset_map(z0, params) - z0
-    z1 = z0 + f0
+    p0, exit0 = _onset_step(z0, params)
+    f0 = p0 - z0
+    if abs(f0) <= FIXED_POINT_TOL * (1.0 + abs(z0)):
+        return z0
+    z1 = p0
     for _ in range(max_iter):
-        f1 = onset_map(z1, params) - z1
+        p1, exit1 = _onset_step(z1, params)
+        f1 = p1 - z1
         if abs(f1) <= FIXED_POINT_TOL * (1.0 + abs(z1)):
             return z1
-        if f1 == f0:
-            z2 = z1 + f1
-        else:
+        if _same_point(exit0, exit1) and abs(f1) < abs(f0) and f1 != f0:
             z2 = z1 - f1 * (z1 - z0) / (f1 - f0)
-        z0, f0, z1 = z1, f1, z2
+        else:
+            z2 = p1
+        z0, f0, exit0, z1 = z1, f1, exit1, z2
     raise OrbitError(f"stick-onset fixed point not converged after {max_iter} iterations near z={z1!r}")
 
 
@@ -545,33 +566,58 @@ def _equilibrium_result(eq: equilibria.Equilibrium) -> dict[str, Any]:
     }
 
 
+def _not_converged(message: str) -> dict[str, Any]:
+    return {key: None for key in ORBIT_KEYS} | {"attractor": "not_converged", "message": message}
+
+
 def find_attractor(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:
     """
     Return the attractor reached from ``(z0, z_dot0)`` as a dict with exactly the keys ``ORBIT_KEYS``.
 
-    See ``attractor_details`` (the same with the start and, per attractor, more fields).
+    See ``attractor_details`` (the same with the start, a ``message`` and, per attractor, more
+    fields); ``attractor`` is ``not_converged`` when it could not be classified.
     """
     details = attractor_details(params, z0, z_dot0)
     return {key: details[key] for key in ORBIT_KEYS}
+
+
+def _repeated_exit(exits: list[float]) -> int:
+    """Return how many stick episodes ago the last exit point occurred before (0: never)."""
+    for back in range(1, len(exits)):
+        if _same_point(exits[-1], exits[-1 - back]):
+            return back
+    return 0
 
 
 def attractor_details(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:
     """
     Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as the orbit dict.
 
-    The trajectory is followed with the hybrid integrator until it either sticks (then the
-    stick-slip orbit is located as the fixed point of the onset return map), enters the region
-    inside the unstable slip cycle of a sink (it then converges to that sink: ``equilibrium``, with
-    the equilibrium's z), or comes within 1e-3 of a sink (a tenth of its slip cycle's reach if
-    smaller), where the linearisation decides. A stable slip-only cycle is not looked for: none
-    was found in a scan of the paper's parameter ranges, and such a start ends in ``OrbitError``. Keys: ``ORBIT_KEYS``, plus ``z0``,
-    ``z_dot0`` (the start) and, for an equilibrium, ``equilibrium`` (its name). Raises
-    ``OrbitError`` when nothing is reached within tau = 30000.
+    The trajectory is followed with the hybrid integrator until its stick episodes settle, it
+    enters the region inside the unstable slip cycle of a sink (it then converges to that sink:
+    ``equilibrium``, with the equilibrium's z), or it comes within 1e-3 of a sink (a tenth of its
+    slip cycle's reach if smaller), where the linearisation decides. Every onset inside one hold
+    interval rides the belt to the same stick-to-slip point, so the stick episodes have settled
+    when two consecutive ones leave the belt at the same point: the next onset is then on the
+    stick-slip orbit, which is located from it as the fixed point of the onset return map. Earlier
+    episodes are transients (e.g. at V = 0.5 a stick left of the saddle ends in the narrow slip
+    window of ``F_net`` near z = -1.48 and re-sticks at once in the next hold interval).
+
+    Keys: ``ORBIT_KEYS``, plus ``z0``, ``z_dot0`` (the start), ``message`` (empty unless not
+    converged) and, for an equilibrium, ``equilibrium`` (its name), for the stick-slip orbit
+    ``stick_time``, ``slip_time``, ``events``. Numerical trouble is a status, not an exception:
+    ``attractor`` is ``not_converged`` (all other ``ORBIT_KEYS`` None) and ``message`` says why when
+    nothing is reached within tau = 30000, the integration fails, the stick episodes cycle through
+    several hold intervals (a multi-stick orbit, not located here), or the fixed point is not found.
+    A stable slip-only cycle is not looked for: none was found in a scan of the paper's parameter
+    ranges, and such a start ends as ``not_converged``.
     """
     if z0 is None or z_dot0 is None:
         dz, dv = default_start(params)
         z0 = dz if z0 is None else z0
         z_dot0 = dv if z_dot0 is None else z_dot0
+    state = hybrid.initial_state(z0, z_dot0, params)
+    start = {"z0": z0, "z_dot0": z_dot0, "message": ""}
     named = _named_equilibria(params)
     sinks = {k: e for k, e in named.items() if e.kind in ("spiral_sink", "node_sink")}
     polygons = {}
@@ -584,14 +630,24 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
         if cycle is not None:
             polygons[name] = cycle_polygon(params, name, cycle)
             radius[name] = min(_SINK_RADIUS, 0.1 * (cycle["z_max"] - eq.z))
-    state = hybrid.initial_state(z0, z_dot0, params)
-    start = {"z0": z0, "z_dot0": z_dot0}
+    exits: list[float] = []  # where each stick episode so far ended
     while state.tau < _ATTRACTOR_HORIZON:
         tr = hybrid.simulate(state, state.tau + _CHUNK, params, stop_on=(EventKind.STICK_ONSET,))
         if tr.status != "ok":
-            raise OrbitError(f"integration stopped: {tr.message}")
+            return {**start, **_not_converged(f"integration stopped near tau={tr.final_state.tau:g}: {tr.message}")}
+        exits += [ev.z for ev in tr.events if ev.phase_before is Phase.STICK and ev.phase_after is not Phase.STICK]
         if tr.events and tr.events[-1].kind is EventKind.STICK_ONSET:
-            return {**stick_slip_orbit(tr.events[-1].z, params), **start}
+            back = _repeated_exit(exits)
+            if back == 1:
+                try:
+                    return {**stick_slip_orbit(tr.events[-1].z, params), **start}
+                except OrbitError as err:
+                    return {**start, **_not_converged(str(err))}
+            if back > 1:
+                return {**start, **_not_converged(
+                    f"the stick episodes cycle through {back} hold intervals (stick exits at "
+                    f"{', '.join(f'{z:.9g}' for z in exits[-back:])}): a multi-stick orbit, not located"
+                )}
         slip = tr.phase == Phase.SLIP
         for name, poly in polygons.items():
             if np.any(inside_polygon(poly, tr.z[slip], tr.z_dot[slip])):
@@ -600,6 +656,6 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
             if tr.phase[-1] == Phase.SLIP and math.hypot(tr.z[-1] - eq.z, tr.z_dot[-1]) < radius[name]:
                 return {**_equilibrium_result(eq), **start, "equilibrium": name}
         state = tr.final_state
-    raise OrbitError(
+    return {**start, **_not_converged(
         f"no attractor identified within tau={_ATTRACTOR_HORIZON:g} from z0={z0!r}, z_dot0={z_dot0!r}"
-    )
+    )}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from bistable_sim.core import bifurcation, equilibria, hybrid, model, orbits
+from bistable_sim.core import bifurcation, equilibria, hybrid, model, orbits, stick
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.params import Params
 
@@ -176,3 +176,71 @@ def test_period_agrees_with_solve_ivp_phase_by_phase(orbit_01):
     assert z1 == pytest.approx(orbit_01["stick_to_slip_z"], abs=1e-10)
     assert slip.t_events[0][0] == pytest.approx(orbit_01["period"], rel=1e-10)
     assert slip.y_events[0][0][0] == pytest.approx(z_star, abs=1e-9)
+
+
+V05 = PAPER.replace(V=0.5)
+
+
+@pytest.fixture(scope="module")
+def orbit_05():
+    return orbits.find_attractor(V05)
+
+
+def test_transient_stick_left_of_the_saddle_is_followed_to_the_orbit(orbit_05):
+    """
+    A start whose first stick onsets are transients reaches the right stick-slip orbit.
+
+    From z0 = -1 the slider sticks at z ~ -3.34, breaks free in the F_net window near -1.48 and
+    re-sticks at once at ~ -1.45, then rides to the right orbit (the bug: OrbitError there).
+    """
+    tr = hybrid.simulate(hybrid.initial_state(-1.0, 0.0, V05), 30.0, V05)
+    onsets = [e.z for e in tr.events if e.kind is EventKind.STICK_ONSET]
+    window = [z for z in stick.fnet_zeros(V05)["stick_to_slip"] if z < 0.0]
+    assert len(window) == 2 and onsets[0] < window[0] and window[1] < onsets[1] < 0.0
+    got = orbits.attractor_details(V05, -1.0, 0.0)
+    assert tuple(orbits.find_attractor(V05, -1.0, 0.0)) == orbits.ORBIT_KEYS
+    assert got["attractor"] == orbit_05["attractor"] == "stick_slip_orbit"
+    assert got["message"] == ""
+    assert got["period"] == pytest.approx(orbit_05["period"], rel=1e-9)
+    assert got["stick_onset_z"] == pytest.approx(orbit_05["stick_onset_z"], abs=1e-9)
+    assert got["stick_onset_z"] == pytest.approx(onsets[-1], abs=1e-9)
+
+
+def test_locate_follows_the_map_from_a_transient_onset(orbit_05):
+    """The first onset from z0 = -1 (left hold interval): the secant alone diverged there."""
+    first = next(
+        e.z for e in hybrid.simulate(hybrid.initial_state(-1.0, 0.0, V05), 30.0, V05).events
+        if e.kind is EventKind.STICK_ONSET
+    )
+    assert orbits.locate_stick_slip_orbit(first, V05) == pytest.approx(orbit_05["stick_onset_z"], abs=1e-9)
+
+
+@pytest.mark.parametrize("z0", np.linspace(-4.0, -0.6, 9).tolist())
+def test_starts_left_of_the_saddle_all_classify(z0, orbit_05):
+    """Cross-check against a long simulation: late onsets on the orbit, or the state at the sink."""
+    got = orbits.attractor_details(V05, z0, 0.0)
+    assert got["attractor"] in ("stick_slip_orbit", "equilibrium"), got["message"]
+    tr = hybrid.simulate(hybrid.initial_state(z0, 0.0, V05), 3000.0, V05)
+    assert tr.status == "ok"
+    onsets = [e for e in tr.events if e.kind is EventKind.STICK_ONSET and e.tau > 2000.0]
+    if got["attractor"] == "stick_slip_orbit":
+        assert got["period"] == pytest.approx(orbit_05["period"], rel=1e-9)
+        assert len(onsets) > 100
+        assert onsets[-1].z == pytest.approx(got["stick_onset_z"], abs=1e-9)
+        np.testing.assert_allclose(np.diff([e.tau for e in onsets[-3:]]), got["period"], rtol=1e-9)
+    else:
+        c = orbits.find_slip_cycle(V05, got["equilibrium"])
+        poly = orbits.cycle_polygon(V05, got["equilibrium"], c)
+        assert orbits.inside_polygon(poly, np.array([z0]), np.array([0.0]))[0]
+        assert not onsets
+        assert math.hypot(tr.final_state.z - got["z_min"], tr.final_state.z_dot) < 1e-3
+
+
+def test_no_attractor_within_the_horizon_is_a_status(monkeypatch):
+    monkeypatch.setattr(orbits, "_ATTRACTOR_HORIZON", 1.0)
+    monkeypatch.setattr(orbits, "_CHUNK", 0.5)
+    got = orbits.attractor_details(V05, -4.0, 0.0)
+    assert got["attractor"] == "not_converged"
+    assert "tau=1" in got["message"]
+    assert all(got[k] is None for k in orbits.ORBIT_KEYS if k != "attractor")
+    assert tuple(orbits.find_attractor(V05, -4.0, 0.0)) == orbits.ORBIT_KEYS
