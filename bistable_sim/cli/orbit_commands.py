@@ -46,13 +46,20 @@ def _header(params: Params) -> str:
 
 
 def run_orbit(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
-    """Locate the attractor reached from ``--z0 --z-dot0`` (default: near the right equilibrium)."""
-    try:
-        result = orbits.find_attractor(params, args.z0, args.z_dot0)
-    except orbits.OrbitError as err:
-        raise ValueError(str(err)) from err
-    data = {k: (_num(v) if isinstance(v, float) else v) for k, v in result.items()}
+    """
+    Locate the attractor reached from ``--z0 --z-dot0`` (default: near the right equilibrium).
+
+    The JSON has exactly ``orbits.ORBIT_KEYS``. ``not_converged`` is a result, not an error (exit
+    code 0): its reason is the text output's last line, or on stderr as ``not converged: ...``
+    with ``--json``.
+    """
+    details = orbits.attractor_details(params, args.z0, args.z_dot0)
+    data = {k: (_num(details[k]) if isinstance(details[k], float) else details[k]) for k in orbits.ORBIT_KEYS}
     lines = [_header(params)] + [f"{k:>20s}  {_fmt(v)}" for k, v in data.items()]
+    if details["message"]:
+        if args.json:
+            print(f"not converged: {details['message']}", file=sys.stderr)
+        lines.append(f"{'message':>20s}  {details['message']}")
     return data, "\n".join(lines)
 
 

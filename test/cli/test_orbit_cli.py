@@ -37,6 +37,31 @@ def test_orbit_from_inside_the_cycle_is_the_equilibrium(capsys):
     assert data["z_min"] == pytest.approx(cycle["equilibrium_z"], abs=1e-12)
 
 
+def test_orbit_after_transient_sticks_left_of_the_saddle(capsys):
+    """The reported failure: from z0 = -1 at V = 0.5 (exit 2, fixed point not converged)."""
+    data = run_json(capsys, ["orbit", "--V", "0.5", "--z0", "-1.0", "--z-dot0", "0"])
+    assert tuple(data) == orbits.ORBIT_KEYS
+    assert data["attractor"] == "stick_slip_orbit"
+    default = orbits.find_attractor(Params(V=0.5))
+    assert data["period"] == pytest.approx(default["period"], rel=1e-9)
+    assert data["stick_onset_z"] == pytest.approx(default["stick_onset_z"], abs=1e-9)
+
+
+def test_orbit_not_converged_is_a_status(capsys, monkeypatch):
+    monkeypatch.setattr(orbits, "_ATTRACTOR_HORIZON", 1.0)
+    monkeypatch.setattr(orbits, "_CHUNK", 0.5)
+    code = main(["orbit", "--V", "0.5", "--z0", "-4", "--z-dot0", "0", "--json"])
+    out = capsys.readouterr()
+    assert code == 0
+    data = json.loads(out.out)
+    assert tuple(data) == orbits.ORBIT_KEYS
+    assert data["attractor"] == "not_converged" and data["period"] is None
+    assert out.err.startswith("not converged: no attractor identified within tau=1")
+    assert main(["orbit", "--V", "0.5", "--z0", "-4", "--z-dot0", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "not_converged" in text and "no attractor identified" in text
+
+
 def test_cycle_none_with_reason(capsys):
     data = run_json(capsys, ["cycle", "--around", "right"])
     assert data["cycle"] is None and "spiral_source" in data["reason"]
