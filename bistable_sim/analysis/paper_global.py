@@ -28,7 +28,6 @@ from bistable_sim.core.params import Params
 SEPARATRIX_EPS = 1e-4
 SEPARATRIX_TAU = 40.0
 TRAJECTORY_DT = 0.05
-RETRY_TAU = 100.0
 
 
 def _orbit_summary(orbit: dict[str, Any]) -> dict[str, Any]:
@@ -177,20 +176,13 @@ def identify(params: Params, start: tuple[float, float]) -> str:
     """
     Return ``attractor_label`` of the attractor reached from ``start``, or ``not identified``.
 
-    When ``find_attractor`` fails (an ``OrbitError``, or an ``ArithmeticError`` from its search)
-    it is asked again from the state ``RETRY_TAU`` later on the same trajectory
-    (``hybrid.simulate``), past the transient that misled it; ``not identified`` when that fails
-    too (the summary counts these).
+    ``find_attractor`` follows the trajectory past transient stick episodes itself; ``not
+    identified`` when it reports ``not_converged`` (the summary counts these).
     """
-    try:
-        return attractor_label(params, orbits.find_attractor(params, start[0], start[1]))
-    except (orbits.OrbitError, ArithmeticError):
-        pass
-    later = hybrid.simulate(hybrid.initial_state(start[0], start[1], params), RETRY_TAU, params).final_state
-    try:
-        return attractor_label(params, orbits.find_attractor(params, later.z, later.z_dot))
-    except (orbits.OrbitError, ArithmeticError):
+    attractor = orbits.find_attractor(params, start[0], start[1])
+    if attractor["attractor"] == "not_converged":
         return "not identified"
+    return attractor_label(params, attractor)
 
 
 def _trajectory(params: Params, start: tuple[float, float], tau_end: float) -> dict[str, Any]:
