@@ -21,7 +21,7 @@ from bistable_sim.analysis.series import json_ready
 from bistable_sim.analysis.steady import EQUILIBRIUM, SteadyState
 from bistable_sim.core import hybrid
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
-from bistable_sim.core.orbits import OrbitError, cycle_polygon, find_attractor, find_slip_cycle
+from bistable_sim.core.orbits import ORBIT_KEYS, attractor_details, cycle_polygon, find_slip_cycle
 from bistable_sim.core.params import Params
 
 ORBIT_FIELDS = (
@@ -57,18 +57,17 @@ def predict(params: Params, z0: float, z_dot0: float) -> Prediction:
     """
     Return the model's prediction for a segment run under ``params`` from ``(z0, z_dot0)``.
 
-    When ``find_attractor`` fails (``OrbitError``) the attractor dict is empty and the
+    When the core cannot classify the start, the attractor is ``not_converged`` and the
     ``message`` says why: that is a result, not a crash.
     """
     eqs = find_equilibria(params)
     labels = {id(eq): name for name, eq in label_equilibria(eqs).items()} if eqs else {}
     equilibria = [{**eq.as_dict(), "label": labels.get(id(eq), "")} for eq in eqs]
     messages = []
-    try:
-        attractor = dict(find_attractor(params, z0=z0, z_dot0=z_dot0))
-    except OrbitError as err:
-        attractor = {}
-        messages.append(f"find_attractor failed: {err}")
+    details = attractor_details(params, z0, z_dot0)
+    attractor = {key: details[key] for key in ORBIT_KEYS}
+    if details["message"]:
+        messages.append(f"find_attractor: {details['message']}")
     cycles = []
     for eq in eqs:
         if eq.kind not in SINK_KINDS:
