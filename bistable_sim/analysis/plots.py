@@ -9,12 +9,16 @@ extreme visible.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import matplotlib
 
 matplotlib.use("Agg")
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from bistable_sim.analysis.series import StateSeries
 from bistable_sim.analysis.session import BagAnalysis, SegmentAnalysis
@@ -100,9 +104,20 @@ def phase_portrait(analysis: BagAnalysis, seg: SegmentAnalysis, *,
     return fig
 
 
+# Read-only: the same style draws a line and its legend handle.
+_COMMAND_STYLE = MappingProxyType({"color": "C3", "lw": 0.8, "ls": "--"})
+_STICK_STYLE = MappingProxyType({"color": "C1", "alpha": 0.25, "lw": 0})
+_BELT_STYLE = MappingProxyType({"color": "C1", "lw": 0.8, "ls": "-."})
+
+
 def _mark_commands(ax: object, analysis: BagAnalysis) -> None:
     for seg in analysis.segments[1:]:
-        ax.axvline(seg.segment.t_start_ns * 1e-9, color="C3", lw=0.8, ls="--")
+        ax.axvline(seg.segment.t_start_ns * 1e-9, **_COMMAND_STYLE)
+
+
+def _command_proxy() -> Line2D:
+    """Return a legend handle for the segment-start lines (a command or a reset)."""
+    return Line2D([], [], **_COMMAND_STYLE, label="segment start (command / reset)")
 
 
 def time_series(analysis: BagAnalysis, *, max_points: int = 20000) -> Figure:
@@ -111,40 +126,50 @@ def time_series(analysis: BagAnalysis, *, max_points: int = 20000) -> Figure:
     ax_z, ax_v = fig.subplots(2, 1, sharex=True)
     st = analysis.states
     t = _seconds(st.stamp_ns)
-    ax_z.plot(*envelope(t, st.z, max_points), lw=0.6, color="C0")
-    ax_v.plot(*envelope(t, st.z_dot, max_points), lw=0.6, color="C0")
+    ax_z.plot(*envelope(t, st.z, max_points), lw=0.6, color="C0", label="z = x/h")
+    ax_v.plot(*envelope(t, st.z_dot, max_points), lw=0.6, color="C0", label="z_dot = dz/dtau")
     spans = [span for seg in analysis.segments for span in stick_spans_s(st, seg)]
     for ax in (ax_z, ax_v):
         if spans:
             lo, hi = ax.get_ylim()
-            ax.broken_barh(spans, (lo, hi - lo), color="C1", alpha=0.25, lw=0)
+            ax.broken_barh(spans, (lo, hi - lo), **_STICK_STYLE)
             ax.set_ylim(lo, hi)
         _mark_commands(ax, analysis)
         ax.grid(alpha=0.3)
     for seg in analysis.segments:
         ax_v.hlines(seg.segment.params.V, seg.segment.t_start_ns * 1e-9, seg.segment.t_end_ns * 1e-9,
-                    color="C1", lw=0.8, ls="-.")
-    ax_z.set_ylabel("z [-]")
-    ax_v.set_ylabel("z_dot [-]")
+                    **_BELT_STYLE)
+    extra = [Patch(**_STICK_STYLE, label="stick (slider on the belt)")] if spans else []
+    if len(analysis.segments) > 1:
+        extra.append(_command_proxy())
+    for ax, more in ((ax_z, []), (ax_v, [Line2D([], [], **_BELT_STYLE, label="belt speed V")])):
+        handles, _ = ax.get_legend_handles_labels()
+        ax.legend(handles=[*handles, *more, *extra], fontsize=7, loc="upper left", framealpha=0.9)
+    ax_z.set_ylabel("position z = x/h [-]")
+    ax_v.set_ylabel("velocity z_dot [-]")
     ax_v.set_xlabel("simulated time t [s]")
-    ax_z.set_title("position and velocity (stick shaded, segment starts dashed, belt speed dash-dot)")
+    ax_z.set_title("position and velocity of the slider")
     return fig
 
 
 def forces(analysis: BagAnalysis, *, max_points: int = 20000) -> Figure:
-    """Draw the contact force R and the friction coefficient in effect against time."""
+    """Draw the contact force R (dimensionless, force / (k h)) and the friction coefficient in effect against time."""
     fig = Figure(figsize=(10.0, 5.0), layout="constrained")
     ax_r, ax_mu = fig.subplots(2, 1, sharex=True)
     st = analysis.states
     t = _seconds(st.stamp_ns)
-    ax_r.plot(*envelope(t, st.contact_force, max_points), lw=0.6, color="C2")
-    ax_r.axhline(0.0, color="k", lw=0.8)
-    ax_mu.plot(*envelope(t, st.friction_coefficient, max_points), lw=0.6, color="C4")
+    ax_r.plot(*envelope(t, st.contact_force, max_points), lw=0.6, color="C2", label="contact force R")
+    ax_r.axhline(0.0, color="k", lw=0.8, label="R = 0 (detachment below)")
+    ax_mu.plot(*envelope(t, st.friction_coefficient, max_points), lw=0.6, color="C4",
+               label="friction coefficient in effect")
     for ax in (ax_r, ax_mu):
         _mark_commands(ax, analysis)
         ax.grid(alpha=0.3)
-    ax_r.set_ylabel("contact force R [k*h]")
+        handles, _ = ax.get_legend_handles_labels()
+        extra = [_command_proxy()] if len(analysis.segments) > 1 else []
+        ax.legend(handles=[*handles, *extra], fontsize=7, loc="lower left", framealpha=0.9)
+    ax_r.set_ylabel("R = force / (k h) [-]")
     ax_mu.set_ylabel("friction coefficient mu [-]")
     ax_mu.set_xlabel("simulated time t [s]")
-    ax_r.set_title("contact force (detachment where R <= 0) and friction coefficient in effect")
+    ax_r.set_title("normal contact force and friction coefficient")
     return fig

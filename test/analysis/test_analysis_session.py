@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from bistable_sim.analysis import AnalysisError
+from bistable_sim.analysis import AnalysisError, plots
 from bistable_sim.analysis.plots import envelope, stick_spans_s
 from bistable_sim.analysis.progress import ProgressBar
-from bistable_sim.analysis.report import summary_text, write_report
+from bistable_sim.analysis.report import predicted_curves, summary_text, write_report
 from bistable_sim.analysis.session import analyze_bag, params_from_metadata
 from bistable_sim.analysis.steady import EQUILIBRIUM, STICK_SLIP, ConvergenceOptions
 from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
@@ -119,6 +119,30 @@ def test_report_and_summary(paper_analysis, tmp_path):
     summary = summary_text(paper_analysis)
     rows = [line for line in summary.splitlines() if "stick_slip_orbit" in line]
     assert len(rows) == 3 and "0.33" in rows[1]
+
+
+def _legend_labels(ax) -> list[str]:
+    legend = ax.get_legend()
+    return [] if legend is None else [t.get_text() for t in legend.get_texts()]
+
+
+def test_report_figures_have_labelled_axes_and_legends(paper_analysis):
+    seg = paper_analysis.segments[2]
+    orbit, cycles = predicted_curves(seg)
+    portrait = plots.phase_portrait(paper_analysis, seg, predicted_orbit=orbit, cycles=cycles)
+    (ax,) = portrait.axes
+    assert ax.get_xlabel() and ax.get_ylabel()
+    labels = _legend_labels(ax)
+    assert {"measured: stick_slip", "predicted attractor", "unstable cycle (left)", "unstable cycle (right)",
+            "belt speed V = 0.5"} <= set(labels)
+    assert sum(label.startswith(("left:", "saddle:", "right:")) for label in labels) == 3
+    series = plots.time_series(paper_analysis).axes
+    forces = plots.forces(paper_analysis).axes
+    for ax in (*series, *forces):
+        assert ax.get_ylabel() and "segment start (command / reset)" in _legend_labels(ax)
+    assert series[-1].get_xlabel() and forces[-1].get_xlabel()
+    assert {"stick (slider on the belt)", "belt speed V"} <= set(_legend_labels(series[1]))
+    assert "R = 0 (detachment below)" in _legend_labels(forces[0])
 
 
 def test_params_from_metadata_requires_every_field():
