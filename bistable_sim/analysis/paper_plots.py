@@ -91,10 +91,10 @@ def plot_fig3(V: np.ndarray, parts: dict[float, dict[str, np.ndarray]], hopf: di
     for ax in axes:
         for zeta, per in parts.items():
             color = ZETA_COLORS.get(zeta, "tab:gray")
-            ax.plot(V, per["left"][:, 0], "-", color=color, label=f"left spiral (*), zeta = {zeta:g}")
-            ax.plot(V, per["right"][:, 0], "--", color=color, label=f"right spiral (o), zeta = {zeta:g}")
-            ax.plot(V[::8], per["left"][::8, 0], "*", color=color, ms=6)
-            ax.plot(V[::8], per["right"][::8, 0], "o", color=color, ms=4, mfc="none")
+            ax.plot(V, per["left"][:, 0], "-*", color=color, ms=6, markevery=8,
+                    label=f"left spiral, zeta = {zeta:g}")
+            ax.plot(V, per["right"][:, 0], "--o", color=color, ms=4, mfc="none", markevery=8,
+                    label=f"right spiral, zeta = {zeta:g}")
             for name, V_h in hopf.get(f"{zeta:g}", {}).items():
                 if V_h is not None and name in ("left", "right"):
                     ax.axvline(V_h, color=color, lw=0.6, alpha=0.7)
@@ -103,10 +103,17 @@ def plot_fig3(V: np.ndarray, parts: dict[float, dict[str, np.ndarray]], hopf: di
         ax.set_ylabel("max Re(lambda) at the spiral")
         ax.grid(alpha=0.3)
     axes[0].set_title("(a) all speeds", fontsize=9)
-    axes[0].legend(fontsize=7, ncol=2)
+    axes[0].legend(fontsize=7, loc="upper right")
     axes[1].set_xlim(0.15, float(V[-1]))
     axes[1].set_ylim(-0.03, 0.06)
-    axes[1].set_title("(b) near the zero crossings (thin lines: Hopf speeds)", fontsize=9)
+    hopf_lines = [Line2D([], [], color=ZETA_COLORS.get(zeta, "tab:gray"), lw=0.6,
+                         label=f"Hopf speeds, zeta = {zeta:g}: "
+                               + ", ".join(f"{name} {V_h:.4f}" for name, V_h in hopf.get(f"{zeta:g}", {}).items()
+                                           if V_h is not None and name in ("left", "right")))
+                  for zeta in parts if any(v is not None for v in hopf.get(f"{zeta:g}", {}).values())]
+    if hopf_lines:
+        axes[1].legend(handles=hopf_lines, fontsize=7, loc="upper right")
+    axes[1].set_title("(b) near the zero crossings (thin vertical lines: Hopf speeds)", fontsize=9)
     fig.suptitle("Fig. 3 counterpart: real parts of the spirals' eigenvalues, alpha = 3, n = 1", fontsize=10)
     return _save(fig, path)
 
