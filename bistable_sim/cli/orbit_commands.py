@@ -22,6 +22,10 @@ from bistable_sim.cli.common import finite_float
 from bistable_sim.core import hybrid, orbits
 from bistable_sim.core.params import Params
 
+# Upper limits of the options that set the amount of work (beyond them a run takes minutes).
+MAX_T_END = 1.0e6
+MAX_BRANCH_POINTS = 1000
+
 
 def _num(value: float | None) -> float | None:
     """Return a JSON-safe number (None for NaN/inf or None)."""
@@ -92,8 +96,8 @@ def _progress_line(label: str):
 
 def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """Follow the slip cycle around ``--around`` versus V, from its Hopf point to where it ends."""
-    if args.num < 1:
-        raise ValueError(f"--num must be >= 1, got {args.num}")
+    if not 1 <= args.num <= MAX_BRANCH_POINTS:
+        raise ValueError(f"--num must be in [1, {MAX_BRANCH_POINTS}], got {args.num}")
     progress = _progress_line("cycle-branch") if sys.stderr.isatty() else None
     branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max, progress=progress)
     data = {
@@ -117,7 +121,27 @@ def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str
     return data, "\n".join(lines)
 
 
+def _check_out_path(text: str) -> Path:
+    """Return ``--out`` as a path, or raise ``ValueError`` before any work if it cannot be written."""
+    path = Path(text)
+    if path.suffix not in (".csv", ".npz"):
+        raise ValueError(f"--out must end in .csv or .npz, got {text!r}")
+    if path.is_dir():
+        raise ValueError(f"--out {text!r} is a directory")
+    if not path.parent.is_dir():
+        raise ValueError(f"--out {text!r}: {str(path.parent)!r} is not an existing directory")
+    return path
+
+
 def _write_trajectory(path: Path, tr: hybrid.Trajectory) -> None:
+    """Write the samples (and, for .npz, the events) to ``path``; ``ValueError`` if that fails."""
+    try:
+        _save_trajectory(path, tr)
+    except OSError as err:
+        raise ValueError(f"cannot write --out {str(path)!r}: {err.strerror or err}") from err
+
+
+def _save_trajectory(path: Path, tr: hybrid.Trajectory) -> None:
     if path.suffix == ".csv":
         table = np.column_stack([tr.tau, tr.z, tr.z_dot, tr.phase])
         np.savetxt(path, table, delimiter=",", header="tau,z,z_dot,phase", comments="", fmt="%.17g")
@@ -138,10 +162,9 @@ def _write_trajectory(path: Path, tr: hybrid.Trajectory) -> None:
 
 def run_simulate(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """Integrate one trajectory and summarise it (events, phase counts, final state)."""
-    if not args.t_end > 0.0:
-        raise ValueError(f"--t-end must be > 0, got {args.t_end!r}")
-    if args.out is not None and Path(args.out).suffix not in (".csv", ".npz"):
-        raise ValueError(f"--out must end in .csv or .npz, got {args.out!r}")
+    if not 0.0 < args.t_end <= MAX_T_END:
+        raise ValueError(f"--t-end must be in (0, {MAX_T_END:g}], got {args.t_end!r}")
+    out = None if args.out is None else _check_out_path(args.out)
     t_eval = None
     if args.dt is not None:
         if not args.dt > 0.0:
@@ -152,8 +175,8 @@ def run_simulate(args: argparse.Namespace, params: Params) -> tuple[dict[str, An
         t_eval = np.arange(count + 1) * args.dt
     state = hybrid.initial_state(args.z0, args.z_dot0, params)
     tr = hybrid.simulate(state, args.t_end, params, t_eval=t_eval)
-    if args.out is not None:
-        _write_trajectory(Path(args.out), tr)
+    if out is not None:
+        _write_trajectory(out, tr)
     final = tr.final_state
     counts = Counter(e.kind.name for e in tr.events)
     data = {
@@ -209,12 +232,12 @@ def register(subparsers: argparse._SubParsersAction, parents: list[argparse.Argu
         "cycle-branch", parents=parents, help="the slip cycle versus V, from its Hopf point (Fig. 10)"
     )
     sub.add_argument("--around", choices=("left", "right"), default="right", help="which equilibrium (right)")
-    sub.add_argument("--num", type=int, default=24, help="number of belt speeds on the branch (24)")
+    sub.add_argument("--num", type=int, default=24, help="number of belt speeds on the branch, in [1, 1000] (24)")
     sub.add_argument("--V-max", dest="V_max", type=finite_float, default=5.0, help="highest V searched (5)")
     sub.set_defaults(run=run_cycle_branch)
 
     sub = subparsers.add_parser("simulate", parents=parents, help="one trajectory of the event-driven integrator")
-    sub.add_argument("--t-end", dest="t_end", type=finite_float, required=True, help="end time tau")
+    sub.add_argument("--t-end", dest="t_end", type=finite_float, required=True, help="end time tau, in (0, 1e6]")
     sub.add_argument("--z0", type=finite_float, default=2.5, help="start position (2.5)")
     sub.add_argument("--z-dot0", dest="z_dot0", type=finite_float, default=0.0, help="start velocity (0)")
     sub.add_argument("--dt", type=finite_float, default=None, help="sample spacing (default: the integrator's steps)")

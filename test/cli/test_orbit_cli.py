@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bistable_sim.cli.model import main
-from bistable_sim.core import orbits
+from bistable_sim.core import hybrid, orbits
 from bistable_sim.core.params import Params
 
 
@@ -87,16 +87,30 @@ def test_simulate_writes_csv_and_npz(capsys, tmp_path):
     data = run_json(capsys, ["simulate", "--t-end", "20", "--dt", "0.5", "--out", str(csv)])
     assert data["status"] == "ok"
     assert data["samples"] == 41
+    assert csv.read_text().splitlines()[0] == "tau,z,z_dot,phase"
     table = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert table.shape == (41, 4)
     np.testing.assert_allclose(table[:, 0], np.arange(41) * 0.5)
+    # The file holds the integrator's samples exactly (%.17g round-trips a float64).
+    p = Params()
+    ref = hybrid.simulate(hybrid.initial_state(2.5, 0.0, p), 20.0, p, t_eval=np.arange(41) * 0.5)
+    np.testing.assert_array_equal(table[:, 1], ref.z)
+    np.testing.assert_array_equal(table[:, 2], ref.z_dot)
+    np.testing.assert_array_equal(table[:, 3], ref.phase)
+    assert set(table[:, 3].tolist()) == {0.0, 1.0}
     assert data["event_counts"] == {"STICK_ONSET": 2, "STICK_TO_SLIP": 2}
     assert data["final"]["tau"] == 20.0
     npz = tmp_path / "run.npz"
     data = run_json(capsys, ["simulate", "--t-end", "20", "--out", str(npz)])
+    ref = hybrid.simulate(hybrid.initial_state(2.5, 0.0, p), 20.0, p)
     with np.load(npz) as f:
         assert f["event_kind"].tolist() == [0, 1, 0, 1]
-        np.testing.assert_allclose(f["event_tau"], [e["tau"] for e in data["events"]])
+        np.testing.assert_allclose(f["event_tau"], [e["tau"] for e in data["events"]], rtol=0, atol=0)
+        for key in ("tau", "z", "z_dot", "phase"):
+            np.testing.assert_array_equal(f[key], getattr(ref, key))
+        assert f["tau"].size == data["samples"]
+        np.testing.assert_array_equal(f["event_z"], [e.z for e in ref.events])
+        assert f["event_phase_after"].tolist() == [1, 0, 1, 0]
 
 
 def test_simulate_text_output(capsys):
@@ -113,9 +127,51 @@ def test_simulate_text_output(capsys):
         ["orbit", "--V", "-1"],
         ["cycle", "--around", "middle"],
         ["cycle-branch", "--num", "0"],
+        ["cycle-branch", "--num", "1001"],
+        ["cycle-branch", "--num", "2.5"],
+        ["cycle-branch", "--V-max", "inf"],
+        ["cycle-branch", "--V-max", "60"],
+        ["cycle", "--around", "saddle"],
+        ["cycle", "--V", "nan"],
+        ["orbit", "--z0", "nan"],
+        ["orbit", "--z-dot0", "inf"],
+        ["orbit", "--z0", "x"],
+        ["orbit", "--alpha", "1"],
+        ["simulate", "--t-end", "1e7"],
+        ["simulate", "--t-end", "inf"],
+        ["simulate", "--t-end", "5", "--dt", "0"],
+        ["simulate", "--z0", "1"],
     ],
 )
 def test_bad_input_is_an_error_line(capsys, argv):
     assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("error: ") and "Traceback" not in err
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_simulate_bad_out_path_is_an_error_line_before_any_work(capsys, tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(hybrid, "simulate", lambda *a, **k: calls.append(a))
+    for out in (tmp_path / "missing" / "run.csv", tmp_path / "file.csv" / "run.npz"):
+        (tmp_path / "file.csv").write_text("")
+        assert main(["simulate", "--t-end", "5", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: --out") and "is not an existing directory" in err and err.count("\n") == 1
+    directory = tmp_path / "dir.npz"
+    directory.mkdir()
+    assert main(["simulate", "--t-end", "5", "--out", str(directory)]) == 2
+    assert "is a directory" in capsys.readouterr().err
+    assert calls == []
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_simulate_write_failure_is_an_error_line(capsys, tmp_path, monkeypatch, suffix):
+    def refuse(*_args, **_kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(np, "savetxt" if suffix == ".csv" else "savez", refuse)
+    assert main(["simulate", "--t-end", "5", "--out", str(tmp_path / f"run{suffix}")]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err == f"error: cannot write --out {str(tmp_path / f'run{suffix}')!r}: Permission denied\n"
