@@ -35,7 +35,7 @@ from bistable_sim.core.bifurcation import (
     find_hopf,
 )
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
-from bistable_sim.core.params import Params
+from bistable_sim.core.params import PARAM_RANGES, Params
 from bistable_sim.core.stick import fnet_zeros, hold_intervals, max_overshoot_force
 
 ORBIT_COMMANDS = "bistable_sim.cli.orbit_commands"
@@ -87,6 +87,14 @@ def run_hopf(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
     return data, "\n".join(lines)
 
 
+def _in_param_range(option: str, name: str, value: float) -> float:
+    """Return ``value`` if it lies in the closed range of parameter ``name``, else ``ValueError``."""
+    low, high, _, _ = PARAM_RANGES[name]
+    if not low <= value <= high:
+        raise ValueError(f"{option} must be in [{low:g}, {high:g}] for {name}, got {value!r}")
+    return value
+
+
 def run_fold(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """List the values of ``n``, ``alpha`` and/or ``V`` where two equilibria merge."""
     which = [args.param] if args.param else list(FOLD_PARAMS)
@@ -96,8 +104,8 @@ def run_fold(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
     lines = [_header(params)]
     for name in which:
         low, high = FOLD_RANGES[name]
-        low = low if args.min is None else args.min
-        high = high if args.max is None else args.max
+        low = low if args.min is None else _in_param_range("--min", name, args.min)
+        high = high if args.max is None else _in_param_range("--max", name, args.max)
         found = find_folds(params, name, low=low, high=high)
         folds += found
         lines.append(f"folds in {name} over [{low:g}, {high:g}]:")
