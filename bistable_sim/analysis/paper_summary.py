@@ -214,6 +214,12 @@ def _rows_global(results: dict[str, Any]) -> list[Row]:
         note = ""
         if basins:
             note = "basin map V = 0.5: " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in basins["shares"].items())
+            at_rest = {k: v for k, v in basins["shares"].items() if k.startswith("sink")}
+            if any(v > 0.0 for v in at_rest.values()):
+                note += ("; taken literally (\"no matter what the initial condition\") the statement has exceptions: "
+                         "starts inside the unstable cycles around the sinks come to rest there ("
+                         + ", ".join(f"{k} {100 * v:.1f}% of the grid" for k, v in at_rest.items())
+                         + "), as the paper's own Section 8 implies (unstable cycles enclosing the sinks)")
         rows.append(_row("dominant", "; ".join(parts), ok, "fig5-8 portraits, basins_V0.5.png", note))
     cycles = results.get("cycles")
     if cycles and "fig7" in cycles:
@@ -247,7 +253,8 @@ def _rows_global(results: dict[str, Any]) -> list[Row]:
                                               + ", ".join(f"{m:.4f}" for m in multipliers),
                              all(m < 1.0 for m in multipliers), "fig10_cycle_amplitude.png",
                              "multipliers > 1: the cycles are unstable, as the paper's text says; the caption's "
-                             "\"stable\" is a slip"))
+                             "\"stable\" is a slip" if all(m > 1.0 for m in multipliers) else
+                             "multipliers on both sides of 1: some cycles stable, some unstable"))
     return rows
 
 

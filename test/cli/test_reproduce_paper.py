@@ -151,6 +151,15 @@ def test_comparisons_are_recomputed_from_the_numbers(run):
     fold = next(r for r in rows if r["topic"] == "fold_n")
     assert fold["agrees"] == (abs(summary["local"]["fold_n"][0]["value"] - 2.7) < 0.1)
     assert math.isfinite(summary["wall_time_s"])
+    # Notes follow the numbers: the caption's "stable" against the multipliers, the sinks' basins.
+    caption = next(r for r in rows if r["topic"] == "fig10_caption")
+    multipliers = [c["floquet_multiplier"] for per in summary["cycles"].values() for c in per.values() if c]
+    assert caption["agrees"] == all(m < 1.0 for m in multipliers)
+    assert ("unstable" in caption["note"]) == all(m > 1.0 for m in multipliers)
+    dominant = next(r for r in rows if r["topic"] == "dominant")
+    for name, share in summary["basins"]["shares"].items():
+        if name.startswith("sink") and share > 0.0:
+            assert f"{name} {100 * share:.1f}% of the grid" in dominant["note"]
 
 
 def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
