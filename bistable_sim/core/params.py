@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
-# name -> (low, high, low_inclusive, high_inclusive)
-PARAM_RANGES: dict[str, tuple[float, float, bool, bool]] = {
+import numpy as np
+
+# name -> (low, high, low_inclusive, high_inclusive); read-only.
+PARAM_RANGES: Mapping[str, tuple[float, float, bool, bool]] = MappingProxyType({
     "zeta": (0.0, 10.0, True, True),
     "alpha": (1.0, 100.0, False, True),
     "n": (0.0, 1000.0, True, True),
@@ -18,7 +23,7 @@ PARAM_RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "d": (0.0, 1.0e4, False, True),
     "omega": (0.0, 1.0e4, False, True),
     "h": (0.0, 100.0, False, True),
-}
+})
 
 
 def describe_range(name: str) -> str:
@@ -31,13 +36,17 @@ def check_value(name: str, value: Any) -> float:
     """
     Validate one parameter value and return it as a float.
 
-    Raises ``ValueError`` naming the field, the value and the allowed range.
+    Any real number is accepted (Python or numpy ints and floats), bools are not. Raises
+    ``ValueError`` naming the field, the value and the allowed range.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(
             f"{name} must be a finite number in {describe_range(name)}, got {value!r}"
         )
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an int beyond the float range
+        value = math.inf if value > 0 else -math.inf
     low, high, low_in, high_in = PARAM_RANGES[name]
     inside = (
         math.isfinite(value)
