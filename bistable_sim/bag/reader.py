@@ -116,8 +116,14 @@ class Bag:
         return names
 
 
-def _summary(path: Path) -> tuple[Summary, dict[str, dict[str, str]]]:
-    """Read an MCAP file's summary and metadata records; BagError if it is not complete."""
+def _summary(path: Path, bag: Path | None = None) -> tuple[Summary, dict[str, dict[str, str]]]:
+    """
+    Read an MCAP file's summary and metadata records; BagError if it is not complete.
+
+    ``bag`` is the folder the file belongs to (the path ``recover_bag`` is told to take:
+    recovering the file alone would put the rebuilt bag inside the damaged one).
+    """
+    hint = _RECOVER_HINT.format(path if bag is None else bag)
     try:
         with path.open("rb") as f:
             head = f.read(len(_MAGIC))
@@ -126,19 +132,18 @@ def _summary(path: Path) -> tuple[Summary, dict[str, dict[str, str]]]:
             f.seek(-len(_MAGIC), io.SEEK_END)
             if f.read(len(_MAGIC)) != _MAGIC:
                 raise BagError(
-                    f"{path} is truncated (no MCAP footer: the recording was cut off); "
-                    + _RECOVER_HINT.format(path)
+                    f"{path} is truncated (no MCAP footer: the recording was cut off); " + hint
                 )
             f.seek(0)
             reader = SeekingReader(f)
             summary = reader.get_summary()
             if summary is None or summary.statistics is None:
-                raise BagError(f"{path} has no MCAP summary; " + _RECOVER_HINT.format(path))
+                raise BagError(f"{path} has no MCAP summary; " + hint)
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     except BagError:
         raise
     except (McapError, OSError, ValueError, struct.error) as err:
-        raise BagError(f"{path} is not a readable MCAP file ({err}); " + _RECOVER_HINT.format(path)) from err
+        raise BagError(f"{path} is not a readable MCAP file ({err}); " + hint) from err
     return summary, metadata
 
 
@@ -195,7 +200,7 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
     mcap_meta: dict[str, str] = {}
     summaries = []
     for file in files:
-        summary, metadata = _summary(file)
+        summary, metadata = _summary(file, path if path.is_dir() else None)
         summaries.append(summary)
         stats = summary.statistics
         counts = stats.channel_message_counts

@@ -84,7 +84,9 @@ def test_truncated_file_suggests_recover_bag(bag, tmp_path, capsys):
     mcap.write_bytes(data[: len(data) // 2])
     assert main([str(cut)]) == 1
     line = error_line(capsys)
-    assert line.startswith("error: ") and "truncated" in line and "recover_bag" in line
+    assert line.startswith("error: ") and "truncated" in line
+    # the hint names the bag folder (recovering the file alone would write into the damaged bag)
+    assert f"run `recover_bag {cut}`" in line
 
 
 def test_bag_without_the_expected_topics(tmp_path, capsys):
