@@ -13,12 +13,14 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any, NoReturn
 
 from bistable_sim.core.params import Params, describe_range
 
 # Command-line option -> Params field.
-PARAM_OPTIONS: dict[str, str] = {
+PARAM_OPTIONS: Mapping[str, str] = MappingProxyType({
     "--zeta": "zeta",
     "--alpha": "alpha",
     "--n": "n",
@@ -26,9 +28,9 @@ PARAM_OPTIONS: dict[str, str] = {
     "--mu-s": "mu_s",
     "--mu-k": "mu_k",
     "--d": "d",
-}
+})
 
-_HELP = {
+_HELP: Mapping[str, str] = MappingProxyType({
     "zeta": "damping ratio c/(m*omega)",
     "alpha": "spring pre-compression ratio a0/h (> 1)",
     "n": "dimensionless normal load N/(k*h)",
@@ -36,7 +38,7 @@ _HELP = {
     "mu_s": "static friction coefficient",
     "mu_k": "kinetic friction coefficient (<= mu_s)",
     "d": "Stribeck decay rate of the friction coefficient",
-}
+})
 
 EXIT_USAGE = 2
 

@@ -20,8 +20,9 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
 
-BASIN_LABELS = {"stick_slip_orbit": 0, "right": 1, "left": 2, "undetermined": -1}
+BASIN_LABELS: Mapping[str, int] = MappingProxyType({"stick_slip_orbit": 0, "right": 1, "left": 2, "undetermined": -1})
 _CHUNK = 200.0
 _EXIT_TOL = 1e-8
 

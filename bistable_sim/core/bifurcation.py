@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,9 @@ from bistable_sim.core.params import Params
 
 FOLD_PARAMS = ("n", "alpha", "V")
 # Default search ranges of find_folds (low, high).
-FOLD_RANGES: dict[str, tuple[float, float]] = {"n": (0.0, 50.0), "alpha": (1.0, 20.0), "V": (0.0, 50.0)}
+FOLD_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType(
+    {"n": (0.0, 50.0), "alpha": (1.0, 20.0), "V": (0.0, 50.0)}
+)
 
 _XTOL = 1.0e-14
 _RTOL = 4.0 * np.finfo(float).eps

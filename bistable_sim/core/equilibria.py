@@ -22,7 +22,9 @@ from __future__ import annotations
 import importlib
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -258,13 +260,13 @@ def label_equilibria(equilibria: list[Equilibrium]) -> dict[str, Equilibrium]:
 
 # The bifurcation and stick-phase functions live in their own modules (which import this one);
 # they are also reachable here, as docs/CONTRACTS.md lists them under core.equilibria.
-_REEXPORTS = {
+_REEXPORTS: Mapping[str, str] = MappingProxyType({
     "find_hopf": "bistable_sim.core.bifurcation",
     "find_folds": "bistable_sim.core.bifurcation",
     "HopfPoint": "bistable_sim.core.bifurcation",
     "FoldPoint": "bistable_sim.core.bifurcation",
     "fnet_zeros": "bistable_sim.core.stick",
-}
+})
 
 
 def __getattr__(name: str) -> Any:

@@ -8,10 +8,14 @@ submodule of a subpackage is imported, so a module added later is covered too.
 
 from __future__ import annotations
 
+import ast
+import importlib
 import importlib.util
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 # Only the subpackages that exist in the tree are checked: bag and analysis are being written.
@@ -64,3 +68,43 @@ def test_blocking_rclpy_really_blocks_it() -> None:
     result = run_python("import sys; sys.modules['rclpy'] = None; import rclpy")
     assert result.returncode != 0
     assert "ImportError" in result.stderr or "ModuleNotFoundError" in result.stderr
+
+
+CLOCK_MODULES = {"time", "datetime", "timeit", "sched"}
+CLOCK_CALLS = {"perf_counter", "perf_counter_ns", "monotonic", "monotonic_ns", "time_ns", "process_time", "now", "utcnow"}
+
+
+def core_sources() -> list[Path]:
+    return sorted(Path(importlib.util.find_spec("bistable_sim.core").origin).parent.glob("*.py"))
+
+
+@pytest.mark.parametrize("path", core_sources(), ids=lambda p: p.name)
+def test_core_never_reads_a_clock(path: Path) -> None:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            assert not {a.name.split(".")[0] for a in node.names} & CLOCK_MODULES, (path.name, node.lineno)
+        elif isinstance(node, ast.ImportFrom):
+            assert (node.module or "").split(".")[0] not in CLOCK_MODULES, (path.name, node.lineno)
+        elif isinstance(node, ast.Attribute):
+            assert node.attr not in CLOCK_CALLS, (path.name, node.lineno, node.attr)
+
+
+# The modules of issues 3 and 4 outside the integrator (hybrid and rk are reviewed separately).
+STATELESS = [
+    "bistable_sim.core.params",
+    "bistable_sim.core.model",
+    "bistable_sim.core.equilibria",
+    "bistable_sim.core.bifurcation",
+    "bistable_sim.core.stick",
+    "bistable_sim.core.orbits",
+    "bistable_sim.core.basins",
+]
+
+
+@pytest.mark.parametrize("name", STATELESS)
+def test_no_module_level_mutable_state(name: str) -> None:
+    module = importlib.import_module(name)
+    mutable = (dict, list, set, bytearray, np.ndarray)
+    found = [k for k, v in vars(module).items() if not k.startswith("__") and isinstance(v, mutable)]
+    assert found == [], f"{name} holds mutable module-level objects: {found}"
