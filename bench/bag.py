@@ -36,6 +36,7 @@ GIB = 1024**3
 
 
 def write_bag(folder: Path, minutes_per_speed: float) -> dict:
+    """Simulate the three belt speeds for ``minutes_per_speed`` each and record them into ``folder``; return its figures."""
     params = Params(V=SPEEDS[0])
     duration = 60.0 * minutes_per_speed
     plan = [Step(duration)] + [Step(duration, "belt_speed", v) for v in SPEEDS[1:]]
@@ -51,6 +52,7 @@ def write_bag(folder: Path, minutes_per_speed: float) -> dict:
 
 
 def decode_rate(folder: Path, fast: bool, repeats: int) -> tuple[float, np.ndarray]:
+    """Return the best of ``repeats`` SliderState decode rates [messages/s] of one path, and its array."""
     best = float("inf")
     rows = np.empty(0)
     for _ in range(repeats):
@@ -74,6 +76,7 @@ def run_measured(argv: list[str]) -> dict:
 
 
 def main() -> int:
+    """Write the bag, time analyze_bag and both decode paths, print the figures; the last line is JSON."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--minutes-per-speed", type=float, default=20.0,
                         help="simulated minutes at each of the three belt speeds (default 20: one hour)")

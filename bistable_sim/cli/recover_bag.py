@@ -60,6 +60,7 @@ class _Bar:
             print(f"\rrecovering {percent:3d}%", end="", file=sys.stderr, flush=True)
 
     def finish(self) -> None:
+        """End the progress line (if one was drawn)."""
         if self.enabled and self.shown >= 0:
             print(file=sys.stderr)
 
