@@ -110,10 +110,8 @@ def padding_mask(frame_id: str) -> np.ndarray:
 
 
 def test_encode_equals_rclpy_serialize_message():
-    msgs = pytest.importorskip(
-        "bistable_sim_msgs.msg",
-        reason="interface package bistable_sim_msgs is not built/installed in this venv",
-    )
+    # `make setup` builds the interface package: its absence is a failure here, not a skip.
+    import bistable_sim_msgs.msg as msgs
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
 
