@@ -244,3 +244,35 @@ def test_no_attractor_within_the_horizon_is_a_status(monkeypatch):
     assert "tau=1" in got["message"]
     assert all(got[k] is None for k in orbits.ORBIT_KEYS if k != "attractor")
     assert tuple(orbits.find_attractor(V05, -4.0, 0.0)) == orbits.ORBIT_KEYS
+
+
+def test_slip_cycle_agrees_with_solve_ivp_shooting():
+    """Independent method: scipy DOP853 (rtol 1e-12) from the cycle's rightmost point, one turn."""
+    from scipy.integrate import solve_ivp
+
+    p = V05
+    c = orbits.find_slip_cycle(p, "right")
+
+    def turn(z0: float) -> tuple[float, float, float]:
+        def downward(_t, y):
+            return y[1]
+
+        downward.direction = -1
+        sol = solve_ivp(
+            lambda _t, y: [y[1], model.slip_acceleration(y[0], y[1], p)], (0.0, 1.5 * c["period"]),
+            [z0, 0.0], method="DOP853", rtol=1e-12, atol=1e-13, events=downward, dense_output=True,
+        )
+        # The start itself is a downward crossing (t = 0); the next one closes the turn.
+        (k,) = [i for i, t in enumerate(sol.t_events[0]) if t > 1.0]
+        t_end = sol.t_events[0][k]
+        v_max = max(sol.sol(np.linspace(0.0, t_end, 4001))[1])
+        return sol.y_events[0][k][0], t_end, v_max
+
+    z1, period, v_max = turn(c["z_max"])
+    assert z1 == pytest.approx(c["z_max"], abs=1e-8)
+    assert period == pytest.approx(c["period"], rel=1e-9)
+    assert v_max == pytest.approx(c["z_dot_max"], abs=1e-6) and v_max < p.V
+    # An unstable fixed point of the return map: turns just inside shrink, just outside grow.
+    for dA, sign in ((-1e-4, -1.0), (1e-4, 1.0)):
+        start = c["z_max"] + dA
+        assert sign * (turn(start)[0] - start) > 0.0
