@@ -22,6 +22,7 @@ from matplotlib.patches import Patch
 
 from bistable_sim.analysis.series import StateSeries
 from bistable_sim.analysis.session import BagAnalysis, SegmentAnalysis
+from bistable_sim.analysis.steady import EQUILIBRIUM
 
 _MARKERS = {"saddle": "x", "spiral_source": "P", "node_source": "P", "spiral_sink": "o", "node_sink": "o"}
 
@@ -85,6 +86,10 @@ def phase_portrait(analysis: BagAnalysis, seg: SegmentAnalysis, *,
         ax.plot(z[early], z_dot[early], color="0.7", lw=0.6, label="transient")
     if late.size:
         ax.plot(z[late], z_dot[late], color="C0", lw=1.2, label=f"measured: {seg.steady.attractor}")
+    if seg.steady.z_equilibrium is not None and seg.steady.attractor == EQUILIBRIUM:
+        # At rest the steady part is a dot under the equilibrium's marker: ring it.
+        ax.plot(seg.steady.z_equilibrium, 0.0, "o", mfc="none", mec="C0", mew=1.5, ms=14,
+                label=f"measured rest point z = {seg.steady.z_equilibrium:.4f}")
     if predicted_orbit is not None and predicted_orbit.size:
         ax.plot(predicted_orbit[:, 0], predicted_orbit[:, 1], "--", color="C3", lw=1.0,
                 label="predicted attractor")

@@ -96,6 +96,8 @@ def test_equilibrium_inside_the_unstable_cycle_and_reset(tmp_path):
         assert seg.steady.damped_period == pytest.approx(2 * np.pi / im, rel=1e-5)
         assert seg.steady.decay_ratio == pytest.approx(np.exp(2 * np.pi * re / im), rel=1e-4)
     assert segs[2].segment.params.V == 0.5
+    (ax,) = plots.phase_portrait(analysis, segs[0]).axes
+    assert f"measured rest point z = {segs[0].steady.z_equilibrium:.4f}" in _legend_labels(ax)
     # The last half-cycle amplitude is ~3e-5: a threshold of 1e-6 is not reached in 40 s.
     strict = analyze_bag(bag, with_model=False, options=ConvergenceOptions(amplitude_tol=1e-6))
     assert strict.segments[0].steady.attractor == "not_converged"
