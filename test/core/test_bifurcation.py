@@ -172,16 +172,16 @@ def test_folds_agree_with_bisection_on_the_root_count():
             mu_s=0.6,
             mu_k=rng.uniform(0.0, 0.6),
         )
-        for param, (low, high) in (("n", (0.0, 50.0)), ("alpha", (1.0 + 1e-9, 20.0))):
+        for param, (low, high) in (("n", (0.0, 50.0)), ("alpha", (1.0 + 1e-9, 20.0)), ("V", (0.0, 50.0))):
             values = [low, *(f.value for f in find_folds(base, param)), high]
             for a, b in itertools.pairwise(values):
                 # Between consecutive folds the count is constant.
                 mids = np.linspace(a, b, 7)[1:-1]
                 assert len({count(base.replace(**{param: float(m)})) for m in mids}) == 1
             for f in find_folds(base, param):
-                span = 1e-3
+                span = min(1e-3, 0.5 * f.value)  # stays inside the valid range (V >= 0)
                 located = bisect_count_change(base, param, f.value - span, f.value + span)
-                assert located == pytest.approx(f.value, abs=1e-9)
+                assert located == pytest.approx(f.value, abs=1e-10)
                 checked += 1
     assert checked > 10
 
