@@ -36,6 +36,7 @@ status on the result, not a hang, so a chattering (Zeno) sequence is reported.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from collections.abc import Callable, Collection, Sequence
@@ -70,6 +71,8 @@ _MAX_STALLED = 50
 # Excursions from a boundary shorter than this (relative to max(1, |tau|)) count as grazing.
 _MIN_EXCURSION = 1e-12
 _SHRINK = object()
+# From this many samples in one step on, the dense output is evaluated on a numpy array at once.
+_VECTOR_SAMPLES = 16
 
 STATUS_OK = "ok"
 STATUS_EVENT_LIMIT = "event_limit"
@@ -346,9 +349,11 @@ class _Field:
 
         self.accel = {Phase.SLIP: make(1.0), Phase.OVERSHOOT: make(-1.0), Phase.DETACHED: make(0.0)}
 
+        # Written exactly as ``rk.step_friction`` computes its ``R1`` (same rounding): the engine
+        # tests a step's end with ``R1`` and the guards below must agree with it to the bit.
         def R(z: float, v: float) -> float:
             q = z * z + 1.0
-            return n - (1.0 - alpha / sqrt(q)) - zeta * z / q * v
+            return n + (alpha / sqrt(q) - 1.0) - zeta * v * z / q
 
         def dR(z: float, v: float, a: float) -> float:
             zz = z * z
@@ -368,18 +373,8 @@ class _Field:
             Phase.DETACHED: ((R, dR, "R"),),
         }
         self.R = R
-
-        def inside_slip(z: float, v: float) -> bool:
-            return v < V and R(z, v) > 0.0
-
-        def inside_overshoot(z: float, v: float) -> bool:
-            return v > V and R(z, v) > 0.0
-
-        def inside_detached(z: float, v: float) -> bool:
-            return R(z, v) <= 0.0
-
-        # Fast test that no boundary of the phase was reached at the end of a step.
-        self.inside = {Phase.SLIP: inside_slip, Phase.OVERSHOOT: inside_overshoot, Phase.DETACHED: inside_detached}
+        # The arguments of ``rk.step_friction`` / ``rk.dense_friction`` after ``sign``.
+        self.constants = (zeta, alpha, n, V, mu_k, dmu, d)
 
         def stick_values(z: float) -> tuple[float, float, float]:
             """Return ``net_force_slip``, ``net_force_overshoot`` and ``-R`` at ``z`` on the belt."""
@@ -437,25 +432,29 @@ class _Field:
         for k in range(3):
             if vals[k] >= 0.0:
                 return t0, _STICK_EXITS[k]
+        fs, fo, fr = vals
         while ta < t_end:
-            tb = min(t_end, ta + max(-max(vals) / L, STICK_MIN_DZ) / V)
-            zb = z0 + V * (tb - t0)
-            new = values(zb)
+            top = fs if fs > fo else fo
+            if fr > top:
+                top = fr
+            dz = -top / L
+            tb = ta + (dz if dz > STICK_MIN_DZ else STICK_MIN_DZ) / V
+            if tb > t_end:
+                tb = t_end
+            new = values(z0 + V * (tb - t0))
+            gs, go, gr = new
+            if gs < 0.0 and go < 0.0 and gr < 0.0:
+                ta, fs, fo, fr = tb, gs, go, gr
+                continue
+            vals = (fs, fo, fr)
             best: tuple[float, Phase] | None = None
             for k in range(3):
                 if new[k] < 0.0:
                     continue
-                if vals[k] >= 0.0:
-                    root = ta
-                else:
-                    root = _illinois(
-                        lambda t, k=k: values(z0 + V * (t - t0))[k], ta, tb, vals[k], new[k]
-                    )
+                root = _illinois(lambda t, k=k: values(z0 + V * (t - t0))[k], ta, tb, vals[k], new[k])
                 if best is None or root < best[0]:
                     best = (root, _STICK_EXITS[k])
-            if best is not None:
-                return best
-            ta, vals = tb, new
+            return best
         return None
 
 
@@ -549,12 +548,18 @@ class _Engine:
         self.stop_on = stop_on
         self.stopped = False
         self.params = params
-        self.samples_at = [] if sample_taus is None else [float(s) for s in np.asarray(sample_taus).ravel()]
+        if sample_taus is None:
+            self.samples_array = np.empty(0)
+        else:
+            self.samples_array = np.array(sample_taus, dtype=float).ravel()
+        self.samples_at: list[float] = self.samples_array.tolist()
         at = self.samples_at
         if any(b < a for a, b in itertools.pairwise(at)) or not all(map(math.isfinite, at)):
             raise ValueError("sample_taus must be finite and ascending")
         self.sample_index = 0
-        self.samples: list[tuple[float, float, float, float]] = []
+        # Rows tau, z, z_dot, phase of the samples written so far: ``samples[:n_samples]``.
+        self.samples = np.empty((len(at), 4))
+        self.n_samples = 0
         self.record_steps = record_steps
         self.rows: list[tuple[float, float, float, float]] = []
         self.dense = dense
@@ -563,16 +568,50 @@ class _Engine:
         self.events: list[Event] = []
         self.status = STATUS_OK
         self.message = ""
+        self._event_dense: rk.Dense | None = None
 
-    def _emit_samples(self, t1: float, at: Callable[[float], tuple[float, float]], phase: Phase) -> None:
-        """Write the samples with time < ``t1`` (from the current segment's evaluator ``at``)."""
-        s = self.samples_at
+    def _emit_dense(self, t1: float, d: rk.Dense, phase: Phase) -> None:
+        """Write the samples with time < ``t1`` from the step's dense output ``d``."""
+        at = self.samples_at
         i = self.sample_index
-        while i < len(s) and s[i] < t1:
-            z, v = at(s[i])
-            self.samples.append((s[i], z, v, float(phase)))
-            i += 1
-        self.sample_index = i
+        if i >= len(at) or at[i] >= t1:
+            return
+        j = bisect.bisect_left(at, t1, i)
+        out = self.samples
+        k = self.n_samples
+        if j - i >= _VECTOR_SAMPLES:
+            taus = self.samples_array[i:j]
+            rows = out[k : k + j - i]
+            rows[:, 0] = taus
+            rows[:, 1], rows[:, 2] = d.many(taus)
+            rows[:, 3] = float(phase)
+            k += j - i
+        else:
+            ph = float(phase)
+            for m in range(i, j):
+                tm = at[m]
+                z, v = d(tm)
+                out[k] = (tm, z, v, ph)
+                k += 1
+        self.n_samples = k
+        self.sample_index = j
+
+    def _emit_line(self, t1: float, t0: float, z0: float, slope: float, v: float, phase: Phase) -> None:
+        """Write the samples with time < ``t1`` of the motion ``z = z0 + slope*(tau - t0)``, ``z_dot = v``."""
+        at = self.samples_at
+        i = self.sample_index
+        if i >= len(at) or at[i] >= t1:
+            return
+        j = bisect.bisect_left(at, t1, i)
+        k = self.n_samples
+        rows = self.samples[k : k + j - i]
+        taus = self.samples_array[i:j]
+        rows[:, 0] = taus
+        rows[:, 1] = z0 + slope * (taus - t0)
+        rows[:, 2] = v
+        rows[:, 3] = float(phase)
+        self.n_samples = k + j - i
+        self.sample_index = j
 
     def _add_event(self, event: Event) -> None:
         self.events.append(event)
@@ -592,22 +631,23 @@ class _Engine:
         t, z, v, phase = state.tau, state.z, state.z_dot, state.phase
         h = state.step_hint if state.step_hint > 0.0 else _FIRST_STEP
         self._row(t, z, v, phase)
+        samples_at = self.samples_at
+        n_at = len(samples_at)
         # Samples before the start (e.g. a t_eval that begins at tau0 exactly) come first.
-        while self.sample_index < len(self.samples_at) and self.samples_at[self.sample_index] < t:
-            self.sample_index += 1
+        if self.sample_index < n_at and samples_at[self.sample_index] < t:
+            self.sample_index = bisect.bisect_left(samples_at, t, self.sample_index)
         fld = self.field
         rtol, atol = self.rtol, self.atol
-        step, step_factor = rk.step_friction, rk.step_factor
-        constants = (p.zeta, p.alpha, p.n, p.V, p.mu_k, p.mu_s - p.mu_k, p.d)
+        step, step_factor, dense_friction = rk.step_friction, rk.step_factor, rk.dense_friction
+        constants = fld.constants
         safety, exponent = rk.SAFETY, rk.ERROR_EXPONENT
         min_factor, max_factor = rk.MIN_FACTOR, rk.MAX_FACTOR
-        dense, record, rows, samples_at = self.dense, self.record_steps, self.rows, self.samples_at
-
-        def sample_index_ok() -> bool:
-            return self.sample_index < len(samples_at)
+        dense, record, rows = self.dense, self.record_steps, self.rows
 
         a_at: tuple[float, float] | None = None  # acceleration at the end of the last step
-        history: tuple[float, float] | None = None  # (error, h) of the last accepted step
+        # The last accepted full step of the controller: its size (0 when none) and error**exponent.
+        h_prev = 0.0
+        factor_prev = 1.0
         last_t = t
         stalled = 0
         while t < tau_end:
@@ -628,8 +668,8 @@ class _Engine:
                 exit_ = fld.stick_exit(t, z, tau_end)
                 t1 = tau_end if exit_ is None else exit_[0]
                 t0, z0 = t, z
-                self._emit_samples(t1, lambda s, t0=t0, z0=z0: (z0 + V * (s - t0), V), phase)
-                if self.dense:
+                self._emit_line(t1, t0, z0, V, V, phase)
+                if dense:
                     self.segments.append((t0, t1, (z0, V), phase))
                 z = z0 + V * (t1 - t0)
                 t = t1
@@ -644,14 +684,13 @@ class _Engine:
                 if self.stopped:
                     break
                 continue
-            accel = fld.accel[phase]
-            inside = fld.inside[phase]
             sign = _FRICTION_SIGN[phase]
+            phase_value = float(phase)
             if a_at is not None and a_at[0] == t:
                 a = a_at[1]
             else:
-                a = accel(z, v)
-                history = None
+                a = fld.accel[phase](z, v)
+                h_prev = 0.0
             hit = None
             # The hot loop: steps inside one smooth phase until an event or the end.
             while t < tau_end:
@@ -664,49 +703,70 @@ class _Engine:
                         if hh == h:
                             if err > 0.0:
                                 factor = err**exponent
-                                if history is not None:
+                                if h_prev > 0.0:
                                     # Gustafsson's predictive controller: anticipates errors that
                                     # grow along the trajectory (the Stribeck layer near z_dot = V).
-                                    factor *= min(1.0, (hh / history[1]) * (err / history[0]) ** exponent)
-                                factor = min(max_factor, max(min_factor, safety * factor))
-                                history = (err, hh)
+                                    # ``(err/err_prev)**exponent`` from the stored power.
+                                    predicted = (hh / h_prev) * factor / factor_prev
+                                    factor_prev = factor
+                                    if predicted < 1.0:
+                                        factor *= predicted
+                                else:
+                                    factor_prev = factor
+                                factor *= safety
+                                if factor > max_factor:
+                                    factor = max_factor
+                                elif factor < min_factor:
+                                    factor = min_factor
+                                h_prev = hh
                             else:
                                 factor = max_factor
-                                history = None
-                            h = hh * (min(1.0, factor) if rejected else factor)
+                                h_prev = 0.0
+                            h = hh * (factor if not rejected or factor < 1.0 else 1.0)
                         break
                     rejected = True
-                    h = hh * step_factor(s.error)
+                    h = hh * step_factor(err)
                     if h < 1e-14 * max(1.0, abs(t)):
                         self.status = STATUS_STEP_FAILURE
                         self.message = f"step size underflow at tau={t!r} in phase {phase.name}"
                         return State(t, z, v, phase, h)
                 t1 = tau_end if hh == tau_end - t else t + hh
-                if not inside(s.z1, s.v1):
-                    hit = self._first_event(accel, phase, t, s, t1)
+                # Still inside the phase at the step's end (``R1``: the contact force there)?
+                if sign > 0.0:
+                    inside = s.v1 < V and s.R1 > 0.0
+                elif sign < 0.0:
+                    inside = s.v1 > V and s.R1 > 0.0
+                else:
+                    inside = s.R1 <= 0.0
+                dense_out: rk.Dense | None = None
+                if not inside:
+                    self._event_dense = None
+                    hit = self._first_event(phase, sign, t, s, t1)
                     if hit is _SHRINK:
                         h = 0.1 * hh
                         hit = None
                         continue
-                dense_out: rk.Dense | None = None
-                if dense or (sample_index_ok() and samples_at[self.sample_index] < t1):
-                    dense_out = rk.Dense(accel, t, s)
+                    dense_out = self._event_dense
+                if dense_out is None and (
+                    dense or (self.sample_index < n_at and samples_at[self.sample_index] < t1)
+                ):
+                    dense_out = dense_friction(t, s, sign, *constants)
                 if hit is not None:
                     break
                 if dense_out is not None:
-                    self._emit_samples(t1, dense_out, phase)
+                    self._emit_dense(t1, dense_out, phase)
                     if dense:
                         self.segments.append((t, t1, dense_out, phase))
                 t, z, v, a = t1, s.z1, s.v1, s.a1
                 if record:
-                    rows.append((t, z, v, float(phase)))
+                    rows.append((t, z, v, phase_value))
             a_at = (t, a)
             if hit is None:
                 continue
             te, ze, ve, which = hit
             if dense_out is not None:
-                self._emit_samples(te, dense_out, phase)
-                if self.dense:
+                self._emit_dense(te, dense_out, phase)
+                if dense:
                     self.segments.append((t, te, dense_out, phase))
             after, ve = fld.transition(phase, which, ze, ve)
             t, z, v = te, ze, ve
@@ -720,20 +780,21 @@ class _Engine:
                 break
         final = State(t, z, v, phase, h)
         if self.status == STATUS_OK and not self.stopped:
-            self._emit_samples(math.nextafter(tau_end, math.inf), lambda _s: (z, v), phase)
+            self._emit_line(math.nextafter(tau_end, math.inf), t, z, 0.0, v, phase)
         return final
 
     def _first_event(
-        self, accel: Callable[[float, float], float], phase: Phase, t: float, s: rk.RKStep, t1: float
+        self, phase: Phase, sign: float, t: float, s: rk.RKStep, t1: float
     ) -> tuple[float, float, float, str] | object | None:
         """
         Return the earliest boundary crossing ``(tau, z, z_dot, which)`` inside the accepted step ``s``.
 
         ``_SHRINK`` when the step starts on a boundary, moves inside and is outside again at its
-        end: the excursion must be resolved by a shorter step.
+        end: the excursion must be resolved by a shorter step. The step's dense output, when it
+        was needed, is left in ``_event_dense``.
         """
         best: tuple[float, float, float, str] | None = None
-        dense_out: rk.Dense | None = None
+        accel = self.field.accel[phase]
         for g, dg, which in self.field.guards[phase]:
             g1 = g(s.z1, s.v1)
             if g1 < 0.0 or (phase is Phase.DETACHED and g1 == 0.0):
@@ -746,11 +807,11 @@ class _Engine:
                     return _SHRINK
                 te, ze, ve = t, s.z0, s.v0
             else:
-                if dense_out is None:
-                    dense_out = rk.Dense(accel, t, s)
-                d = dense_out
+                d = self._event_dense
+                if d is None:
+                    d = self._event_dense = rk.dense_friction(t, s, sign, *self.field.constants)
                 root = t1 if g1 == 0.0 else _dense_root(accel, g, dg, d, t, t1, g0, g1)
-                te, ze, ve = self._polish(accel, g, dg, t, s, root, t1)
+                te, ze, ve = self._polish(accel, g, dg, sign, t, s, root, t1)
             if best is None or te < best[0]:
                 best = (te, ze, ve, which)
         return best
@@ -760,6 +821,7 @@ class _Engine:
         accel: Callable[[float, float], float],
         g: Callable,
         dg: Callable,
+        sign: float,
         t: float,
         s: rk.RKStep,
         root: float,
@@ -772,7 +834,7 @@ class _Engine:
         trajectory itself is accurate: only the state is recomputed there by one re-step.
         """
         te = root
-        ze, ve = self._restep(accel, s, te - t)
+        ze, ve = self._restep(sign, s, te - t)
         for _ in range(_NEWTON_ITERATIONS if self.rtol < 1e-10 else 0):
             slope = dg(ze, ve, accel(ze, ve))
             if slope == 0.0 or not math.isfinite(slope):
@@ -783,13 +845,13 @@ class _Engine:
             if abs(tn - te) <= 1e-14 * max(1.0, abs(te)):
                 break
             te = tn
-            ze, ve = self._restep(accel, s, te - t)
+            ze, ve = self._restep(sign, s, te - t)
         return te, ze, ve
 
-    def _restep(self, accel: Callable[[float, float], float], s: rk.RKStep, dt: float) -> tuple[float, float]:
+    def _restep(self, sign: float, s: rk.RKStep, dt: float) -> tuple[float, float]:
         if dt <= 0.0:
             return s.z0, s.v0
-        r = rk.step(accel, s.z0, s.v0, s.a0, dt, self.rtol, self.atol)
+        r = rk.step_friction(s.z0, s.v0, s.a0, dt, self.rtol, self.atol, sign, *self.field.constants)
         return r.z1, r.v1
 
 
@@ -820,7 +882,7 @@ def advance(
     _check_duration("dtau", dtau)
     engine = _Engine(params, sample_taus=sample_taus, max_events=max_events, rtol=rtol, atol=atol)
     final = engine.run(state, state.tau + dtau)
-    samples = np.array(engine.samples, dtype=float).reshape(-1, 4)
+    samples = engine.samples[: engine.n_samples]
     return StepResult(final, engine.events, samples, engine.status, engine.message)
 
 
@@ -872,10 +934,13 @@ def simulate(
     )
     if t_eval is not None and t_eval.size and t_eval[0] == state0.tau:
         start, _ = reclassify(state0, params)
-        engine.samples.append((start.tau, start.z, start.z_dot, float(start.phase)))
-        engine.sample_index = 1
+        engine.samples[0] = (start.tau, start.z, start.z_dot, float(start.phase))
+        engine.n_samples = engine.sample_index = 1
     engine.run(state0, tau_end)
-    rows = np.array(engine.samples if t_eval is not None else engine.rows, dtype=float).reshape(-1, 4)
+    if t_eval is not None:
+        rows = engine.samples[: engine.n_samples]
+    else:
+        rows = np.array(engine.rows, dtype=float).reshape(-1, 4)
     sol = DenseSolution(engine.segments) if dense and engine.segments else None
     return Trajectory(
         rows[:, 0],

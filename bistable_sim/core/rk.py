@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numpy as np
+
 Accel = Callable[[float, float], float]
 
 SAFETY = 0.9
@@ -224,10 +226,11 @@ class RKStep:
 
     ``z1, v1, a1`` are the solution and acceleration at the end, ``error`` the scaled error norm
     (the step is acceptable when it is <= 1), ``kz``/``kv`` the 13 stage derivatives kept for
-    the dense output.
+    the dense output, ``R1`` the contact force at the end when the step computed it (``step_friction``),
+    else NaN.
     """
 
-    __slots__ = ("a0", "a1", "error", "h", "kv", "kz", "v0", "v1", "z0", "z1")
+    __slots__ = ("R1", "a0", "a1", "error", "h", "kv", "kz", "v0", "v1", "z0", "z1")
 
     def __init__(
         self,
@@ -241,10 +244,11 @@ class RKStep:
         error: float,
         kz: list[float],
         kv: list[float],
+        R1: float = math.nan,
     ) -> None:
         self.z0, self.v0, self.a0, self.h = z0, v0, a0, h
         self.z1, self.v1, self.a1 = z1, v1, a1
-        self.error, self.kz, self.kv = error, kz, kv
+        self.error, self.kz, self.kv, self.R1 = error, kz, kv, R1
 
 
 # Unrolled (generated from the coefficient tables above): a step is the integrator's hot loop.
@@ -307,114 +311,125 @@ def step_friction(
     ``sf = 1 - alpha/sqrt(z^2+1)`` and ``R = n - sf - zeta*z/(z^2+1)*z'``: ``sign`` is +1 in slip,
     -1 in overshoot (the Stribeck law continued smoothly from the phase's side, its exponent
     capped at ``_EXP_CAP``) and 0 detached.
-    The same result as ``step`` with that acceleration, without a call per stage.
+    The same result as ``step`` with that acceleration, without a call per stage; the 3rd-order
+    error estimate is the 8th-order increment minus Hairer's ``bhh`` combination (3 terms, not 8).
+    ``R1``, the contact force at the end, comes free.
     """
     sqrt = math.sqrt
     exp = math.exp
+    cap = _EXP_CAP
     sign_d = sign * d
+    sign_dV = sign_d * V
+    smu_k = sign * mu_k
+    sdmu = sign * dmu
     p0 = v0
     q0 = a0
     p1 = v0 + h * (0.05260015195876773 * q0)
     zs = z0 + h * (0.05260015195876773 * p0)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p1 / qq
-    x = sign_d * (p1 - V)
-    q1 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p1 * zs / qq
+    x = sign_d * p1 - sign_dV
+    q1 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p2 = v0 + h * (0.0197250569845379 * q0 + 0.0591751709536137 * q1)
     zs = z0 + h * (0.0197250569845379 * p0 + 0.0591751709536137 * p1)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p2 / qq
-    x = sign_d * (p2 - V)
-    q2 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p2 * zs / qq
+    x = sign_d * p2 - sign_dV
+    q2 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p3 = v0 + h * (0.02958758547680685 * q0 + 0.08876275643042054 * q2)
     zs = z0 + h * (0.02958758547680685 * p0 + 0.08876275643042054 * p2)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p3 / qq
-    x = sign_d * (p3 - V)
-    q3 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p3 * zs / qq
+    x = sign_d * p3 - sign_dV
+    q3 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p4 = v0 + h * (0.2413651341592667 * q0 - 0.8845494793282861 * q2 + 0.924834003261792 * q3)
     zs = z0 + h * (0.2413651341592667 * p0 - 0.8845494793282861 * p2 + 0.924834003261792 * p3)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p4 / qq
-    x = sign_d * (p4 - V)
-    q4 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p4 * zs / qq
+    x = sign_d * p4 - sign_dV
+    q4 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p5 = v0 + h * (0.037037037037037035 * q0 + 0.17082860872947386 * q3 + 0.12546768756682242 * q4)
     zs = z0 + h * (0.037037037037037035 * p0 + 0.17082860872947386 * p3 + 0.12546768756682242 * p4)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p5 / qq
-    x = sign_d * (p5 - V)
-    q5 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p5 * zs / qq
+    x = sign_d * p5 - sign_dV
+    q5 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p6 = v0 + h * (0.037109375 * q0 + 0.17025221101954405 * q3 + 0.06021653898045596 * q4 - 0.017578125 * q5)
     zs = z0 + h * (0.037109375 * p0 + 0.17025221101954405 * p3 + 0.06021653898045596 * p4 - 0.017578125 * p5)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p6 / qq
-    x = sign_d * (p6 - V)
-    q6 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p6 * zs / qq
+    x = sign_d * p6 - sign_dV
+    q6 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p7 = v0 + h * (0.03709200011850479 * q0 + 0.17038392571223998 * q3 + 0.10726203044637328 * q4 - 0.015319437748624402 * q5 + 0.008273789163814023 * q6)
     zs = z0 + h * (0.03709200011850479 * p0 + 0.17038392571223998 * p3 + 0.10726203044637328 * p4 - 0.015319437748624402 * p5 + 0.008273789163814023 * p6)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p7 / qq
-    x = sign_d * (p7 - V)
-    q7 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p7 * zs / qq
+    x = sign_d * p7 - sign_dV
+    q7 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p8 = v0 + h * (0.6241109587160757 * q0 - 3.3608926294469414 * q3 - 0.868219346841726 * q4 + 27.59209969944671 * q5 + 20.154067550477894 * q6 - 43.48988418106996 * q7)
     zs = z0 + h * (0.6241109587160757 * p0 - 3.3608926294469414 * p3 - 0.868219346841726 * p4 + 27.59209969944671 * p5 + 20.154067550477894 * p6 - 43.48988418106996 * p7)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p8 / qq
-    x = sign_d * (p8 - V)
-    q8 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p8 * zs / qq
+    x = sign_d * p8 - sign_dV
+    q8 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p9 = v0 + h * (0.47766253643826434 * q0 - 2.4881146199716677 * q3 - 0.590290826836843 * q4 + 21.230051448181193 * q5 + 15.279233632882423 * q6 - 33.28821096898486 * q7 - 0.020331201708508627 * q8)
     zs = z0 + h * (0.47766253643826434 * p0 - 2.4881146199716677 * p3 - 0.590290826836843 * p4 + 21.230051448181193 * p5 + 15.279233632882423 * p6 - 33.28821096898486 * p7 - 0.020331201708508627 * p8)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p9 / qq
-    x = sign_d * (p9 - V)
-    q9 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p9 * zs / qq
+    x = sign_d * p9 - sign_dV
+    q9 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p10 = v0 + h * (-0.9371424300859873 * q0 + 5.186372428844064 * q3 + 1.0914373489967295 * q4 - 8.149787010746927 * q5 - 18.52006565999696 * q6 + 22.739487099350505 * q7 + 2.4936055526796523 * q8 - 3.0467644718982196 * q9)
     zs = z0 + h * (-0.9371424300859873 * p0 + 5.186372428844064 * p3 + 1.0914373489967295 * p4 - 8.149787010746927 * p5 - 18.52006565999696 * p6 + 22.739487099350505 * p7 + 2.4936055526796523 * p8 - 3.0467644718982196 * p9)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p10 / qq
-    x = sign_d * (p10 - V)
-    q10 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p10 * zs / qq
+    x = sign_d * p10 - sign_dV
+    q10 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
     p11 = v0 + h * (2.273310147516538 * q0 - 10.53449546673725 * q3 - 2.0008720582248625 * q4 - 17.9589318631188 * q5 + 27.94888452941996 * q6 - 2.8589982771350235 * q7 - 8.87285693353063 * q8 + 12.360567175794303 * q9 + 0.6433927460157636 * q10)
     zs = z0 + h * (2.273310147516538 * p0 - 10.53449546673725 * p3 - 2.0008720582248625 * p4 - 17.9589318631188 * p5 + 27.94888452941996 * p6 - 2.8589982771350235 * p7 - 8.87285693353063 * p8 + 12.360567175794303 * p9 + 0.6433927460157636 * p10)
     qq = zs * zs + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * p11 / qq
-    x = sign_d * (p11 - V)
-    q11 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * zs) - (w * zs + sf) * zs
-    z1 = z0 + h * (0.054293734116568765 * p0 + 4.450312892752409 * p5 + 1.8915178993145003 * p6 - 5.801203960010585 * p7 + 0.3111643669578199 * p8 - 0.1521609496625161 * p9 + 0.20136540080403034 * p10 + 0.04471061572777259 * p11)
-    v1 = v0 + h * (0.054293734116568765 * q0 + 4.450312892752409 * q5 + 1.8915178993145003 * q6 - 5.801203960010585 * q7 + 0.3111643669578199 * q8 - 0.1521609496625161 * q9 + 0.20136540080403034 * q10 + 0.04471061572777259 * q11)
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p11 * zs / qq
+    x = sign_d * p11 - sign_dV
+    q11 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
+    bz = 0.054293734116568765 * p0 + 4.450312892752409 * p5 + 1.8915178993145003 * p6 - 5.801203960010585 * p7 + 0.3111643669578199 * p8 - 0.1521609496625161 * p9 + 0.20136540080403034 * p10 + 0.04471061572777259 * p11
+    bv = 0.054293734116568765 * q0 + 4.450312892752409 * q5 + 1.8915178993145003 * q6 - 5.801203960010585 * q7 + 0.3111643669578199 * q8 - 0.1521609496625161 * q9 + 0.20136540080403034 * q10 + 0.04471061572777259 * q11
+    z1 = z0 + h * bz
+    v1 = v0 + h * bv
     qq = z1 * z1 + 1.0
-    sf = 1.0 - alpha / sqrt(qq)
-    w = zeta * v1 / qq
-    x = sign_d * (v1 - V)
-    a1 = sign * (mu_k + dmu * exp(x if x < _EXP_CAP else _EXP_CAP)) * (n - sf - w * z1) - (w * z1 + sf) * z1
-    p12 = v1
-    q12 = a1
-    sz = atol + rtol * max(abs(z0), abs(z1))
-    sv = atol + rtol * max(abs(v0), abs(v1))
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * v1 * z1 / qq
+    x = sign_d * v1 - sign_dV
+    R1 = n + sf - wz
+    a1 = (smu_k + sdmu * exp(x if x < cap else cap)) * R1 - (wz - sf) * z1
+    az = z0 if z0 >= 0.0 else -z0
+    ab = z1 if z1 >= 0.0 else -z1
+    sz = atol + rtol * (az if az >= ab else ab)
+    az = v0 if v0 >= 0.0 else -v0
+    ab = v1 if v1 >= 0.0 else -v1
+    sv = atol + rtol * (az if az >= ab else ab)
     e5z = (0.01312004499419488 * p0 - 1.2251564463762044 * p5 - 0.4957589496572502 * p6 + 1.6643771824549864 * p7 - 0.35032884874997366 * p8 + 0.3341791187130175 * p9 + 0.08192320648511571 * p10 - 0.022355307863886294 * p11) / sz
     e5v = (0.01312004499419488 * q0 - 1.2251564463762044 * q5 - 0.4957589496572502 * q6 + 1.6643771824549864 * q7 - 0.35032884874997366 * q8 + 0.3341791187130175 * q9 + 0.08192320648511571 * q10 - 0.022355307863886294 * q11) / sv
-    e3z = (-0.18980075407240762 * p0 + 4.450312892752409 * p5 + 1.8915178993145003 * p6 - 5.801203960010585 * p7 - 0.4226823213237919 * p8 - 0.1521609496625161 * p9 + 0.20136540080403034 * p10 + 0.02265179219836082 * p11) / sz
-    e3v = (-0.18980075407240762 * q0 + 4.450312892752409 * q5 + 1.8915178993145003 * q6 - 5.801203960010585 * q7 - 0.4226823213237919 * q8 - 0.1521609496625161 * q9 + 0.20136540080403034 * q10 + 0.02265179219836082 * q11) / sv
+    e3z = (bz - (0.2440944881889764 * p0 + 0.7338466882816118 * p8 + 0.022058823529411766 * p11)) / sz
+    e3v = (bv - (0.2440944881889764 * q0 + 0.7338466882816118 * q8 + 0.022058823529411766 * q11)) / sv
     err5 = e5z * e5z + e5v * e5v
     err3 = e3z * e3z + e3v * e3v
-    error = abs(h) * err5 / math.sqrt((err5 + 0.01 * err3) * 2.0) if err5 or err3 else 0.0
+    error = (h if h >= 0.0 else -h) * err5 / sqrt((err5 + 0.01 * err3) * 2.0) if err5 or err3 else 0.0
     return RKStep(
         z0, v0, a0, h, z1, v1, a1, error,
-        [p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12],
-        [q0, q1, q2, q3, q4, q5, q6, q7, q8, q9, q10, q11, q12],
+        [p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, v1],
+        [q0, q1, q2, q3, q4, q5, q6, q7, q8, q9, q10, q11, a1],
+        R1,
     )
-
 
 
 def step_factor(error: float) -> float:
@@ -472,22 +487,97 @@ class Dense:
             fz.append(h * cz)
             fv.append(h * cv)
         self.t0, self.h, self.z0, self.v0 = t0, h, z0, v0
-        self.fz = fz[::-1]
-        self.fv = fv[::-1]
+        self.fz = tuple(fz[::-1])
+        self.fv = tuple(fv[::-1])
+
+    @classmethod
+    def _make(
+        cls, t0: float, h: float, z0: float, v0: float, fz: tuple[float, ...], fv: tuple[float, ...]
+    ) -> Dense:
+        """Return the interpolant with these Horner coefficients (``dense_friction`` computes them)."""
+        self = cls.__new__(cls)
+        self.t0, self.h, self.z0, self.v0, self.fz, self.fv = t0, h, z0, v0, fz, fv
+        return self
 
     def __call__(self, tau: float) -> tuple[float, float]:
         """Return ``(z, v)`` at ``tau`` (inside the step)."""
         x = (tau - self.t0) / self.h
         y = 1.0 - x
-        z = 0.0
-        v = 0.0
-        for i in range(7):
-            z += self.fz[i]
-            v += self.fv[i]
-            if i % 2 == 0:
-                z *= x
-                v *= x
-            else:
-                z *= y
-                v *= y
-        return self.z0 + z, self.v0 + v
+        f0, f1, f2, f3, f4, f5, f6 = self.fz
+        g0, g1, g2, g3, g4, g5, g6 = self.fv
+        return (
+            self.z0 + ((((((f0 * x + f1) * y + f2) * x + f3) * y + f4) * x + f5) * y + f6) * x,
+            self.v0 + ((((((g0 * x + g1) * y + g2) * x + g3) * y + g4) * x + g5) * y + g6) * x,
+        )
+
+    def many(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return arrays ``z``, ``v`` (shape of ``taus``) at the times ``taus`` inside the step."""
+        x = (taus - self.t0) / self.h
+        y = 1.0 - x
+        f0, f1, f2, f3, f4, f5, f6 = self.fz
+        g0, g1, g2, g3, g4, g5, g6 = self.fv
+        return (
+            self.z0 + ((((((f0 * x + f1) * y + f2) * x + f3) * y + f4) * x + f5) * y + f6) * x,
+            self.v0 + ((((((g0 * x + g1) * y + g2) * x + g3) * y + g4) * x + g5) * y + g6) * x,
+        )
+
+
+def dense_friction(
+    t0: float, s: RKStep, sign: float,
+    zeta: float, alpha: float, n: float, V: float, mu_k: float, dmu: float, d: float,
+) -> Dense:
+    """Return the dense output of the accepted ``step_friction`` step ``s`` (the same field, inline)."""
+    sqrt = math.sqrt
+    exp = math.exp
+    cap = _EXP_CAP
+    sign_d = sign * d
+    sign_dV = sign_d * V
+    smu_k = sign * mu_k
+    sdmu = sign * dmu
+    h, z0, v0 = s.h, s.z0, s.v0
+    p0, _, _, _, _, p5, p6, p7, p8, p9, p10, p11, p12 = s.kz
+    q0, _, _, _, _, q5, q6, q7, q8, q9, q10, q11, q12 = s.kv
+    p13 = v0 + h * (0.056167502283047954 * q0 + 0.25350021021662483 * q6 - 0.2462390374708025 * q7 - 0.12419142326381637 * q8 + 0.15329179827876568 * q9 + 0.00820105229563469 * q10 + 0.007567897660545699 * q11 - 0.008298 * q12)
+    zs = z0 + h * (0.056167502283047954 * p0 + 0.25350021021662483 * p6 - 0.2462390374708025 * p7 - 0.12419142326381637 * p8 + 0.15329179827876568 * p9 + 0.00820105229563469 * p10 + 0.007567897660545699 * p11 - 0.008298 * p12)
+    qq = zs * zs + 1.0
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p13 * zs / qq
+    x = sign_d * p13 - sign_dV
+    q13 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
+    p14 = v0 + h * (0.03183464816350214 * q0 + 0.028300909672366776 * q5 + 0.053541988307438566 * q6 - 0.05492374857139099 * q7 - 0.00010834732869724932 * q10 + 0.0003825710908356584 * q11 - 0.00034046500868740456 * q12 + 0.1413124436746325 * q13)
+    zs = z0 + h * (0.03183464816350214 * p0 + 0.028300909672366776 * p5 + 0.053541988307438566 * p6 - 0.05492374857139099 * p7 - 0.00010834732869724932 * p10 + 0.0003825710908356584 * p11 - 0.00034046500868740456 * p12 + 0.1413124436746325 * p13)
+    qq = zs * zs + 1.0
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p14 * zs / qq
+    x = sign_d * p14 - sign_dV
+    q14 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
+    p15 = v0 + h * (-0.42889630158379194 * q0 - 4.697621415361164 * q5 + 7.683421196062599 * q6 + 4.06898981839711 * q7 + 0.3567271874552811 * q8 - 0.0013990241651590145 * q12 + 2.9475147891527724 * q13 - 9.15095847217987 * q14)
+    zs = z0 + h * (-0.42889630158379194 * p0 - 4.697621415361164 * p5 + 7.683421196062599 * p6 + 4.06898981839711 * p7 + 0.3567271874552811 * p8 - 0.0013990241651590145 * p12 + 2.9475147891527724 * p13 - 9.15095847217987 * p14)
+    qq = zs * zs + 1.0
+    sf = alpha / sqrt(qq) - 1.0
+    wz = zeta * p15 * zs / qq
+    x = sign_d * p15 - sign_dV
+    q15 = (smu_k + sdmu * exp(x if x < cap else cap)) * (n + sf - wz) - (wz - sf) * zs
+    ddz = s.z1 - z0
+    ddv = s.v1 - v0
+    return Dense._make(
+        t0, h, z0, v0,
+        (
+            h * (-25.69393346270375 * p0 - 154.18974869023643 * p5 - 231.5293791760455 * p6 + 357.6391179106141 * p7 + 93.40532418362432 * p8 - 37.45832313645163 * p9 + 104.0996495089623 * p10 + 29.8402934266605 * p11 - 43.53345659001114 * p12 + 96.32455395918828 * p13 - 39.17726167561544 * p14 - 149.72683625798564 * p15),
+            h * (19.985053242002433 * p0 - 387.0373087493518 * p5 - 189.17813819516758 * p6 + 527.8081592054236 * p7 - 11.57390253995963 * p8 + 6.8812326946963 * p9 - 1.0006050966910838 * p10 + 0.7777137798053443 * p11 - 2.778205752353508 * p12 - 60.19669523126412 * p13 + 84.32040550667716 * p14 + 11.99229113618279 * p15),
+            h * (10.427508642579134 * p0 + 242.28349177525817 * p5 + 165.20045171727028 * p6 - 374.5467547226902 * p7 - 22.113666853125306 * p8 + 7.733432668472264 * p9 - 30.674084731089398 * p10 - 9.332130526430229 * p11 + 15.697238121770845 * p12 - 31.139403219565178 * p13 - 9.35292435884448 * p14 + 35.81684148639408 * p15),
+            h * (-8.428938276109013 * p0 + 0.5667149535193777 * p5 - 3.0689499459498917 * p6 + 2.38466765651207 * p7 + 2.117034582445028 * p8 - 0.871391583777973 * p9 + 2.2404374302607883 * p10 + 0.6315787787694688 * p11 - 0.08899033645133331 * p12 + 18.148505520854727 * p13 - 9.194632392478356 * p14 - 4.436036387594894 * p15),
+            2.0 * ddz - h * (p12 + v0),
+            h * v0 - ddz,
+            ddz,
+        ),
+        (
+            h * (-25.69393346270375 * q0 - 154.18974869023643 * q5 - 231.5293791760455 * q6 + 357.6391179106141 * q7 + 93.40532418362432 * q8 - 37.45832313645163 * q9 + 104.0996495089623 * q10 + 29.8402934266605 * q11 - 43.53345659001114 * q12 + 96.32455395918828 * q13 - 39.17726167561544 * q14 - 149.72683625798564 * q15),
+            h * (19.985053242002433 * q0 - 387.0373087493518 * q5 - 189.17813819516758 * q6 + 527.8081592054236 * q7 - 11.57390253995963 * q8 + 6.8812326946963 * q9 - 1.0006050966910838 * q10 + 0.7777137798053443 * q11 - 2.778205752353508 * q12 - 60.19669523126412 * q13 + 84.32040550667716 * q14 + 11.99229113618279 * q15),
+            h * (10.427508642579134 * q0 + 242.28349177525817 * q5 + 165.20045171727028 * q6 - 374.5467547226902 * q7 - 22.113666853125306 * q8 + 7.733432668472264 * q9 - 30.674084731089398 * q10 - 9.332130526430229 * q11 + 15.697238121770845 * q12 - 31.139403219565178 * q13 - 9.35292435884448 * q14 + 35.81684148639408 * q15),
+            h * (-8.428938276109013 * q0 + 0.5667149535193777 * q5 - 3.0689499459498917 * q6 + 2.38466765651207 * q7 + 2.117034582445028 * q8 - 0.871391583777973 * q9 + 2.2404374302607883 * q10 + 0.6315787787694688 * q11 - 0.08899033645133331 * q12 + 18.148505520854727 * q13 - 9.194632392478356 * q14 - 4.436036387594894 * q15),
+            2.0 * ddv - h * (q12 + q0),
+            h * q0 - ddv,
+            ddv,
+        ),
+    )
