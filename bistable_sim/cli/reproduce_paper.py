@@ -6,6 +6,7 @@ basin map at V = 0.5, ``summary.json`` (every number computed), ``summary.md`` (
 statements next to ours, and the discrepancies) and ``gallery.md`` (the figures with the key
 findings, for the README). A progress line goes to stderr; ``--quick``
 uses coarse grids and short runs (for tests); ``--json`` prints summary.json on stdout.
+Exit codes: 0 done, 1 the output folder cannot be written, 2 bad options.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from bistable_sim.analysis import paper, paper_global, paper_plots, paper_summar
 from bistable_sim.cli.common import CliParser, UsageError, report_error
 
 BASIN_V = 0.5
+EXIT_CANNOT_WRITE = 1
 
 
 @dataclass(frozen=True)
@@ -234,8 +236,18 @@ def build_parser() -> CliParser:
     return parser
 
 
+def _cannot_write(out: Path, err: OSError) -> int:
+    """Report an output folder that cannot be written (``error: ...`` on stderr); return 1."""
+    print(f"error: cannot write into the output folder {str(out)!r}: {err.strerror or err}", file=sys.stderr)
+    return EXIT_CANNOT_WRITE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``reproduce_paper``; return 0, or 2 after ``error: ...`` on stderr for bad input."""
+    """
+    Run ``reproduce_paper``; return the exit code.
+
+    0 done; 1 the output folder cannot be written; 2 bad options (``error: ...`` on stderr).
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -249,13 +261,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        return report_error(f"cannot create output folder {str(out)!r}: {err.strerror}")
+        return _cannot_write(out, err)
     settings = QUICK if args.quick else FULL
     progress = Progress(1)
     try:
         results = reproduce(out, settings, jobs=args.jobs, progress=progress)
-    finally:
+    except OSError as err:
         progress.close()
+        return _cannot_write(out, err)
+    progress.close()
     if args.json:
         print(json.dumps(results, indent=1, allow_nan=False))
     else:

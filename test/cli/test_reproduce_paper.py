@@ -166,6 +166,13 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
     assert main(["--jobs", "0", "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith("error: --jobs")
     assert main(["--no-such-option"]) == 2
+    capsys.readouterr()
+    taken = tmp_path / "a_file"
+    taken.write_text("")
+    for out in (taken, taken / "sub"):
+        assert main(["--quick", "--out", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: cannot write into the output folder '{out}'") and err.count("\n") == 1
 
 
 def test_fig10_branch_matches_bistable_model(run, capsys):
