@@ -13,6 +13,7 @@ import argparse
 import math
 import sys
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +83,7 @@ def run_cycle(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     return data, "\n".join(lines)
 
 
-def _progress_line(label: str):
+def _progress_line(label: str) -> Callable[[int, int], None]:
     """Return a callback that redraws ``label [####    ] k/n`` on stderr."""
 
     def show(done: int, total: int) -> None:

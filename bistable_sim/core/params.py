@@ -81,6 +81,7 @@ class Params:
     h: float = 0.05
 
     def __post_init__(self) -> None:
+        """Validate every field (``check_value``) and ``mu_k <= mu_s``; store the values as floats."""
         for field in dataclasses.fields(self):
             object.__setattr__(self, field.name, check_value(field.name, getattr(self, field.name)))
         if self.mu_k > self.mu_s:

@@ -132,6 +132,8 @@ def test_simulate_text_output(capsys):
         ["cycle-branch", "--V-max", "inf"],
         ["cycle-branch", "--V-max", "60"],
         ["cycle", "--around", "saddle"],
+        ["cycle-branch", "--around", "Left"],
+        ["cycle-branch", "--around"],
         ["cycle", "--V", "nan"],
         ["orbit", "--z0", "nan"],
         ["orbit", "--z-dot0", "inf"],
