@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from bistable_sim.analysis.series import (
+    PHASE_DETACHED,
+    PHASE_OVERSHOOT,
     PHASE_SLIP,
     PHASE_STICK,
     EventKind,
@@ -259,3 +261,26 @@ def test_options_are_validated():
         ConvergenceOptions(period_rtol=0.0)
     with pytest.raises(ValueError, match="n_cycles"):
         ConvergenceOptions(n_cycles=1)
+
+
+def test_overshoot_and_detachment_events_are_counted_in_the_segment_and_its_steady_part():
+    steady = StickSlipSignal(0.1, 0.3, 1.0, 3.0)
+    transient = [StickSlipSignal(0.1, a, 1.0, 3.0) for a in (0.5, 0.42, 0.36, 0.32)]
+    states, events = stick_slip_recording(transient + [steady] * 6, tau_extra=0.5 * steady.period)
+    t_slip = transient[0].Ts + 0.1  # in the first cycle's slip phase (transient)
+    t_late = sum(c.period for c in transient) + steady.Ts + 0.1  # in the steady part
+    extra = [
+        (EventKind.DETACHMENT, t_slip, 3.0, 0.0, 0.0, PHASE_SLIP, PHASE_DETACHED),
+        (EventKind.CONTACT_REGAINED, t_slip + 0.1, 3.0, 0.0, 0.0, PHASE_DETACHED, PHASE_SLIP),
+        (EventKind.OVERSHOOT_START, t_slip + 0.2, 3.0, 0.1, 1.0, PHASE_SLIP, PHASE_OVERSHOOT),
+        (EventKind.OVERSHOOT_END, t_slip + 0.3, 3.0, 0.1, 1.0, PHASE_OVERSHOOT, PHASE_SLIP),
+        (EventKind.OVERSHOOT_START, t_late, 3.0, 0.1, 1.0, PHASE_SLIP, PHASE_OVERSHOOT),
+        (EventKind.OVERSHOOT_END, t_late + 0.1, 3.0, 0.1, 1.0, PHASE_OVERSHOOT, PHASE_SLIP),
+    ]
+    rows = [(events.kind[i], events.tau[i], events.z[i], events.z_dot[i], events.contact_force[i],
+             events.phase_before[i], events.phase_after[i]) for i in range(len(events))]
+    result = classify_segment(states, make_events(sorted(rows + extra, key=lambda r: r[1])), omega=OMEGA)
+    assert result.attractor == STICK_SLIP, result.reason
+    assert result.period == pytest.approx(steady.period, rel=1e-12)
+    assert (result.overshoots, result.detachments) == (2, 1)
+    assert (result.overshoots_steady, result.detachments_steady) == (1, 0)
