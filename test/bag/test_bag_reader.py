@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -381,3 +384,23 @@ def test_fast_path_is_at_least_ten_times_rosbags(tmp_path):
     np.testing.assert_array_equal(fast, slow)
     np.testing.assert_array_equal(fast[list(cdr.STATE_DTYPE.names)], states)
     assert t_slow >= 10.0 * t_fast, f"fast path {t_fast:.4f} s, rosbags {t_slow:.4f} s: only {t_slow / t_fast:.1f}x"
+
+
+def test_rosbags_reads_the_bag_without_rclpy_or_the_interface_package(bag, tmp_path):
+    # Types come from msg_schemas/*.msg: no built bistable_sim_msgs, no rclpy, no ament index.
+    folder, states = bag
+    out = tmp_path / "read.npy"
+    code = (
+        "import sys; sys.modules['rclpy'] = None; sys.modules['bistable_sim_msgs'] = None; "
+        "import numpy as np; from bistable_sim.bag import reader; "
+        f"rows = reader.read_states({str(folder)!r}, fast=False); "
+        f"events, commands = reader.read_events({str(folder / 'run_0.mcap')!r}); "
+        f"np.save({str(out)!r}, rows); print(len(events)); print('|'.join(commands))"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "AMENT_PREFIX_PATH"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    events, commands = reader.read_events(folder)
+    assert done.stdout.splitlines() == [str(len(events)), "|".join(commands)] and len(events) > 0
+    np.testing.assert_array_equal(np.load(out)[list(cdr.STATE_DTYPE.names)], states)
