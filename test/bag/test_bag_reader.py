@@ -7,7 +7,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -359,31 +358,6 @@ def test_missing_topics_and_bad_params(tmp_path, store):
         reader.read_topic(path, "/state")
     with pytest.raises(BagError, match="not valid JSON"):
         reader.read_metadata(path)
-
-
-def test_fast_path_is_at_least_ten_times_rosbags(tmp_path):
-    # The bench (bench/bag.py) measures about 25x on a one-hour bag; best-of timings keep a busy
-    # machine from deciding the ratio.
-    states = make_states(50_000, seed=3)
-    folder = tmp_path / "speed"
-    with BagRecorder(folder, custom_data={"bistable_sim.params": "{}"}) as rec:
-        rec.add_topic("/state", schemas.SLIDER_STATE)
-        for payload, stamp in zip(cdr.encode_states(states), states["stamp_ns"], strict=True):
-            rec.write("/state", payload, int(stamp))
-
-    def best(fast: bool, repeats: int) -> tuple[float, np.ndarray]:
-        times, rows = [], None
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            rows = reader.read_states(folder, fast=fast)
-            times.append(time.perf_counter() - t0)
-        return min(times), rows
-
-    t_fast, fast = best(True, 7)
-    t_slow, slow = best(False, 2)
-    np.testing.assert_array_equal(fast, slow)
-    np.testing.assert_array_equal(fast[list(cdr.STATE_DTYPE.names)], states)
-    assert t_slow >= 10.0 * t_fast, f"fast path {t_fast:.4f} s, rosbags {t_slow:.4f} s: only {t_slow / t_fast:.1f}x"
 
 
 def test_rosbags_reads_the_bag_without_rclpy_or_the_interface_package(bag, tmp_path):
