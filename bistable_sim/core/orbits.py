@@ -566,6 +566,24 @@ def _equilibrium_result(eq: equilibria.Equilibrium) -> dict[str, Any]:
     }
 
 
+def _rest_result(z: float, params: Params) -> dict[str, Any]:
+    """Return the orbit dict of a slider held at rest by static friction (belt stopped, ``V = 0``)."""
+    return {
+        "attractor": "equilibrium",
+        "period": None,
+        "z_min": z,
+        "z_max": z,
+        "z_dot_min": 0.0,
+        "z_dot_max": 0.0,
+        "stick_fraction": 1.0,
+        "stick_onset_z": None,
+        "stick_to_slip_z": None,
+        "min_contact_force": stick_contact_force(z, params),
+        "overshoot": False,
+        "floquet_multiplier": None,
+    }
+
+
 def _not_converged(message: str) -> dict[str, Any]:
     return {key: None for key in ORBIT_KEYS} | {"attractor": "not_converged", "message": message}
 
@@ -602,6 +620,9 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
     stick-slip orbit, which is located from it as the fixed point of the onset return map. Earlier
     episodes are transients (e.g. at V = 0.5 a stick left of the saddle ends in the narrow slip
     window of ``F_net`` near z = -1.48 and re-sticks at once in the next hold interval).
+
+    With the belt stopped (``V = 0``) a slider that sticks stays at rest there: ``equilibrium``
+    at that z (``equilibrium`` ``stuck``, ``stick_fraction`` 1).
 
     Keys: ``ORBIT_KEYS``, plus ``z0``, ``z_dot0`` (the start), ``message`` (empty unless not
     converged) and, for an equilibrium, ``equilibrium`` (its name), for the stick-slip orbit
@@ -648,6 +669,9 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
                     f"the stick episodes cycle through {back} hold intervals (stick exits at "
                     f"{', '.join(f'{z:.9g}' for z in exits[-back:])}): a multi-stick orbit, not located"
                 )}
+        if params.V == 0.0 and tr.final_state.phase is Phase.STICK:
+            # The belt is stopped: a stuck slider stays where it is for ever.
+            return {**_rest_result(tr.final_state.z, params), **start, "equilibrium": "stuck"}
         slip = tr.phase == Phase.SLIP
         for name, poly in polygons.items():
             if np.any(inside_polygon(poly, tr.z[slip], tr.z_dot[slip])):

@@ -276,3 +276,19 @@ def test_slip_cycle_agrees_with_solve_ivp_shooting():
     for dA, sign in ((-1e-4, -1.0), (1e-4, 1.0)):
         start = c["z_max"] + dA
         assert sign * (turn(start)[0] - start) > 0.0
+
+
+@pytest.mark.parametrize(("z0", "z_dot0"), [(None, None), (2.5, 0.0), (-1.0, 0.8), (5.0, -1.0)])
+def test_stopped_belt_ends_at_rest_where_static_friction_holds(z0, z_dot0):
+    """V = 0: the slider comes to rest on the belt (was: not_converged after tau = 30000)."""
+    p = PAPER.replace(V=0.0)
+    got = orbits.attractor_details(p, z0, z_dot0)
+    assert tuple(orbits.find_attractor(p, z0, z_dot0)) == orbits.ORBIT_KEYS
+    assert got["attractor"] == "equilibrium" and got["equilibrium"] == "stuck", got["message"]
+    z = got["z_min"]
+    assert got["z_max"] == z and model.stick_holds(z, p)
+    assert got["min_contact_force"] == pytest.approx(model.stick_contact_force(z, p), rel=1e-15)
+    # A long simulation from the same start ends stuck at the same place.
+    tr = hybrid.simulate(hybrid.initial_state(got["z0"], got["z_dot0"], p), 500.0, p)
+    assert tr.final_state.phase is model.Phase.STICK
+    assert tr.final_state.z == pytest.approx(z, abs=1e-12)
