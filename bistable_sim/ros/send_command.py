@@ -45,12 +45,12 @@ class CommandClient:
         self.node = Node("send_command", context=self.context, start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.deadline = time.monotonic() + timeout
 
     def spin_until(self, done: Callable[[], bool], what: str) -> None:
-        """Spin until ``done()`` or the deadline (shared by all steps of one command)."""
+        """Spin until ``done()``, at most ``timeout`` seconds (each step of a command has its own)."""
+        deadline = time.monotonic() + self.timeout
         while not done():
-            if time.monotonic() > self.deadline:
+            if time.monotonic() > deadline:
                 raise CommandError(f"timed out after {self.timeout:g} s waiting for {what}")
             self.executor.spin_once(timeout_sec=0.05)
 
@@ -90,7 +90,7 @@ class CommandClient:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="send_command", description=__doc__.strip().splitlines()[0])
     parser.add_argument("--node-namespace", default="/", help="namespace of the sim node (default /)")
-    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to wait in all (default 10)")
+    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each step: the node, then its answer (default 10)")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, help_text in (("belt-speed", "set the dimensionless belt speed V"),
                             ("normal-load", "set the dimensionless normal load n")):

@@ -88,7 +88,7 @@ def test_normal_load_is_confirmed_by_the_node(sim, capsys):
 
 
 def test_rejected_value_fails_with_an_error(sim, capsys):
-    assert main(["--node-namespace", NAMESPACE, "--timeout", "3", "belt-speed", "nan"]) == 1
+    assert main(["--node-namespace", NAMESPACE, "--timeout", "5", "belt-speed", "nan"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error: timed out") and "rejected?" in err
 
