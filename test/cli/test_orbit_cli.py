@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bistable_sim.cli.model import main
-from bistable_sim.core import hybrid, orbits
+from bistable_sim.core import hybrid, model, orbits
 from bistable_sim.core.params import Params
 
 
@@ -25,7 +25,17 @@ def test_orbit_json_has_the_contract_keys(capsys):
     assert data["attractor"] == "stick_slip_orbit"
     assert data["overshoot"] is False
     assert data["z_min"] < data["stick_onset_z"] < data["stick_to_slip_z"] < data["z_max"]
-    assert data["period"] == pytest.approx(orbits.find_attractor(Params())["period"], rel=1e-12)
+    # Known relations of the stick segment (independent of how the orbit was located): it
+    # leaves the belt at the zero of F_req - mu_s*R and lasts (z_exit - z_onset)/V.
+    p = Params()
+    assert abs(model.net_force_slip(data["stick_to_slip_z"], p)) < 1e-12
+    assert model.stick_holds(data["stick_onset_z"], p)
+    stick_time = (data["stick_to_slip_z"] - data["stick_onset_z"]) / p.V
+    assert data["stick_fraction"] * data["period"] == pytest.approx(stick_time, rel=1e-12)
+    assert data["z_dot_max"] == pytest.approx(p.V, abs=1e-9) and data["floquet_multiplier"] == pytest.approx(0.0, abs=1e-6)
+    # scipy DOP853 with events at rtol 1e-12 gives 9.669459581775 (recomputed live in
+    # test_orbits.test_period_agrees_with_solve_ivp_phase_by_phase).
+    assert data["period"] == pytest.approx(9.669459581775, rel=1e-10)
 
 
 def test_orbit_from_inside_the_cycle_is_the_equilibrium(capsys):
