@@ -16,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np
+from matplotlib.colors import LinearSegmentedColormap, to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -113,6 +114,8 @@ def phase_portrait(analysis: BagAnalysis, seg: SegmentAnalysis, *,
 _COMMAND_STYLE = MappingProxyType({"color": "C3", "lw": 0.8, "ls": "--"})
 _STICK_STYLE = MappingProxyType({"color": "C1", "alpha": 0.25, "lw": 0})
 _BELT_STYLE = MappingProxyType({"color": "C1", "lw": 0.8, "ls": "-."})
+# Transparent (never stuck) to the stick colour at twice its shading alpha (always stuck).
+_STICK_CMAP = LinearSegmentedColormap.from_list("stick_share", [to_rgba("C1", 0.0), to_rgba("C1", 0.5)])
 
 
 def _mark_commands(ax: object, analysis: BagAnalysis) -> None:
@@ -125,8 +128,34 @@ def _command_proxy() -> Line2D:
     return Line2D([], [], **_COMMAND_STYLE, label="segment start (command / reset)")
 
 
-def time_series(analysis: BagAnalysis, *, max_points: int = 20000) -> Figure:
-    """Draw z and z_dot against time, stick intervals shaded and segment starts (commands, resets) marked."""
+def stick_coverage(spans: list[tuple[float, float]], t0: float, t1: float, *,
+                   bins: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the share of each of ``bins`` equal time bins of [t0, t1] spent stuck.
+
+    ``spans`` are disjoint ``(start_s, width_s)`` in time order (``stick_spans_s``). Returns the
+    bin edges, shape (bins + 1,), and the fractions in [0, 1], shape (bins,): the exact stick
+    time in each bin (the cumulative stick time is piecewise linear between the span ends).
+    """
+    starts = np.array([a for a, _ in spans], dtype=float)
+    widths = np.array([w for _, w in spans], dtype=float)
+    knots = np.column_stack([starts, starts + widths]).ravel()
+    before = np.concatenate([[0.0], np.cumsum(widths)[:-1]])
+    stuck = np.column_stack([before, before + widths]).ravel()
+    edges = np.linspace(t0, t1, bins + 1)
+    cumulative = np.interp(edges, knots, stuck, left=0.0, right=float(widths.sum()))
+    return edges, np.clip(np.diff(cumulative) / np.diff(edges), 0.0, 1.0)
+
+
+def time_series(analysis: BagAnalysis, *, max_points: int = 20000, min_width_share: float = 1 / 250) -> Figure:
+    """
+    Draw z and z_dot against time, stick intervals shaded and segment starts (commands, resets) marked.
+
+    Stick intervals are shaded one by one when they are wide; when the typical (median) one
+    is narrower than ``min_width_share`` of the time axis (a few pixels), single shades would
+    alias into false bands, so the shading shows the share of time stuck per time bin instead
+    (``stick_coverage``).
+    """
     fig = Figure(figsize=(10.0, 6.0), layout="constrained")
     ax_z, ax_v = fig.subplots(2, 1, sharex=True)
     st = analysis.states
@@ -134,17 +163,26 @@ def time_series(analysis: BagAnalysis, *, max_points: int = 20000) -> Figure:
     ax_z.plot(*envelope(t, st.z, max_points), lw=0.6, color="C0", label="z = x/h")
     ax_v.plot(*envelope(t, st.z_dot, max_points), lw=0.6, color="C0", label="z_dot = dz/dtau")
     spans = [span for seg in analysis.segments for span in stick_spans_s(st, seg)]
+    t0, t1 = float(t[0]), float(t[-1])
+    narrow = bool(spans) and float(np.median([w for _, w in spans])) < min_width_share * (t1 - t0)
+    coverage = stick_coverage(spans, t0, t1) if narrow else None
     for ax in (ax_z, ax_v):
         if spans:
             lo, hi = ax.get_ylim()
-            ax.broken_barh(spans, (lo, hi - lo), **_STICK_STYLE)
+            if coverage is None:
+                ax.broken_barh(spans, (lo, hi - lo), **_STICK_STYLE)
+            else:
+                edges, fraction = coverage
+                ax.imshow(fraction[None, :], extent=(edges[0], edges[-1], lo, hi), aspect="auto",
+                          cmap=_STICK_CMAP, vmin=0.0, vmax=1.0, interpolation="nearest", zorder=0.5)
             ax.set_ylim(lo, hi)
         _mark_commands(ax, analysis)
         ax.grid(alpha=0.3)
     for seg in analysis.segments:
         ax_v.hlines(seg.segment.params.V, seg.segment.t_start_ns * 1e-9, seg.segment.t_end_ns * 1e-9,
                     **_BELT_STYLE)
-    extra = [Patch(**_STICK_STYLE, label="stick (slider on the belt)")] if spans else []
+    stick_label = "stick (slider on the belt)" if coverage is None else "stick (shade: share of time stuck)"
+    extra = [Patch(**_STICK_STYLE, label=stick_label)] if spans else []
     if len(analysis.segments) > 1:
         extra.append(_command_proxy())
     for ax, more in ((ax_z, []), (ax_v, [Line2D([], [], **_BELT_STYLE, label="belt speed V")])):

@@ -143,8 +143,26 @@ def test_report_figures_have_labelled_axes_and_legends(paper_analysis):
     for ax in (*series, *forces):
         assert ax.get_ylabel() and "segment start (command / reset)" in _legend_labels(ax)
     assert series[-1].get_xlabel() and forces[-1].get_xlabel()
-    assert {"stick (slider on the belt)", "belt speed V"} <= set(_legend_labels(series[1]))
+    assert "belt speed V" in _legend_labels(series[1])
+    assert any(label.startswith("stick (") for label in _legend_labels(series[1]))
     assert "R = 0 (detachment below)" in _legend_labels(forces[0])
+
+
+def test_stick_coverage_is_the_exact_share_of_each_bin():
+    spans = [(0.5, 1.0), (2.0, 0.25), (3.75, 0.5)]
+    edges, share = plots.stick_coverage(spans, 0.0, 5.0, bins=5)
+    np.testing.assert_allclose(edges, [0, 1, 2, 3, 4, 5])
+    np.testing.assert_allclose(share, [0.5, 0.5, 0.25, 0.25, 0.25], rtol=1e-12)
+
+
+def test_dense_stick_phases_are_shaded_by_their_share_of_time(paper_analysis):
+    # About 60 stick phases of ~0.5 s in 180 s: single shades would alias.
+    dense = plots.time_series(paper_analysis).axes
+    assert "stick (shade: share of time stuck)" in _legend_labels(dense[0])
+    (image,) = dense[0].get_images()
+    assert 0.0 < float(image.get_array().max()) <= 1.0
+    wide = plots.time_series(paper_analysis, min_width_share=0.0).axes
+    assert "stick (slider on the belt)" in _legend_labels(wide[0]) and not wide[0].get_images()
 
 
 def test_params_from_metadata_requires_every_field():
