@@ -233,11 +233,16 @@ def test_works_without_orbit_commands(capsys, monkeypatch):
     assert "invalid choice" in capsys.readouterr().err
 
 
+WIDE = ["--alpha", "100", "--n", "1000", "--mu-s", "10", "--mu-k", "5", "--V", "50", "--zeta", "10"]
+
+
 @pytest.mark.parametrize("command", ["equilibria", "hopf", "fold", "fnet"])
-def test_each_subcommand_is_fast(capsys, command):
+@pytest.mark.parametrize("extra", [[], ["--V", "0.5"], ["--n", "3"], WIDE], ids=["paper", "V05", "n3", "wide"])
+def test_each_subcommand_is_fast(capsys, command, extra):
+    # Well under a second (measured 2-90 ms); the margin allows for a busy shared machine.
     start = time.perf_counter()
-    assert cli.main([command, "--json"]) == 0
-    assert time.perf_counter() - start < 1.0
+    assert cli.main([command, *extra, "--json"]) == 0
+    assert time.perf_counter() - start < 0.5
     capsys.readouterr()
 
 
