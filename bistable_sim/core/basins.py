@@ -131,6 +131,8 @@ def basin_map(
         raise ValueError("z_grid and z_dot_grid must be finite")
     if processes is not None and processes < 1:
         raise ValueError(f"processes must be >= 1, got {processes!r}")
+    if not (math.isfinite(tau_max) and tau_max > 0.0):
+        raise ValueError(f"tau_max must be finite and > 0, got {tau_max!r}")
     ctx = basin_context(params)
     tasks = [(ctx, v, z_values, tau_max) for v in z_dots]
     workers = min(processes or os.cpu_count() or 1, max(1, len(tasks)))

@@ -60,3 +60,6 @@ def test_bad_grid_is_rejected():
         basins.basin_map(Params(), [np.nan], [0.0], processes=1)
     with pytest.raises(ValueError, match="processes"):
         basins.basin_map(Params(), [0.0], [0.0], processes=0)
+    for tau_max in (np.nan, np.inf, 0.0, -5.0):
+        with pytest.raises(ValueError, match="tau_max must be finite and > 0"):
+            basins.basin_map(Params(), [0.0], [0.0], processes=1, tau_max=tau_max)
