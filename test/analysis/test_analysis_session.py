@@ -66,9 +66,12 @@ def test_json_object_has_the_documented_keys(paper_analysis):
     data = json.loads(json.dumps(paper_analysis.as_dict(), allow_nan=False))
     keys = {"t_start_ns", "t_end_ns", "belt_speed", "normal_load", "attractor", "period", "z_min", "z_max",
             "stick_fraction", "stick_onset_z", "stick_to_slip_z", "min_contact_force", "predicted"}
+    # The documented keys, exactly spelt, plus the extras analyze_bag adds (and nothing unlisted).
+    extras = {"index", "cause", "period_s", "z_dot_min", "z_dot_max", "reason", "steady", "initial_state",
+              "n_samples", "params", "predicted_attractor", "attractor_agrees", "comparison"}
     assert len(data["segments"]) == 3
     for seg in data["segments"]:
-        assert keys <= set(seg)
+        assert set(seg) == keys | extras
         assert seg["predicted"]["attractor"] == "stick_slip_orbit"
         assert {"equilibria", "unstable_cycles"} <= set(seg["predicted"])
     assert [s["t_start_ns"] for s in data["segments"]] == [0, 60_000_000_000, 120_000_000_000]
