@@ -67,6 +67,8 @@ STICK_MIN_DZ = 0.02
 DEFAULT_MAX_EVENTS = 10000
 _FIRST_STEP = 0.05
 _NEWTON_ITERATIONS = 2
+# Below this rtol event roots found on the dense output are polished on exact re-steps.
+_POLISH_RTOL = 1e-10
 _MAX_STALLED = 50
 # Excursions from a boundary shorter than this (relative to max(1, |tau|)) count as grazing.
 _MIN_EXCURSION = 1e-12
@@ -811,7 +813,13 @@ class _Engine:
                 if d is None:
                     d = self._event_dense = rk.dense_friction(t, s, sign, *self.field.constants)
                 root = t1 if g1 == 0.0 else _dense_root(accel, g, dg, d, t, t1, g0, g1)
-                te, ze, ve = self._polish(accel, g, dg, sign, t, s, root, t1)
+                if self.rtol >= _POLISH_RTOL:
+                    # Loose tolerances: the dense-output root and state are already closer than
+                    # the trajectory itself is accurate.
+                    te = root
+                    ze, ve = d(te)
+                else:
+                    te, ze, ve = self._polish(accel, g, dg, sign, t, s, root, t1)
             if best is None or te < best[0]:
                 best = (te, ze, ve, which)
         return best
@@ -827,15 +835,10 @@ class _Engine:
         root: float,
         t1: float,
     ) -> tuple[float, float, float]:
-        """
-        Refine an event time by Newton iterations on exact RK re-steps from the step start.
-
-        At loose tolerances (``rtol >= 1e-10``) the dense-output root is already closer than the
-        trajectory itself is accurate: only the state is recomputed there by one re-step.
-        """
+        """Refine an event time by Newton iterations on exact RK re-steps from the step start."""
         te = root
         ze, ve = self._restep(sign, s, te - t)
-        for _ in range(_NEWTON_ITERATIONS if self.rtol < 1e-10 else 0):
+        for _ in range(_NEWTON_ITERATIONS):
             slope = dg(ze, ve, accel(ze, ve))
             if slope == 0.0 or not math.isfinite(slope):
                 break
