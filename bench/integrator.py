@@ -2,8 +2,10 @@
 Benchmark: one period of the stick-slip orbit at V = 0.1 (n = 1, alpha = 3, zeta = 0.01) by three methods.
 
 1. ``core.hybrid`` (event-driven, exact stick, pure-Python DOP853);
-2. ``scipy.integrate.solve_ivp`` with terminal event functions, one call per phase (what a
-   Python user would write), methods RK45 and DOP853;
+2. ``scipy.integrate.solve_ivp`` with terminal event functions (``direction`` set), one call per
+   phase (what a Python user would write), methods RK45, DOP853 and LSODA (Radau and BDF were
+   tried: ten times slower than these on this non-stiff problem), ``atol`` = ``rtol`` or
+   ``rtol/100``;
 3. a fixed-step switch model like the paper's (RK4 with a stick band ``|z_dot - V| < delta``,
    ``delta = h``, switching at step resolution).
 
@@ -12,8 +14,9 @@ onset: the period. Accuracy is the relative error of that period against the ref
 (``core.hybrid`` at rtol = 1e-12, checked against solve_ivp DOP853 at rtol = 1e-13). For 1 and 2
 the tolerance is swept and the cheapest setting within 1e-8 relative is kept (equal accuracy);
 for 3 the step is halved until the period has 5 correct digits. Times are the best of several
-repeats (process CPU time, seconds per period; the two settings compared are timed again in
-alternation). The last line printed is a JSON object.
+repeats (process CPU time, seconds per period); the cheapest core.hybrid setting and the three
+cheapest solve_ivp settings are timed again in alternation and solve_ivp gets the best of its
+three. The last line printed is a JSON object.
 """
 
 from __future__ import annotations
@@ -61,7 +64,7 @@ def period_hybrid(z_star: float, p: Params, rtol: float) -> float:
     return tr.events[-1].tau
 
 
-def period_solve_ivp(z_star: float, p: Params, method: str, rtol: float) -> float:
+def period_solve_ivp(z_star: float, p: Params, method: str, rtol: float, atol: float) -> float:
     """Return the period the straightforward way: one solve_ivp call per phase, each with a terminal event."""
     V = p.V
 
@@ -82,7 +85,6 @@ def period_solve_ivp(z_star: float, p: Params, method: str, rtol: float) -> floa
 
     reach_belt.terminal = True
     reach_belt.direction = 1
-    atol = rtol * 1e-2
     s = solve_ivp(stick, (0.0, 100.0), [z_star, V], method=method, events=release, rtol=rtol, atol=atol)
     t1, z1 = float(s.t_events[0][0]), float(s.y_events[0][0][0])
     s = solve_ivp(slip, (t1, t1 + 100.0), [z1, V], method=method, events=reach_belt, rtol=rtol, atol=atol)
@@ -125,7 +127,7 @@ def main() -> int:
     orbit = orbits.stick_slip_orbit(2.8, p)
     z_star = orbit["stick_onset_z"]
     reference = period_hybrid(z_star, p, 1e-12)
-    check = period_solve_ivp(z_star, p, "DOP853", 1e-13)
+    check = period_solve_ivp(z_star, p, "DOP853", 1e-13, 1e-15)
     print(f"stick-slip orbit at V={p.V:g}: onset z*={z_star:.12f}, period {reference:.12f}"
           f" (solve_ivp DOP853 rtol=1e-13: {check:.12f}, rel. diff {abs(check - reference) / reference:.1e});"
           f" located in {time.perf_counter() - t_setup:.3f} s")
@@ -138,36 +140,49 @@ def main() -> int:
     for rtol in (1e-8, 3e-9, 1e-9, 3e-10, 1e-10, 1e-11, 1e-12):
         sec, value = best_time(lambda rtol=rtol: period_hybrid(z_star, p, rtol))
         rows.append(("core.hybrid", f"rtol={rtol:g}", rtol, sec, rel(value)))
-    for method in ("RK45", "DOP853"):
-        for rtol in (1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 1e-10):
-            sec, value = best_time(lambda rtol=rtol, method=method: period_solve_ivp(z_star, p, method, rtol))
-            rows.append((f"solve_ivp {method}", f"rtol={rtol:g}", rtol, sec, rel(value)))
-    print(f"{'method':<18s} {'setting':<12s} {'s/period':>10s} {'rel. error':>11s}")
-    for name, setting, _tol, sec, err in rows:
-        print(f"{name:<18s} {setting:<12s} {sec:10.2e} {err:11.2e}")
+    for method in ("RK45", "DOP853", "LSODA"):
+        for ratio in (1e-2, 1.0):
+            for rtol in (1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 1e-10):
+                sec, value = best_time(
+                    lambda rtol=rtol, method=method, ratio=ratio: period_solve_ivp(
+                        z_star, p, method, rtol, ratio * rtol
+                    ),
+                    budget=0.3,
+                )
+                rows.append((f"solve_ivp {method}", f"rtol={rtol:g} atol={ratio:g}*rtol", rtol, sec, rel(value),
+                             ratio * rtol))
+    print(f"{'method':<18s} {'setting':<24s} {'s/period':>10s} {'rel. error':>11s}")
+    for name, setting, _tol, sec, err, *_ in rows:
+        print(f"{name:<18s} {setting:<24s} {sec:10.2e} {err:11.2e}")
 
-    def cheapest(prefix: str):
+    def cheapest(prefix: str, k: int = 1) -> list[tuple]:
         ok = [r for r in rows if r[0].startswith(prefix) and r[4] <= TARGET]
-        return min(ok, key=lambda r: r[3])
+        return sorted(ok, key=lambda r: r[3])[:k]
 
-    ours = cheapest("core.hybrid")
-    ivp = cheapest("solve_ivp")
-    # The machine is shared: time the two chosen settings again in alternation, best of each.
+    ours = cheapest("core.hybrid")[0]
+    contenders = cheapest("solve_ivp", 3)
+    # The machine is shared: time the chosen settings again in alternation, best of each; the
+    # sweep's timings are noisy, so solve_ivp's three cheapest settings all get this chance.
     ours_fn = lambda: period_hybrid(z_star, p, ours[2])  # noqa: E731
-    ivp_fn = lambda: period_solve_ivp(z_star, p, ivp[0].split()[1], ivp[2])  # noqa: E731
-    t_ours, t_ivp = math.inf, math.inf
+    ivp_fns = [
+        lambda r=r: period_solve_ivp(z_star, p, r[0].split()[1], r[2], r[5]) for r in contenders
+    ]
+    t_ours = math.inf
+    t_ivp = [math.inf] * len(contenders)
     for _ in range(7):
         t_ours = min(t_ours, best_time(ours_fn, budget=0.15, repeats=1)[0])
-        t_ivp = min(t_ivp, best_time(ivp_fn, budget=0.15, repeats=1)[0])
+        for i, fn in enumerate(ivp_fns):
+            t_ivp[i] = min(t_ivp[i], best_time(fn, budget=0.15, repeats=1)[0])
+    best = min(range(len(contenders)), key=lambda i: t_ivp[i])
     ours = (*ours[:3], t_ours, ours[4])
-    ivp = (*ivp[:3], t_ivp, ivp[4])
+    ivp = (*contenders[best][:3], t_ivp[best], contenders[best][4], contenders[best][5])
 
     h = 1e-2
     fixed = None
     while h >= 1e-5:
         sec, value = best_time(lambda h=h: period_switch_model(z_star, p, h), budget=0.3, repeats=1)
         err = rel(value) if math.isfinite(value) else math.inf
-        print(f"{'switch model RK4':<18s} {f'h={h:g}':<12s} {sec:10.2e} {err:11.2e}")
+        print(f"{'switch model RK4':<18s} {f'h={h:g}':<24s} {sec:10.2e} {err:11.2e}")
         if err <= 1e-5:
             fixed = (h, sec, err)
             break
@@ -184,8 +199,8 @@ def main() -> int:
         "period_solve_ivp_check": check,
         "target_rel_error": TARGET,
         "hybrid": {"rtol": ours[2], "seconds_per_period": ours[3], "rel_error": ours[4]},
-        "solve_ivp": {"method": ivp[0].split()[1], "rtol": ivp[2], "seconds_per_period": ivp[3],
-                      "rel_error": ivp[4]},
+        "solve_ivp": {"method": ivp[0].split()[1], "rtol": ivp[2], "atol": ivp[5],
+                      "seconds_per_period": ivp[3], "rel_error": ivp[4]},
         "switch_model": None if fixed is None else {
             "h": fixed[0], "seconds_per_period": fixed[1], "rel_error": fixed[2]},
         "speedup_vs_solve_ivp": speedup,
