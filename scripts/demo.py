@@ -268,8 +268,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     settings = QUICK if args.quick else FULL
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    domain, lock = claim_domain()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        domain, lock = claim_domain()
+    except (OSError, RuntimeError) as err:
+        print(f"error: cannot start the demo in {str(out)!r}: {err}", file=sys.stderr)
+        return 1
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)

@@ -41,3 +41,13 @@ def test_demo_classifies_the_regimes(tmp_path):
     assert report.is_file() and report.stat().st_size > 0
     assert "demo [" in proc.stderr  # the progress line
     assert (out / "bags" / "bag" / "metadata.yaml").is_file()
+
+
+@pytest.mark.ros
+def test_demo_output_folder_that_cannot_be_made_is_a_one_line_error(tmp_path):
+    taken = tmp_path / "a_file"
+    taken.write_text("")
+    proc = subprocess.run([sys.executable, str(REPO / "scripts" / "demo.py"), "--out", str(taken)],
+                          capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert proc.returncode == 1
+    assert proc.stderr.startswith(f"error: cannot start the demo in '{taken}'") and proc.stderr.count("\n") == 1
