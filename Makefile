@@ -55,6 +55,7 @@ demo: setup
 	$(PY) scripts/demo.py
 
 bench: setup
+	$(PY) bench/model.py
 	$(PY) bench/integrator.py
 	$(PY) bench/bag.py
 	$(PY) bench/node.py

@@ -7,7 +7,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 import types
 
 import pytest
@@ -238,12 +237,10 @@ WIDE = ["--alpha", "100", "--n", "1000", "--mu-s", "10", "--mu-k", "5", "--V", "
 
 @pytest.mark.parametrize("command", ["equilibria", "hopf", "fold", "fnet"])
 @pytest.mark.parametrize("extra", [[], ["--V", "0.5"], ["--n", "3"], WIDE], ids=["paper", "V05", "n3", "wide"])
-def test_each_subcommand_is_fast(capsys, command, extra):
-    # Well under a second (measured 2-90 ms); the margin allows for a busy shared machine.
-    start = time.perf_counter()
+def test_each_subcommand_succeeds_over_the_parameter_ranges(capsys, command, extra):
+    # Their speed (well under a second) is measured by bench/model.py, not asserted here.
     assert cli.main([command, *extra, "--json"]) == 0
-    assert time.perf_counter() - start < 0.5
-    capsys.readouterr()
+    assert isinstance(json.loads(capsys.readouterr().out), dict)
 
 
 def test_json_has_no_nan(capsys):
