@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import matplotlib
 
@@ -57,7 +58,16 @@ def test_every_figure_is_a_readable_png_of_modest_size(run):
         image = mpimg.imread(path)
         assert image.ndim == 3 and image.shape[0] > 200 and image.shape[1] > 300
         assert image.std() > 0.05  # not blank
-        assert path.stat().st_size < 200_000
+        assert path.stat().st_size <= 150_000
+
+
+def test_docs_figures_are_the_full_set_and_small():
+    docs = Path(__file__).resolve().parents[2] / "docs" / "figures"
+    assert {p.name for p in docs.glob("*.png")} == EXPECTED_FIGURES
+    for path in docs.glob("*.png"):
+        assert path.stat().st_size <= 150_000, path.name
+        image = mpimg.imread(path)
+        assert image.shape[0] > 300 and image.shape[1] > 500 and image.std() > 0.05, path.name
 
 
 def test_summary_md_lists_the_discrepancies(run):
