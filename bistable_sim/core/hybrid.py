@@ -355,7 +355,7 @@ class _Field:
         # tests a step's end with ``R1`` and the guards below must agree with it to the bit.
         def R(z: float, v: float) -> float:
             q = z * z + 1.0
-            return n + (alpha / sqrt(q) - 1.0) - zeta * v * z / q
+            return n - (zeta * v * z / q - alpha / sqrt(q) + 1.0)
 
         def dR(z: float, v: float, a: float) -> float:
             zz = z * z
@@ -642,6 +642,7 @@ class _Engine:
         rtol, atol = self.rtol, self.atol
         step, step_factor, dense_friction = rk.step_friction, rk.step_factor, rk.dense_friction
         constants = fld.constants
+        c_zeta, c_alpha, c_n, _, c_mu_k, c_dmu, c_d = constants  # passed one by one: cheaper than *
         safety, exponent = rk.SAFETY, rk.ERROR_EXPONENT
         min_factor, max_factor = rk.MIN_FACTOR, rk.MAX_FACTOR
         dense, record, rows = self.dense, self.record_steps, self.rows
@@ -699,7 +700,7 @@ class _Engine:
                 rejected = False
                 while True:
                     hh = h if h < tau_end - t else tau_end - t
-                    s = step(z, v, a, hh, rtol, atol, sign, *constants)
+                    s = step(z, v, a, hh, rtol, atol, sign, c_zeta, c_alpha, c_n, V, c_mu_k, c_dmu, c_d)
                     err = s.error
                     if err <= 1.0:
                         if hh == h:

@@ -365,3 +365,52 @@ def test_rounding_change_of_belt_speed_keeps_the_slider_stuck():
     q = PAPER.replace(V=0.1 + 1e-15)
     same, ev = hybrid.reclassify(stuck, q)
     assert ev == [] and same.phase is Phase.STICK and same.z_dot == q.V
+
+
+@pytest.mark.parametrize(("phase", "sign"), [(Phase.SLIP, 1.0), (Phase.OVERSHOOT, -1.0), (Phase.DETACHED, 0.0)])
+def test_inline_dense_output_and_contact_force_equal_the_generic_ones(phase, sign):
+    p = PAPER
+    fld = hybrid._Field(p)
+    accel = fld.accel[phase]
+    for z, dv, h in ((3.0, 0.2, 0.1), (-2.0, 0.5, 0.3), (0.5, 0.001, 0.02)):
+        v = p.V - dv if phase is Phase.SLIP else p.V + dv
+        s = rk.step_friction(z, v, accel(z, v), h, 1e-10, 1e-10, sign, *fld.constants)
+        assert s.R1 == fld.R(s.z1, s.v1)  # bit for bit: the engine's phase test and the guards agree
+        generic = rk.Dense(accel, 1.0, s)
+        inline = rk.dense_friction(1.0, s, sign, *fld.constants)
+        taus = 1.0 + h * np.linspace(0.0, 1.0, 23)
+        for tau in taus:
+            assert inline(tau) == pytest.approx(generic(tau), abs=1e-14)
+        zs, vs = inline.many(taus)
+        np.testing.assert_allclose(np.column_stack((zs, vs)), [inline(tau) for tau in taus], rtol=0, atol=1e-15)
+        assert inline(1.0 + h) == pytest.approx((s.z1, s.v1), abs=1e-15)
+
+
+def test_many_samples_per_step_equal_the_dense_solution():
+    """Hundreds of samples per step (the vectorised path) match the per-step dense output."""
+    p = PAPER
+    s0 = hybrid.initial_state(2.5, 0.0, p)
+    want = np.linspace(0.0, 12.0, 4801)[1:]  # about 100 per step, across slip, stick and events
+    r = hybrid.advance(s0, 12.0, p, sample_taus=want)
+    ref = hybrid.simulate(s0, 12.0, p, dense=True)
+    assert r.status == "ok" and len(r.events) >= 2
+    assert r.samples.shape == (4800, 4)
+    np.testing.assert_array_equal(r.samples[:, 0], want)
+    np.testing.assert_allclose(r.samples[:, 1:3], ref.sol(want), rtol=0, atol=1e-13)
+    stuck = r.samples[:, 3] == float(Phase.STICK)
+    assert stuck.any() and np.all(r.samples[stuck, 2] == p.V)
+    assert tuple(r.samples[-1, 1:3]) == (r.state.z, r.state.z_dot)
+
+
+def test_loose_tolerance_events_stay_accurate():
+    """At rtol >= 1e-10 events take their state from the dense output: still on the boundary, close."""
+    p = PAPER
+    start = State(0.0, 2.837650479424, p.V, Phase.STICK)
+    tight = hybrid.simulate(start, 100.0, p, stop_on=(EventKind.STICK_ONSET,))
+    for rtol in (1e-8, 1e-9):
+        loose = hybrid.simulate(start, 100.0, p, stop_on=(EventKind.STICK_ONSET,), rtol=rtol, atol=rtol)
+        assert [e.kind for e in loose.events] == [e.kind for e in tight.events]
+        onset = loose.events[-1]
+        assert onset.z_dot == p.V
+        assert onset.tau == pytest.approx(tight.events[-1].tau, rel=50 * rtol)
+        assert onset.z == pytest.approx(tight.events[-1].z, abs=50 * rtol)
