@@ -1,10 +1,11 @@
 """
-Figures of an analysed recording (matplotlib, Agg backend); no numerics beyond decimation.
+Figures of an analysed recording (matplotlib, Agg backend); no numerics beyond what display needs.
 
 Each function takes results already computed (``session.BagAnalysis``, curves from
 ``compare``) and returns a ``Figure``; ``report`` saves them. Long recordings are drawn
 through a min/max envelope of at most ``max_points`` points per line, which keeps every
-extreme visible.
+extreme visible; stick phases too narrow to shade one by one are shown as their share of
+time per bin (``stick_coverage``).
 """
 
 from __future__ import annotations
