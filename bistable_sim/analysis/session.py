@@ -35,6 +35,7 @@ from bistable_sim.analysis.steady import (
     classify_segment,
 )
 from bistable_sim.bag import reader
+from bistable_sim.bag.schemas import SLIDER_STATE, STICK_SLIP_EVENT
 from bistable_sim.core.params import Params
 
 Progress = Callable[[int, int], None]
@@ -202,10 +203,17 @@ def analyze_bag(path: str | os.PathLike[str], *, options: ConvergenceOptions | N
 
     ``progress`` is None or a ``ProgressBar`` (it gets a stage per step). Raises
     ``bag.BagError`` for a bag that cannot be read and ``AnalysisError`` for one whose
-    content cannot be analysed.
+    content cannot be analysed (among others: more than one SliderState or StickSlipEvent
+    topic, i.e. several nodes in one bag).
     """
     options = options or ConvergenceOptions()
     meta = reader.read_metadata(path)
+    for msgtype in (SLIDER_STATE, STICK_SLIP_EVENT):
+        topics = sorted(name for name, t in meta["topics"].items() if t["type"] == msgtype)
+        if len(topics) > 1:
+            # The reader merges them; two nodes' samples interleaved are not one motion.
+            raise AnalysisError(f"the bag has {len(topics)} topics of type {msgtype} ({', '.join(topics)}); "
+                                "analyze_bag analyses the recording of one node")
     params, node_params = params_from_metadata(meta["custom_data"])
     if progress is not None:
         progress.stage("reading states")

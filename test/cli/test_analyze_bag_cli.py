@@ -98,6 +98,19 @@ def test_bag_without_the_expected_topics(tmp_path, capsys):
     assert "no topic of type bistable_sim_msgs/msg/SliderState" in line
 
 
+def test_bag_of_two_nodes_is_refused(tmp_path, capsys):
+    states, _ = simulate_recording(Params(), [Step(1.0)])
+    folder = tmp_path / "two_nodes"
+    with BagRecorder(folder, custom_data=params_custom_data(Params().as_dict(), "0.1.0")) as rec:
+        for topic in ("/a/state", "/b/state"):
+            rec.add_topic(topic, SLIDER_STATE)
+            for payload, stamp in zip(encode_states(states), states["stamp_ns"], strict=True):
+                rec.write(topic, payload, int(stamp))
+    assert main([str(folder)]) == 1
+    assert error_line(capsys) == (f"error: the bag has 2 topics of type {SLIDER_STATE} (/a/state, /b/state); "
+                                  "analyze_bag analyses the recording of one node")
+
+
 def test_bag_without_run_parameters(tmp_path, capsys):
     states, _ = simulate_recording(Params(), [Step(1.0)])
     folder = tmp_path / "noparams"
