@@ -550,14 +550,11 @@ class _Engine:
         self.stop_on = stop_on
         self.stopped = False
         self.params = params
-        if sample_taus is None:
-            self.samples_array = np.empty(0)
-        else:
-            self.samples_array = np.array(sample_taus, dtype=float).ravel()
-        self.samples_at: list[float] = self.samples_array.tolist()
-        at = self.samples_at
+        at: list[float] = [] if sample_taus is None else np.asarray(sample_taus, dtype=float).ravel().tolist()
         if any(b < a for a, b in itertools.pairwise(at)) or not all(map(math.isfinite, at)):
             raise ValueError("sample_taus must be finite and ascending")
+        self.samples_at = at
+        self._samples_array: np.ndarray | None = None
         self.sample_index = 0
         # Rows tau, z, z_dot, phase of the samples written so far: ``samples[:n_samples]``.
         self.samples = np.empty((len(at), 4))
@@ -571,6 +568,13 @@ class _Engine:
         self.status = STATUS_OK
         self.message = ""
         self._event_dense: rk.Dense | None = None
+
+    @property
+    def samples_array(self) -> np.ndarray:
+        """Return the sample times as an array (for the vectorised evaluations)."""
+        if self._samples_array is None:
+            self._samples_array = np.array(self.samples_at)
+        return self._samples_array
 
     def _emit_dense(self, t1: float, d: rk.Dense, phase: Phase) -> None:
         """Write the samples with time < ``t1`` from the step's dense output ``d``."""
@@ -605,14 +609,23 @@ class _Engine:
         if i >= len(at) or at[i] >= t1:
             return
         j = bisect.bisect_left(at, t1, i)
+        out = self.samples
         k = self.n_samples
-        rows = self.samples[k : k + j - i]
-        taus = self.samples_array[i:j]
-        rows[:, 0] = taus
-        rows[:, 1] = z0 + slope * (taus - t0)
-        rows[:, 2] = v
-        rows[:, 3] = float(phase)
-        self.n_samples = k + j - i
+        if j - i >= _VECTOR_SAMPLES:
+            rows = out[k : k + j - i]
+            taus = self.samples_array[i:j]
+            rows[:, 0] = taus
+            rows[:, 1] = z0 + slope * (taus - t0)
+            rows[:, 2] = v
+            rows[:, 3] = float(phase)
+            k += j - i
+        else:
+            ph = float(phase)
+            for m in range(i, j):
+                tm = at[m]
+                out[k] = (tm, z0 + slope * (tm - t0), v, ph)
+                k += 1
+        self.n_samples = k
         self.sample_index = j
 
     def _add_event(self, event: Event) -> None:
