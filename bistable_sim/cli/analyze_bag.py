@@ -5,13 +5,15 @@ Per segment: the attractor reached, its period and amplitude, stick fraction, st
 positions and minimum contact force, set against the model's prediction.
 
 Prints a summary table, or JSON with ``--json``; ``--report DIR`` also writes a Markdown report
-with PNG figures. Exit codes: 0 done, 1 the bag cannot be read or analysed, 2 bad options.
+with PNG figures. Exit codes: 0 done, 1 the bag cannot be read or analysed (or stdout was closed),
+2 bad options.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 
@@ -25,6 +27,7 @@ from bistable_sim.bag.reader import open_bag
 from bistable_sim.cli.common import CliParser, UsageError, finite_float, report_error
 
 EXIT_BAD_INPUT = 1
+EXIT_OUTPUT_CLOSED = 1
 PROGRESS_MIN_MESSAGES = 100_000
 
 
@@ -75,12 +78,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _error(str(err))
     except OSError as err:
         return _error(f"cannot write the report into {args.report}: {err}")
-    if args.json:
-        print(json.dumps(analysis.as_dict(), indent=2, allow_nan=False))
-    else:
-        print(summary_text(analysis))
-        if report is not None:
-            print(f"report: {report}")
+    try:
+        if args.json:
+            print(json.dumps(analysis.as_dict(), indent=2, allow_nan=False))
+        else:
+            print(summary_text(analysis))
+            if report is not None:
+                print(f"report: {report}")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # The reader went away (``analyze_bag BAG | head``): stop quietly, as a filter does.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OUTPUT_CLOSED
     return 0
 
 

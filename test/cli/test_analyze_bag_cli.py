@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -145,3 +146,14 @@ def test_script_is_a_thin_wrapper(bag):
     bad = subprocess.run([sys.executable, str(REPO / "scripts" / "analyze_bag.py"), "/nonexistent/bag"],
                          capture_output=True, text=True, timeout=120, check=False)
     assert bad.returncode == 1 and bad.stderr.strip() == "error: bag /nonexistent/bag does not exist"
+
+
+def test_closed_output_pipe_is_not_a_traceback(bag):
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # as `analyze_bag BAG | true`: nobody reads
+    try:
+        done = subprocess.run([sys.executable, "-m", "bistable_sim.cli.analyze_bag", str(bag), "--no-model"],
+                              stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120, check=False)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
