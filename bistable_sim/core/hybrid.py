@@ -325,13 +325,20 @@ _STICK_EXITS = (Phase.SLIP, Phase.OVERSHOOT, Phase.DETACHED)
 
 
 class _Field:
-    """The vector field, event functions and transitions of each phase for fixed parameters."""
+    """
+    The vector field, event functions and transitions of each phase for fixed parameters.
+
+    Made once per ``advance`` call (the node's tick): the event and stick-exit functions are
+    built on first use only.
+    """
 
     def __init__(self, p: Params) -> None:
         self.p = p
         zeta, alpha, n, V = p.zeta, p.alpha, p.n, p.V
         mu_k, dmu, d = p.mu_k, p.mu_s - p.mu_k, p.d
         sqrt, exp = math.sqrt, math.exp
+        # The arguments of ``rk.step_friction`` / ``rk.dense_friction`` after ``sign``.
+        self.constants = (zeta, alpha, n, V, mu_k, dmu, d)
 
         def make(sign: float) -> Callable[[float, float], float]:
             def accel(z: float, v: float) -> float:
@@ -350,50 +357,76 @@ class _Field:
             return accel
 
         self.accel = {Phase.SLIP: make(1.0), Phase.OVERSHOOT: make(-1.0), Phase.DETACHED: make(0.0)}
-
-        # Written exactly as ``rk.step_friction`` computes its ``R1`` (same rounding): the engine
-        # tests a step's end with ``R1`` and the guards below must agree with it to the bit.
-        def R(z: float, v: float) -> float:
-            q = z * z + 1.0
-            return n - (zeta * v * z / q - alpha / sqrt(q) + 1.0)
-
-        def dR(z: float, v: float, a: float) -> float:
-            zz = z * z
-            q = zz + 1.0
-            return -alpha * z / (q * sqrt(q)) * v - zeta * ((1.0 - zz) / (q * q) * v * v + z / q * a)
-
-        # Each phase's boundaries: (g, dg/dtau, which), g < 0 inside the phase.
-        self.guards = {
-            Phase.SLIP: (
-                (lambda z, v: v - V, lambda z, v, a: a, "v"),
-                (lambda z, v: -R(z, v), lambda z, v, a: -dR(z, v, a), "R"),
-            ),
-            Phase.OVERSHOOT: (
-                (lambda z, v: V - v, lambda z, v, a: -a, "v"),
-                (lambda z, v: -R(z, v), lambda z, v, a: -dR(z, v, a), "R"),
-            ),
-            Phase.DETACHED: ((R, dR, "R"),),
-        }
-        self.R = R
-        # The arguments of ``rk.step_friction`` / ``rk.dense_friction`` after ``sign``.
-        self.constants = (zeta, alpha, n, V, mu_k, dmu, d)
-
-        def stick_values(z: float) -> tuple[float, float, float]:
-            """Return ``net_force_slip``, ``net_force_overshoot`` and ``-R`` at ``z`` on the belt."""
-            zz = z * z
-            q = zz + 1.0
-            sf = 1.0 - alpha / sqrt(q)
-            F = zeta * zz / q * V + sf * z
-            R = n - sf - zeta * z / q * V
-            mR = p.mu_s * R
-            return F - mR, -F - mR, -R
-
-        self.stick_values = stick_values
-        # Bound on |d/dz| of the three: |(sf*z)'| <= alpha, |(z^2/(z^2+1))'| <= 0.65,
-        # |sf'| <= 0.385*alpha, |(z/(z^2+1))'| <= 1.
+        # Bound on |d/dz| of the three stick exit functions: |(sf*z)'| <= alpha,
+        # |(z^2/(z^2+1))'| <= 0.65, |sf'| <= 0.385*alpha, |(z/(z^2+1))'| <= 1.
         self.stick_lipschitz = 1.05 * (
             alpha + 0.65 * zeta * V + p.mu_s * (0.385 * alpha + zeta * V)
         ) + 1e-12
+        self._R: Callable[[float, float], float] | None = None
+        self._guards: dict[Phase, tuple[tuple[Callable, Callable, str], ...]] | None = None
+        self._stick_values: Callable[[float], tuple[float, float, float]] | None = None
+
+    @property
+    def R(self) -> Callable[[float, float], float]:
+        """Return the contact force ``R(z, z_dot)``."""
+        if self._R is None:
+            zeta, alpha, n = self.constants[:3]
+            sqrt = math.sqrt
+
+            # Written exactly as ``rk.step_friction`` computes its ``R1`` (same rounding): the
+            # engine tests a step's end with ``R1`` and the guards must agree with it to the bit.
+            def R(z: float, v: float) -> float:
+                q = z * z + 1.0
+                return n - (zeta * v * z / q - alpha / sqrt(q) + 1.0)
+
+            self._R = R
+        return self._R
+
+    @property
+    def guards(self) -> dict[Phase, tuple[tuple[Callable, Callable, str], ...]]:
+        """Return each phase's boundaries ``(g, dg/dtau, which)``, ``g < 0`` inside the phase."""
+        if self._guards is None:
+            zeta, alpha, _n, V = self.constants[:4]
+            sqrt = math.sqrt
+            R = self.R
+
+            def dR(z: float, v: float, a: float) -> float:
+                zz = z * z
+                q = zz + 1.0
+                return -alpha * z / (q * sqrt(q)) * v - zeta * ((1.0 - zz) / (q * q) * v * v + z / q * a)
+
+            self._guards = {
+                Phase.SLIP: (
+                    (lambda z, v: v - V, lambda z, v, a: a, "v"),
+                    (lambda z, v: -R(z, v), lambda z, v, a: -dR(z, v, a), "R"),
+                ),
+                Phase.OVERSHOOT: (
+                    (lambda z, v: V - v, lambda z, v, a: -a, "v"),
+                    (lambda z, v: -R(z, v), lambda z, v, a: -dR(z, v, a), "R"),
+                ),
+                Phase.DETACHED: ((R, dR, "R"),),
+            }
+        return self._guards
+
+    @property
+    def stick_values(self) -> Callable[[float], tuple[float, float, float]]:
+        """Return the function of ``z``: ``net_force_slip``, ``net_force_overshoot`` and ``-R`` on the belt."""
+        if self._stick_values is None:
+            zeta, alpha, n, V = self.constants[:4]
+            mu_s = self.p.mu_s
+            sqrt = math.sqrt
+
+            def stick_values(z: float) -> tuple[float, float, float]:
+                zz = z * z
+                q = zz + 1.0
+                sf = 1.0 - alpha / sqrt(q)
+                F = zeta * zz / q * V + sf * z
+                R = n - sf - zeta * z / q * V
+                mR = mu_s * R
+                return F - mR, -F - mR, -R
+
+            self._stick_values = stick_values
+        return self._stick_values
 
     def transition(self, phase: Phase, which: str, z: float, v: float) -> tuple[Phase, float]:
         """Return the phase after crossing boundary ``which`` of ``phase`` at ``(z, v)``, and the velocity."""
