@@ -37,7 +37,6 @@ status on the result, not a hang, so a chattering (Zeno) sequence is reported.
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
@@ -584,7 +583,7 @@ class _Engine:
         self.stopped = False
         self.params = params
         at: list[float] = [] if sample_taus is None else np.asarray(sample_taus, dtype=float).ravel().tolist()
-        if any(b < a for a, b in itertools.pairwise(at)) or not all(map(math.isfinite, at)):
+        if at != sorted(at) or not all(map(math.isfinite, at)):
             raise ValueError("sample_taus must be finite and ascending")
         self.samples_at = at
         self._samples_array: np.ndarray | None = None
