@@ -5,8 +5,8 @@ Benchmark: one period of the stick-slip orbit at V = 0.1 (n = 1, alpha = 3, zeta
 2. ``scipy.integrate.solve_ivp`` with terminal event functions (``direction`` set), one call per
    phase (what a Python user would write), methods RK45, DOP853 and LSODA (Radau and BDF were
    tried: at their cheapest passing settings 4x and 10x slower than LSODA on this non-stiff
-   problem), ``atol`` = ``rtol`` or
-   ``rtol/100``;
+   problem), ``atol`` = ``rtol`` or ``rtol/100``. The stick phase is integrated too (``z' = V``
+   with the release as terminal event), about a tenth of solve_ivp's time per period;
 3. a fixed-step switch model like the paper's (RK4 with a stick band ``|z_dot - V| < delta``,
    ``delta = h``, switching at step resolution).
 

@@ -8,7 +8,11 @@ phase the state is advanced by adaptive DOP853 steps (``core.rk``, rtol = atol =
 phase boundary is an event function whose sign is checked at every accepted step, its root
 bracketed on the step's dense output and found there by safeguarded Newton iterations, then
 polished by Newton iterations on exact Runge-Kutta re-steps from the start of the step (below
-rtol = 1e-10), so that event times are correct to about 1e-12 whatever the step or tick length.
+rtol = 1e-10), so that event times are correct to about 1e-12 whatever the step or tick length
+(at looser tolerances the dense output's root and state are kept: they are already closer than
+the trajectory is accurate). The phase test at a step's end needs no extra evaluation (the
+step returns the contact force there), and samples are read off the dense output (on numpy
+arrays when a step holds many of them).
 Each phase integrates its own field with the Stribeck law continued smoothly past ``z_dot = V``
 (trial stages may cross it; the kink of ``|V - z_dot|`` would wreck the error control). Stick is
 not integrated: its end is the first root, along ``z = z0 + V*(tau - tau0)``, of
