@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
@@ -29,6 +30,7 @@ from bistable_sim.core.equilibria import scan_grid
 from bistable_sim.core.model import (
     net_force_overshoot,
     net_force_slip,
+    stick_contact_force,
     stick_holds,
 )
 from bistable_sim.core.params import Params
@@ -162,3 +164,144 @@ def max_overshoot_force(
     if v_best < values[i]:
         z_best, v_best = float(grid[i]), float(values[i])
     return z_best, v_best
+
+
+# Samples per period for the Fourier coefficients of the exit functions in theta (degree <= 3).
+_TRIG_SAMPLES = 16
+_TRIG_DEGREE = 3
+_NEWTON_POLISH = 4
+
+
+def _theta_functions(params: Params) -> dict[str, Callable[[Any], Any]]:
+    """
+    Return the stick exit functions of ``theta`` (``z = tan(theta)``), each times ``cos(theta) >= 0``.
+
+    With ``c = cos(theta)``, ``s = sin(theta)``: ``cos*F_req = zeta*V*s^2*c + s - alpha*s*c`` and
+    ``R = n - 1 + alpha*c - zeta*V*s*c``, so ``cos*net_force_slip``, ``cos*net_force_overshoot`` and
+    ``-R`` are trigonometric polynomials of degree <= 3 with the signs of the functions of ``z``.
+    They accept floats or numpy arrays.
+    """
+    zv, alpha, n, mu_s = params.zeta * params.V, params.alpha, params.n, params.mu_s
+
+    def force(s: Any, c: Any) -> Any:
+        return zv * s * s * c + s - alpha * s * c
+
+    def contact(s: Any, c: Any) -> Any:
+        return (n - 1.0) * c + alpha * c * c - zv * s * c * c
+
+    def slip(theta: Any) -> Any:
+        s, c = np.sin(theta), np.cos(theta)
+        return force(s, c) - mu_s * contact(s, c)
+
+    def overshoot(theta: Any) -> Any:
+        s, c = np.sin(theta), np.cos(theta)
+        return -force(s, c) - mu_s * contact(s, c)
+
+    def detachment(theta: Any) -> Any:
+        s, c = np.sin(theta), np.cos(theta)
+        return -(n - 1.0 + alpha * c - zv * s * c)
+
+    return {"stick_to_slip": slip, "overshoot": overshoot, "detachment": detachment}
+
+
+def _critical_angles(g: Callable[[Any], Any]) -> list[float]:
+    """
+    Return angles in ``(-pi/2, pi/2)`` that include every zero of ``g'`` (a trigonometric polynomial).
+
+    The zeros of ``g'`` are the roots of a polynomial of degree 6 in ``w = exp(i*theta)``
+    (coefficients from an FFT of ``g``); every root's angle is kept, raw and Newton-polished,
+    since a spurious point costs one evaluation while a missed one could hide a zero.
+    """
+    m, deg = _TRIG_SAMPLES, _TRIG_DEGREE
+    theta = 2.0 * np.pi * np.arange(m) / m
+    coef = np.fft.fft(g(theta)) / m
+    ks = np.arange(-deg, deg + 1)
+    d1 = 1j * ks * coef[ks % m]  # coefficients of g' on exp(i*k*theta)
+    scale = np.abs(d1).max()
+    if scale == 0.0:
+        return []
+    d1[np.abs(d1) < 1e-14 * scale] = 0.0
+    d2 = 1j * ks * d1
+    nonzero = np.flatnonzero(d1)
+    if nonzero.size < 2:
+        return []
+    roots = np.roots(d1[nonzero[-1] : nonzero[0] - 1 if nonzero[0] > 0 else None : -1])
+    half = 0.5 * math.pi
+    out: list[float] = []
+    for w in roots:
+        if w == 0.0:
+            continue
+        t = float(np.angle(w))
+        candidates = [t]
+        for _ in range(_NEWTON_POLISH):
+            e = np.exp(1j * ks * t)
+            slope = float(np.real(d2 @ e))
+            if slope == 0.0:
+                break
+            t -= float(np.real(d1 @ e)) / slope
+            if not math.isfinite(t):
+                break
+            candidates.append(t)
+        out += [c for c in candidates if -half < c < half]
+    return out
+
+
+def _refine_in_z(f: Callable[[float], float], z: float) -> float:
+    """Return the zero of ``f`` near ``z`` to ~1e-14 (relative) when a small bracket exists, else ``z``."""
+    delta = 1e-11 * max(1.0, abs(z))
+    a, b = z - delta, z + delta
+    fa, fb = f(a), f(b)
+    if fa == 0.0:
+        return a
+    if fb == 0.0:
+        return b
+    if fa * fb > 0.0:
+        return z
+    return brentq(f, a, b, xtol=1e-15, rtol=_RTOL)
+
+
+def _positive_windows(g: Callable[[Any], Any], f: Callable[[float], float]) -> list[tuple[float, float]]:
+    """
+    Return the intervals of ``z`` where ``f`` is positive, sorted; ``g`` is ``f`` in ``theta`` (same sign).
+
+    Between consecutive critical points ``g`` is monotone, so each sign change there is one zero
+    (``brentq`` in ``theta``, then in ``z``); a window between two zeros contains a maximum, so
+    none, however narrow, is missed. Unbounded ends are ``-inf``/``inf``.
+    """
+    half = 0.5 * math.pi
+    nodes = sorted({-half, 0.0, half, *_critical_angles(g)})
+    points = [(t, float(g(t))) for t in nodes]
+    points = [(t, v) for t, v in points if v != 0.0]
+    if not points:
+        return []
+    edges: list[float] = []
+    for (ta, va), (tb, vb) in itertools.pairwise(points):
+        if (va > 0.0) != (vb > 0.0):
+            root = brentq(g, ta, tb, xtol=1e-16, rtol=_RTOL)
+            edges.append(_refine_in_z(f, math.tan(root)))
+    positive = points[0][1] > 0.0
+    bounds = [-math.inf, *edges, math.inf]
+    windows = []
+    for a, b in itertools.pairwise(bounds):
+        if positive and a < b:
+            windows.append((a, b))
+        positive = not positive
+    return windows
+
+
+def exit_windows(params: Params) -> dict[str, list[tuple[float, float]]]:
+    """
+    Return, per stick exit function, the intervals of ``z`` where it is positive (sorted, disjoint).
+
+    Keys ``stick_to_slip`` (``net_force_slip > 0``), ``overshoot`` (``net_force_overshoot > 0``)
+    and ``detachment`` (``R < 0`` on the belt). Exact, with no scan step: in ``theta = atan(z)``
+    each function times ``cos(theta)`` is a trigonometric polynomial, whose critical points are
+    polynomial roots (``_critical_angles``); the zeros are found between them to ~1e-14.
+    Unbounded ends are ``-inf``/``inf``.
+    """
+    in_z = {
+        "stick_to_slip": lambda z: net_force_slip(z, params),
+        "overshoot": lambda z: net_force_overshoot(z, params),
+        "detachment": lambda z: -stick_contact_force(z, params),
+    }
+    return {key: _positive_windows(g, in_z[key]) for key, g in _theta_functions(params).items()}
