@@ -15,8 +15,11 @@ step returns the contact force there), and samples are read off the dense output
 arrays when a step holds many of them).
 Each phase integrates its own field with the Stribeck law continued smoothly past ``z_dot = V``
 (trial stages may cross it; the kink of ``|V - z_dot|`` would wreck the error control). Stick is
-not integrated: its end is the first root, along ``z = z0 + V*(tau - tau0)``, of
-``net_force_slip`` (stick-to-slip), ``net_force_overshoot`` (overshoot) or ``-R`` (detachment).
+not integrated: its end is the first point, along ``z = z0 + V*(tau - tau0)``, where
+``net_force_slip`` (stick-to-slip), ``net_force_overshoot`` (overshoot) or ``-R`` (detachment)
+turns positive. These depend on ``z`` only, so their positive windows are found once per
+parameter set, exactly and with no scan step (``stick.exit_windows``); the end of stick is the
+nearest window start ahead, and the stick-entry test is the same window lookup.
 A step that starts on a boundary, moves inside and is outside again at its end is retried ten
 times shorter, so that brief excursions (a short overshoot) are resolved, not skipped.
 
@@ -28,7 +31,8 @@ field to point up and the overshoot field down, i.e. ``|F_req| < mu_s*R``: exact
 ``model.stick_holds``. A slip trajectory reaching ``z_dot = V`` therefore sticks if
 ``stick_holds(z)``, crosses into overshoot if ``net_force_overshoot(z) > 0`` and loses contact if
 ``R <= 0``; an overshoot trajectory coming down to ``V`` sticks if ``stick_holds(z)`` and
-crosses into slip if ``net_force_slip(z) > 0``.
+crosses into slip if ``net_force_slip(z) > 0``. On a window's boundary (a function exactly 0)
+the side the slider moves to decides (``_first_exit``).
 
 Each transition is one ``Event``; its kind names what happened: ``STICK_ONSET`` (into stick,
 from slip, overshoot or a parameter change), ``STICK_TO_SLIP``, ``OVERSHOOT_START`` (into
@@ -41,10 +45,12 @@ status on the result, not a hang, so a chattering (Zeno) sequence is reported.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
+from types import MappingProxyType
 
 import numpy as np
 
@@ -54,19 +60,15 @@ from bistable_sim.core.model import (
     contact_force,
     net_force_overshoot,
     net_force_slip,
-    stick_contact_force,
-    stick_holds,
 )
 from bistable_sim.core.params import Params
+from bistable_sim.core.stick import exit_windows
 
 RTOL = 1e-12
 ATOL = 1e-12
 # Tolerance of the phase-consistency checks in ``reclassify``: states put on a phase boundary by
 # an event (z_dot = V, R = 0, net force = 0) sit there to rounding and must keep their phase.
 PHASE_TOL = 1e-12
-# Smallest step in z of the stick-exit scan: an exit function that touches 0 and turns back
-# within less than this (a stick window narrower than 0.02) could be stepped over.
-STICK_MIN_DZ = 0.02
 DEFAULT_MAX_EVENTS = 10000
 _FIRST_STEP = 0.05
 _NEWTON_ITERATIONS = 2
@@ -232,14 +234,14 @@ def _event_kind(before: Phase, after: Phase) -> EventKind:
 
 
 def _phase_at_belt_speed(z: float, params: Params) -> Phase:
-    """Return the phase a slider at ``z`` with ``z_dot = V`` takes (the Filippov rule)."""
-    if stick_contact_force(z, params) <= 0.0:
-        return Phase.DETACHED
-    if stick_holds(z, params):
-        return Phase.STICK
-    if net_force_slip(z, params) > 0.0:
-        return Phase.SLIP
-    return Phase.OVERSHOOT
+    """
+    Return the phase a slider at ``z`` with ``z_dot = V`` takes (the Filippov rule).
+
+    Detached where ``R < 0``, else slip where ``net_force_slip > 0``, overshoot where
+    ``net_force_overshoot > 0``, else stick; on a boundary the side ahead (direction of ``V``)
+    decides. The same exact test as the end of stick (``_Field.stick_exit``).
+    """
+    return _belt_phase(_stick_windows(params), z, params.V)
 
 
 def classify(z: float, z_dot: float, params: Params) -> Phase:
@@ -298,7 +300,7 @@ def reclassify(state: State, params: Params) -> tuple[State, list[Event]]:
     if (
         state.phase is Phase.STICK
         and abs(state.z_dot - params.V) <= PHASE_TOL * (1.0 + params.V)
-        and stick_holds(state.z, params)
+        and _phase_at_belt_speed(state.z, params) is Phase.STICK
     ):
         # A belt speed changed by rounding only: still stuck, at the new speed.
         return State(state.tau, state.z, params.V, Phase.STICK, state.step_hint), []
@@ -322,17 +324,15 @@ def reclassify(state: State, params: Params) -> tuple[State, list[Event]]:
 
 
 # Sign of the friction force in each smooth phase (``rk.step_friction``'s ``sign``).
-_FRICTION_SIGN = {Phase.SLIP: 1.0, Phase.OVERSHOOT: -1.0, Phase.DETACHED: 0.0}
-# Phase after stick when the k-th of ``_Field.stick_values`` reaches 0.
-_STICK_EXITS = (Phase.SLIP, Phase.OVERSHOOT, Phase.DETACHED)
+_FRICTION_SIGN = MappingProxyType({Phase.SLIP: 1.0, Phase.OVERSHOOT: -1.0, Phase.DETACHED: 0.0})
 
 
 class _Field:
     """
     The vector field, event functions and transitions of each phase for fixed parameters.
 
-    Made once per ``advance`` call (the node's tick): the event and stick-exit functions are
-    built on first use only.
+    Made once per ``advance`` call (the node's tick): the event functions are built and the
+    stick exit windows (``_stick_windows``, cached per parameter set) fetched on first use only.
     """
 
     def __init__(self, p: Params) -> None:
@@ -360,14 +360,9 @@ class _Field:
             return accel
 
         self.accel = {Phase.SLIP: make(1.0), Phase.OVERSHOOT: make(-1.0), Phase.DETACHED: make(0.0)}
-        # Bound on |d/dz| of the three stick exit functions: |(sf*z)'| <= alpha,
-        # |(z^2/(z^2+1))'| <= 0.65, |sf'| <= 0.385*alpha, |(z/(z^2+1))'| <= 1.
-        self.stick_lipschitz = 1.05 * (
-            alpha + 0.65 * zeta * V + p.mu_s * (0.385 * alpha + zeta * V)
-        ) + 1e-12
         self._R: Callable[[float, float], float] | None = None
         self._guards: dict[Phase, tuple[tuple[Callable, Callable, str], ...]] | None = None
-        self._stick_values: Callable[[float], tuple[float, float, float]] | None = None
+        self._windows: _Windows | None = None
 
     @property
     def R(self) -> Callable[[float, float], float]:
@@ -411,37 +406,17 @@ class _Field:
             }
         return self._guards
 
-    @property
-    def stick_values(self) -> Callable[[float], tuple[float, float, float]]:
-        """Return the function of ``z``: ``net_force_slip``, ``net_force_overshoot`` and ``-R`` on the belt."""
-        if self._stick_values is None:
-            zeta, alpha, n, V = self.constants[:4]
-            mu_s = self.p.mu_s
-            sqrt = math.sqrt
-
-            def stick_values(z: float) -> tuple[float, float, float]:
-                zz = z * z
-                q = zz + 1.0
-                sf = 1.0 - alpha / sqrt(q)
-                F = zeta * zz / q * V + sf * z
-                R = n - sf - zeta * z / q * V
-                mR = mu_s * R
-                return F - mR, -F - mR, -R
-
-            self._stick_values = stick_values
-        return self._stick_values
-
     def transition(self, phase: Phase, which: str, z: float, v: float) -> tuple[Phase, float]:
         """Return the phase after crossing boundary ``which`` of ``phase`` at ``(z, v)``, and the velocity."""
         p = self.p
         if phase is Phase.DETACHED:
             if v == p.V:
-                return _phase_at_belt_speed(z, p), v
+                return _belt_phase(self.stick_windows, z, p.V), v
             return (Phase.SLIP if v < p.V else Phase.OVERSHOOT), v
         if which == "R":
             return Phase.DETACHED, v
         v = p.V
-        after = _phase_at_belt_speed(z, p)
+        after = _belt_phase(self.stick_windows, z, p.V)
         if (after is Phase.SLIP and phase is Phase.SLIP) or (
             after is Phase.OVERSHOOT and phase is Phase.OVERSHOOT
         ):
@@ -449,85 +424,97 @@ class _Field:
             return phase, v
         return after, v
 
+    @property
+    def stick_windows(self) -> _Windows:
+        """Return the stick exit windows of these parameters (``_stick_windows``), made on first use."""
+        if self._windows is None:
+            self._windows = _stick_windows(self.p)
+        return self._windows
+
     def stick_exit(self, t0: float, z0: float, t_end: float) -> tuple[float, Phase] | None:
         """
         Return ``(tau, phase_after)`` of the end of a stick interval started at ``(t0, z0)``.
 
-        None when stick lasts at least until ``t_end``. The three exit functions of ``z``
-        (``net_force_slip``, ``net_force_overshoot``, ``-R``) are stepped along the exact
-        stick motion with steps ``|f|/L`` (``L`` a bound on their slopes, so no sign change is
-        stepped over; steps are at least ``STICK_MIN_DZ``), then the first root is found in
-        time by the Illinois method to 1e-14.
+        None when stick lasts beyond ``t_end``. The exit is the first point from ``z0`` in the
+        direction of ``V`` where ``net_force_slip``, ``net_force_overshoot`` or ``-R`` turns
+        positive: the nearest start of one of their exact positive windows
+        (``stick.exit_windows``), reached at ``tau = t0 + (z_exit - z0)/V``. There is no scan
+        step, so a window of any width is found. With ``V = 0`` stick never ends unless the
+        slider is already outside.
         """
-        p = self.p
-        V = p.V
-        if V == 0.0 or t_end <= t0:
+        if t_end <= t0:
             return None
-        values = self.stick_values
-        L = self.stick_lipschitz
-        ta = t0
-        vals = values(z0)
-        for k in range(3):
-            if vals[k] >= 0.0:
-                return t0, _STICK_EXITS[k]
-        fs, fo, fr = vals
-        while ta < t_end:
-            top = fs if fs > fo else fo
-            if fr > top:
-                top = fr
-            dz = -top / L
-            tb = ta + (dz if dz > STICK_MIN_DZ else STICK_MIN_DZ) / V
-            if tb > t_end:
-                tb = t_end
-            new = values(z0 + V * (tb - t0))
-            gs, go, gr = new
-            if gs < 0.0 and go < 0.0 and gr < 0.0:
-                ta, fs, fo, fr = tb, gs, go, gr
+        hit = _first_exit(self.stick_windows, z0, self.p.V)
+        if hit is None:
+            return None
+        z_exit, after = hit
+        t = t0 if z_exit == z0 else t0 + (z_exit - z0) / self.p.V
+        if t > t_end:
+            return None
+        return t, after
+
+
+# Per exit phase, in priority order: the sorted starts and ends of the windows of ``z`` where its
+# exit function is positive.
+_Windows = tuple[tuple[tuple[float, ...], tuple[float, ...], Phase], ...]
+_WINDOW_KEYS = (
+    ("detachment", Phase.DETACHED),
+    ("stick_to_slip", Phase.SLIP),
+    ("overshoot", Phase.OVERSHOOT),
+)
+
+
+@functools.lru_cache(maxsize=256)
+def _stick_windows(params: Params) -> _Windows:
+    """
+    Return the exit windows of ``params`` (``stick.exit_windows``) as tuples.
+
+    A pure function of the frozen parameters, cached: a node ticking with unchanged parameters
+    computes them once. Order (the priority when several functions turn positive at one point):
+    detachment, stick-to-slip, overshoot, as in ``_phase_at_belt_speed``.
+    """
+    windows = exit_windows(params)
+    return tuple(
+        (tuple(a for a, _ in windows[key]), tuple(b for _, b in windows[key]), phase)
+        for key, phase in _WINDOW_KEYS
+    )
+
+
+def _first_exit(windows: _Windows, z0: float, V: float) -> tuple[float, Phase] | None:
+    """
+    Return ``(z_exit, phase_after)``: the first point from ``z0`` along ``V`` where stick fails.
+
+    ``z_exit == z0`` when ``z0`` is already outside: inside a window, or on its boundary with
+    the window just ahead (windows count as ``[a, b)`` for ``V > 0``, ``(a, b]`` for ``V < 0``,
+    ``(a, b)`` for ``V = 0``). None when stick holds for good.
+    """
+    best: tuple[float, Phase] | None = None
+    for starts, ends, phase in windows:
+        if V > 0.0:
+            j = bisect.bisect_right(ends, z0)
+            if j == len(ends):
                 continue
-            vals = (fs, fo, fr)
-            best: tuple[float, Phase] | None = None
-            for k in range(3):
-                if new[k] < 0.0:
-                    continue
-                root = _illinois(lambda t, k=k: values(z0 + V * (t - t0))[k], ta, tb, vals[k], new[k])
-                if best is None or root < best[0]:
-                    best = (root, _STICK_EXITS[k])
-            return best
-        return None
-
-
-def _illinois(f: Callable[[float], float], a: float, b: float, fa: float, fb: float) -> float:
-    """
-    Return a root of ``f`` in ``[a, b]`` (``fa < 0 <= fb``) by the Illinois variant of regula falsi.
-
-    Superlinear and always bracketed; stops when the update or the bracket is below 1e-14
-    (relative to ``max(1, |t|)``).
-    """
-    if fb == 0.0:
-        return b
-    side = 0
-    t = b
-    for _ in range(100):
-        t_prev = t
-        t = (a * fb - b * fa) / (fb - fa)
-        if abs(t - t_prev) <= 1e-14 * max(1.0, abs(t)):
-            return t
-        ft = f(t)
-        if ft == 0.0:
-            return t
-        if ft < 0.0:
-            a, fa = t, ft
-            if side == -1:
-                fb *= 0.5
-            side = -1
+            z_exit = starts[j] if starts[j] > z0 else z0
+            if best is None or z_exit < best[0]:
+                best = (z_exit, phase)
+        elif V < 0.0:
+            j = bisect.bisect_left(starts, z0) - 1
+            if j < 0:
+                continue
+            z_exit = ends[j] if ends[j] < z0 else z0
+            if best is None or z_exit > best[0]:
+                best = (z_exit, phase)
         else:
-            b, fb = t, ft
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        if b - a <= 1e-14 * max(1.0, abs(t)):
-            return t
-    return t
+            j = bisect.bisect_left(starts, z0) - 1
+            if j >= 0 and ends[j] > z0:
+                return z0, phase
+    return best
+
+
+def _belt_phase(windows: _Windows, z: float, V: float) -> Phase:
+    """Return the phase at ``z`` with ``z_dot = V``: stick unless ``_first_exit`` is at ``z`` itself."""
+    hit = _first_exit(windows, z, V)
+    return Phase.STICK if hit is None or hit[0] != z else hit[1]
 
 
 def _dense_root(
@@ -853,9 +840,10 @@ class _Engine:
                 continue
             g0 = g(s.z0, s.v0)
             if g0 >= 0.0:
-                if dg(s.z0, s.v0, s.a0) < 0.0 and s.h > _MIN_EXCURSION * max(1.0, abs(t)):
-                    # On the boundary and moving inside, yet outside again at the step's end: a
-                    # short excursion (e.g. a brief overshoot): resolve it with a smaller step.
+                if dg(s.z0, s.v0, s.a0) <= 0.0 and s.h > _MIN_EXCURSION * max(1.0, abs(t)):
+                    # On the boundary and moving inside (or not off it yet: an exact event root
+                    # can make the rate exactly 0), yet outside again at the step's end: a short
+                    # excursion (e.g. a brief overshoot): resolve it with a smaller step.
                     return _SHRINK
                 te, ze, ve = t, s.z0, s.v0
             else:

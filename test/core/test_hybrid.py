@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bistable_sim.core import hybrid, model, rk
+from bistable_sim.core import hybrid, model, rk, stick
 from bistable_sim.core.hybrid import EventKind, State
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
@@ -269,10 +269,7 @@ def test_phase_fields_match_the_model():
         assert fld.accel[Phase.DETACHED](z, above) == pytest.approx(
             model.detached_acceleration(z, above, p), abs=1e-14
         )
-        nfs, nfo, minus_R = fld.stick_values(z)
-        assert nfs == pytest.approx(model.net_force_slip(z, p), abs=1e-14)
-        assert nfo == pytest.approx(model.net_force_overshoot(z, p), abs=1e-14)
-        assert minus_R == pytest.approx(-model.stick_contact_force(z, p), abs=1e-14)
+        assert (hybrid._phase_at_belt_speed(z, p) is Phase.STICK) == model.stick_holds(z, p)
 
 
 def test_stick_breaks_forward_into_overshoot():
@@ -414,3 +411,109 @@ def test_loose_tolerance_events_stay_accurate():
         assert onset.z_dot == p.V
         assert onset.tau == pytest.approx(tight.events[-1].tau, rel=50 * rtol)
         assert onset.z == pytest.approx(tight.events[-1].z, abs=50 * rtol)
+
+
+def _net_force_slip_zero(p: Params, a: float, b: float) -> float:
+    """Return the zero of ``net_force_slip`` in ``[a, b]`` by bisection in 60-digit decimals (a reference)."""
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = 60
+        zv = Decimal(p.zeta) * Decimal(p.V)
+
+        def f(z: Decimal) -> Decimal:
+            q = z * z + 1
+            sf = 1 - Decimal(p.alpha) / q.sqrt()
+            return zv * z * z / q + sf * z - Decimal(p.mu_s) * (Decimal(p.n) - sf - zv * z / q)
+
+        lo, hi = Decimal(a), Decimal(b)
+        f_lo = f(lo)
+        assert f_lo * f(hi) < 0
+        for _ in range(120):
+            mid = (lo + hi) / 2
+            f_mid = f(mid)
+            if (f_mid > 0) == (f_lo > 0):
+                lo, f_lo = mid, f_mid
+            else:
+                hi = mid
+        return float(lo)
+
+
+def test_narrow_slip_window_ends_stick_at_the_exact_zero():
+    """A slip window of width 0.0057 near z = -1.48 ends a stick started at z = -3 (it was stepped over)."""
+    p = Params(V=0.5, alpha=2.99986)
+    window = stick.fnet_zeros(p)["stick_to_slip"][:2]
+    assert 0.005 < window[1] - window[0] < 0.007
+    z_exit = _net_force_slip_zero(p, -1.49, -1.476)
+    assert not model.stick_holds(0.5 * (window[0] + window[1]), p)
+    for start in (hybrid.initial_state(-3.0, 0.5, p), State(0.0, -3.0, 0.5, Phase.STICK)):
+        assert start.phase is Phase.STICK
+        tr = hybrid.simulate(start, 20.0, p)
+        assert tr.status == "ok"
+        first = tr.events[0]
+        assert (first.kind, first.phase_before, first.phase_after) == (
+            EventKind.STICK_TO_SLIP, Phase.STICK, Phase.SLIP
+        )
+        assert first.z == pytest.approx(z_exit, abs=1e-12)
+        assert first.tau == pytest.approx((z_exit + 3.0) / p.V, abs=1e-12)
+        assert first.z == -3.0 + p.V * first.tau
+        # The slider drops behind the belt inside the window and sticks again just past it.
+        second = tr.events[1]
+        assert second.kind is EventKind.STICK_ONSET
+        assert window[1] < second.z < window[1] + 0.01
+        assert model.stick_holds(second.z, p)
+
+
+def test_window_of_width_1e4_is_not_stepped_over():
+    p = Params(V=0.5, alpha=2.99985105)  # just above the alpha where the window near z = -1.476 opens
+    zeros = stick.fnet_zeros(p)["stick_to_slip"]
+    a, b = zeros[:2]
+    assert 0.5e-4 < b - a < 1.5e-4
+    tr = hybrid.simulate(State(0.0, -3.0, p.V, Phase.STICK), 20.0, p)
+    first = tr.events[0]
+    assert first.kind is EventKind.STICK_TO_SLIP
+    # The zero is ill-conditioned (slope ~4e-5): rounding of the force moves it by ~1e-11.
+    assert first.z == pytest.approx(_net_force_slip_zero(p, a - 1e-6, 0.5 * (a + b)), abs=1e-10)
+    assert tr.events[1].kind is EventKind.STICK_ONSET and b < tr.events[1].z < b + 1e-3
+
+
+def test_stick_exit_is_independent_of_the_horizon():
+    """Stick-exit time is the same whatever the tick: no scan whose steps depend on ``t_end``."""
+    p = Params(V=0.5, alpha=2.99986)
+    fld = hybrid._Field(p)
+    whole = fld.stick_exit(0.0, -3.0, 100.0)
+    assert whole is not None and whole[1] is Phase.SLIP
+    assert fld.stick_exit(0.0, -3.0, whole[0]) == whole
+    assert fld.stick_exit(0.0, -3.0, math.nextafter(whole[0], 0.0)) is None
+    state, events = State(0.0, -3.0, p.V, Phase.STICK), []
+    while not events:
+        state, events = hybrid.step(state, 0.01, p)
+    assert events[0].tau == pytest.approx(whole[0], abs=1e-12)
+
+
+def test_start_on_a_window_boundary_takes_the_side_ahead():
+    p = Params(V=0.5, alpha=2.99986)
+    (a, b), _far = stick.exit_windows(p)["stick_to_slip"]
+    fld = hybrid._Field(p)
+    # At the window's start the slip side is just ahead: stick ends at once; an initial state
+    # there is not stuck at all (the entry test and the exit agree).
+    assert fld.stick_exit(1.0, a, 10.0) == (1.0, Phase.SLIP)
+    assert hybrid.initial_state(a, p.V, p).phase is Phase.SLIP
+    # At its end the window is behind: stick holds until the next window.
+    assert hybrid.initial_state(b, p.V, p).phase is Phase.STICK
+    t_exit, after = fld.stick_exit(1.0, b, 100.0)
+    assert after is Phase.SLIP
+    assert t_exit == 1.0 + (_far[0] - b) / p.V
+
+
+def test_stick_at_zero_belt_speed_ends_only_outside():
+    p = Params(V=0.0)
+    fld = hybrid._Field(p)
+    assert fld.stick_exit(0.0, 0.0, 1e9) is None
+    assert fld.stick_exit(2.0, 4.0, 10.0) == (2.0, Phase.SLIP)
+    assert fld.stick_exit(2.0, -4.0, 10.0) == (2.0, Phase.OVERSHOOT)
+
+
+def test_friction_sign_table_is_read_only():
+    with pytest.raises(TypeError):
+        hybrid._FRICTION_SIGN[Phase.SLIP] = -1.0  # type: ignore[index]
