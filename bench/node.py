@@ -28,8 +28,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 REPO = Path(__file__).resolve().parent.parent
+SAMPLE_RATE = 200.0
 _lock = None
 
 
@@ -190,7 +192,7 @@ def bench_capacity(folder: Path, seconds: int, *, record: bool) -> float:
 
 def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str, float]:
     """Run at ``factor`` with recording until ``sim_seconds`` of simulated time; memory on the way."""
-    run = Run(folder, f"sustained_{factor:g}", sample_rate=200.0, real_time_factor=factor, record=True)
+    run = Run(folder, f"sustained_{factor:g}", sample_rate=SAMPLE_RATE, real_time_factor=factor, record=True)
     try:
         windows: list[dict[str, str]] = []
         series: list[tuple[float, float]] = []
@@ -205,7 +207,11 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
         last = run.stop()
     steady = windows[1:] if len(windows) > 2 else windows
     achieved = figure(steady, "real_time_factor_achieved")
+    queued = figure(steady, "recording_messages_queued")
     return {
+        "recorder_queue_max": float(queued.max()),
+        "recorder_queue_last": float(queued[-1]),
+        "states_in_bag": float(bag_state_count(folder / f"sustained_{factor:g}")),
         "factor": factor,
         "achieved_overall": overall_factor(windows),
         "achieved_window_min": float(achieved.min()),
@@ -252,9 +258,24 @@ def bench_latency(folder: Path, commands: int) -> dict[str, float]:
     }
 
 
+def bag_state_count(bag: Path) -> int:
+    """Return the number of SliderState messages that ``metadata.yaml`` of a closed bag counts."""
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return sum(t["message_count"] for t in info["topics_with_message_count"]
+               if t["topic_metadata"]["type"] == "bistable_sim_msgs/msg/SliderState")
+
+
 def keeps_up(run: dict[str, float]) -> bool:
-    """Tell whether a run kept pace (within 2 %, lag under 0.1 s) with nothing lost from the bag."""
+    """
+    Tell whether a run kept pace with nothing lost from the bag and the recorder keeping up.
+
+    The simulation within 2 % of the factor with lag under 0.1 s; the recorder's backlog never
+    above 0.1 s of messages (what a SIGKILL may lose; a growing backlog is also growing memory);
+    no message dropped, no recording error.
+    """
+    backlog_limit = 0.1 * run["factor"] * SAMPLE_RATE
     return (not run["dropped"] and not run["recording_errors"]
+            and run["recorder_queue_max"] <= backlog_limit
             and run["lag_max_s"] < 0.1 and run["achieved_overall"] >= 0.98 * run["factor"])
 
 
@@ -290,7 +311,8 @@ def main(argv: list[str] | None = None) -> int:
         results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_first_window_mib"]
         print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
               f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
-              f"{sustained['messages_written']:g} messages recorded); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
+              f"{sustained['states_in_bag']:g} states in the bag, recorder backlog max "
+              f"{sustained['recorder_queue_max']:g}); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
               f"{sustained['rss_first_window_sim_s']:.0f} s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
         results.update(bench_latency(folder, 10 if options.quick else 20))
         print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
