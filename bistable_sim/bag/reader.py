@@ -500,14 +500,18 @@ def _rosbags_messages(bag: Bag, topics: list[str], progress: Progress | None) ->
         raise BagError(f"rosbags cannot read {bag.path}: {err}") from err
 
 
+def _stamp_ns(stamp: Any) -> int:
+    """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def _read_states_slow(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
     rows = []
     for log_time, msg in _rosbags_messages(bag, topics, progress):
-        stamp = msg.header.stamp
         rows.append(
             (
                 log_time,
-                stamp.sec * 1_000_000_000 + stamp.nanosec,
+                _stamp_ns(msg.header.stamp),
                 msg.segment,
                 *(getattr(msg, name) for name in cdr.FLOAT_FIELDS),
                 msg.phase,
@@ -547,11 +551,10 @@ def read_events(
     topics = bag.require_type(STICK_SLIP_EVENT)
     rows, commands = [], []
     for log_time, msg in _rosbags_messages(bag, topics, progress):
-        stamp = msg.header.stamp
         rows.append(
             (
                 log_time,
-                stamp.sec * 1_000_000_000 + stamp.nanosec,
+                _stamp_ns(msg.header.stamp),
                 msg.segment,
                 msg.kind,
                 msg.tau,

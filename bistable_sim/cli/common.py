@@ -13,7 +13,7 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 from typing import Any, NoReturn
 
@@ -109,3 +109,18 @@ def report_error(message: str) -> int:
     """Print ``error: <message>`` (one line) on stderr and return the usage exit code."""
     print(f"error: {' '.join(str(message).split())}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def parse_or_exit_code(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> argparse.Namespace | int:
+    """
+    Parse ``argv`` with ``parser`` (a :class:`CliParser`).
+
+    Returns the namespace, or the exit code to return at once: 2 after ``error: ...`` for bad
+    options, argparse's own code (0) after ``--help``.
+    """
+    try:
+        return parser.parse_args(argv)
+    except UsageError as err:
+        return report_error(str(err))
+    except SystemExit as exit_:
+        return exit_.code if isinstance(exit_.code, int) else 0

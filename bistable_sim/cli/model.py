@@ -19,11 +19,11 @@ import numpy as np
 
 from bistable_sim.cli.common import (
     CliParser,
-    UsageError,
     emit,
     finite_float,
     params_from_args,
     params_parent,
+    parse_or_exit_code,
     report_error,
 )
 from bistable_sim.core.bifurcation import (
@@ -265,13 +265,9 @@ def build_parser() -> CliParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``bistable_model``; return 0, or 2 after ``error: ...`` on stderr for bad input."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except UsageError as err:
-        return report_error(str(err))
-    except SystemExit as exit_:
-        return exit_.code if isinstance(exit_.code, int) else 0
+    args = parse_or_exit_code(build_parser(), argv)
+    if isinstance(args, int):
+        return args
     try:
         params = params_from_args(args)
         data, text = args.run(args, params)

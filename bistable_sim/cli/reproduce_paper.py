@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from bistable_sim.analysis import paper, paper_global, paper_plots, paper_summary
-from bistable_sim.cli.common import CliParser, UsageError, report_error
+from bistable_sim.cli.common import CliParser, parse_or_exit_code, report_error
 
 BASIN_V = 0.5
 EXIT_CANNOT_WRITE = 1
@@ -248,13 +248,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     0 done; 1 the output folder cannot be written; 2 bad options (``error: ...`` on stderr).
     """
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except UsageError as err:
-        return report_error(str(err))
-    except SystemExit as exit_:
-        return exit_.code if isinstance(exit_.code, int) else 0
+    args = parse_or_exit_code(build_parser(), argv)
+    if isinstance(args, int):
+        return args
     if not 1 <= args.jobs <= 64:
         return report_error(f"--jobs must be in [1, 64], got {args.jobs}")
     out = Path(args.out)
