@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from typing import TextIO
 
 
@@ -43,6 +44,55 @@ class ProgressBar:
 
     def close(self) -> None:
         """End the bar's line (if anything was drawn)."""
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False
+
+
+def format_duration(seconds: float) -> str:
+    """Return ``seconds`` as ``H:MM:SS`` (``--:--`` when unknown)."""
+    if not seconds >= 0.0 or seconds == float("inf"):
+        return "--:--"
+    whole = round(seconds)
+    return f"{whole // 3600}:{whole % 3600 // 60:02d}:{whole % 60:02d}"
+
+
+class RateLine:
+    """
+    Draw ``label  done/total unit  rate unit/s  ETA H:MM:SS`` on ``stream``, redrawn in place.
+
+    The rate is the mean since the first call; the ETA assumes it holds. Call as ``line(done,
+    total)``; ``close()`` ends the line. ``enabled=False`` draws nothing (e.g. not a terminal).
+    """
+
+    def __init__(self, label: str, unit: str, stream: TextIO | None = None, *, enabled: bool = True) -> None:
+        self.label = label
+        self.unit = unit
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self._start: float | None = None
+        self._drawn = False
+
+    def __call__(self, done: int, total: int) -> None:
+        """Show ``done`` of ``total``."""
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if self._start is None:
+            self._start = now
+        elapsed = now - self._start
+        rate = done / elapsed if elapsed > 0 and done > 0 else float("nan")
+        eta = (total - done) / rate if rate > 0 else float("nan")
+        rate_text = f"{rate:.3g}" if rate == rate else "-"
+        self.stream.write(
+            f"\r{self.label} {done}/{total} {self.unit}  {rate_text} {self.unit}/s  ETA {format_duration(eta)}  "
+        )
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        """End the line (if anything was drawn)."""
         if self._drawn:
             self.stream.write("\n")
             self.stream.flush()
