@@ -29,8 +29,9 @@ there) without touching the rest.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -161,6 +162,46 @@ def attractors_from_starts(params: Sequence[Params], starts: np.ndarray) -> dict
     return out
 
 
+class _CycleMemo:
+    """
+    ``core.orbits.find_slip_cycle`` computed once per ``(params, around)`` within a block.
+
+    ``core.orbits.attractor_details`` looks up every sink's slip cycle on each call (three starts:
+    three times, plus the start offsets here): about 80 % of a point's time on today's core. The
+    function is pure and ``Params`` is frozen, so a cache keyed on its arguments returns exactly
+    what a fresh call would. While a block runs, ``orbits.find_slip_cycle`` is this memo (restored
+    afterwards); the clean fix is a ``cycles=`` argument of ``attractor_details`` in core (another
+    issue's file), or the batch kernel, which replaces this path.
+    """
+
+    def __init__(self, function: Any) -> None:
+        self.function = function
+        self.cache: dict[tuple[Params, str], Any] = {}
+
+    def __call__(self, params: Params, around: str, **kwargs: Any) -> Any:
+        if kwargs:
+            return self.function(params, around, **kwargs)
+        key = (params, around)
+        if key not in self.cache:
+            self.cache[key] = self.function(params, around)
+        return self.cache[key]
+
+
+@contextlib.contextmanager
+def _slip_cycles_once() -> Iterator[_CycleMemo]:
+    """Install a :class:`_CycleMemo` as ``orbits.find_slip_cycle`` for the block (reuse one already there)."""
+    current = orbits.find_slip_cycle
+    if isinstance(current, _CycleMemo):
+        yield current
+        return
+    memo = _CycleMemo(current)
+    orbits.find_slip_cycle = memo
+    try:
+        yield memo
+    finally:
+        orbits.find_slip_cycle = current
+
+
 def _hopf_columns(params: Sequence[Params], eqs_z: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Return ``hopf_V`` (float) and ``hopf_criticality`` (int8), shape (k, 3), computed once per V-line."""
     k = len(params)
@@ -194,7 +235,11 @@ def compute_block(points: Mapping[str, np.ndarray], base: Params, *, attractors:
     points (C order); ``base``: the other parameters. ``attractors=False`` leaves the starts'
     figures undefined (regime ``not_computed``): equilibria, Hopf status and cycles only.
     """
-    params = _params_list(points, base)
+    with _slip_cycles_once() as find_slip_cycle:
+        return _compute(_params_list(points, base), attractors, find_slip_cycle)
+
+
+def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo) -> BlockResult:
     k = len(params)
     cols = {name: np.array([getattr(p, name) for p in params], dtype=float)
             for name in ("zeta", "alpha", "n", "V", "mu_s", "mu_k", "d")}
@@ -210,7 +255,7 @@ def compute_block(points: Mapping[str, np.ndarray], base: Params, *, attractors:
                 continue
             # core.orbits names a single equilibrium "right" and "left" alike.
             around = "left" if slot == 0 and eq.count[i] == 3 else "right"
-            cycle = orbits.find_slip_cycle(p, around)
+            cycle = find_slip_cycle(p, around)
             if cycle is None:
                 continue
             cycle_amplitude[i, slot] = 0.5 * (cycle["z_max"] - cycle["z_min"])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -67,6 +68,10 @@ def build_parser() -> CliParser:
     return parser
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from bistable_sim.atlas import engine, store
 
@@ -86,6 +91,8 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     except AtlasError as err:
         return report_error(str(err))
     line = RateLine("atlas", "points", enabled=sys.stderr.isatty())
+    # A batch system's SIGTERM stops the run like Ctrl-C: finished chunks stay, --resume finishes.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         summary = engine.run_atlas(
             spec, out, scheduler=args.scheduler, workers=args.workers, serial=args.serial,
@@ -102,6 +109,8 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         total = len(list(spec.blocks()))
         print(f"interrupted: {done} of {total} chunks written to {out}; finish with --resume", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     line.close()
     if args.json:
         print(json.dumps({"out": str(out), **summary.as_dict()}, indent=2))
