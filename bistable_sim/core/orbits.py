@@ -607,7 +607,13 @@ def _repeated_exit(exits: list[float]) -> int:
     return 0
 
 
-def attractor_details(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:
+def attractor_details(
+    params: Params,
+    z0: float | None = None,
+    z_dot0: float | None = None,
+    *,
+    tau_max: float = _ATTRACTOR_HORIZON,
+) -> dict[str, Any]:
     """
     Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as the orbit dict.
 
@@ -631,7 +637,7 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
     nothing is reached within tau = 30000, the integration fails, the stick episodes cycle through
     several hold intervals (a multi-stick orbit, not located here), or the fixed point is not found.
     A stable slip-only cycle is not looked for: none was found in a scan of the paper's parameter
-    ranges, and such a start ends as ``not_converged``.
+    ranges, and such a start ends as ``not_converged``. ``tau_max``: the horizon (default 30000).
     """
     if z0 is None or z_dot0 is None:
         dz, dv = default_start(params)
@@ -652,7 +658,7 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
             polygons[name] = cycle_polygon(params, name, cycle)
             radius[name] = min(_SINK_RADIUS, 0.1 * (cycle["z_max"] - eq.z))
     exits: list[float] = []  # where each stick episode so far ended
-    while state.tau < _ATTRACTOR_HORIZON:
+    while state.tau < tau_max:
         tr = hybrid.simulate(state, state.tau + _CHUNK, params, stop_on=(EventKind.STICK_ONSET,))
         if tr.status != "ok":
             return {**start, **_not_converged(f"integration stopped near tau={tr.final_state.tau:g}: {tr.message}")}
@@ -681,5 +687,5 @@ def attractor_details(params: Params, z0: float | None = None, z_dot0: float | N
                 return {**_equilibrium_result(eq), **start, "equilibrium": name}
         state = tr.final_state
     return {**start, **_not_converged(
-        f"no attractor identified within tau={_ATTRACTOR_HORIZON:g} from z0={z0!r}, z_dot0={z_dot0!r}"
+        f"no attractor identified within tau={tau_max:g} from z0={z0!r}, z_dot0={z_dot0!r}"
     )}

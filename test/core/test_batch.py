@@ -1,0 +1,98 @@
+"""core.batch.find_attractors: the batch entry point gives find_attractor's labels and numbers as arrays."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bistable_sim.core import batch, orbits
+from bistable_sim.core.attractors import Attractor
+from bistable_sim.core.params import Params
+
+V05 = Params(V=0.5)
+
+
+def _starts_v05() -> np.ndarray:
+    """Return starts at V = 0.5 that reach each attractor: inside both unstable cycles and outside."""
+    named = orbits._named_equilibria(V05)
+    out = [(named["right"].z + 0.1, 0.0), (named["left"].z + 0.1, 0.0), (3.0, -0.5), (-3.0, 0.2), (0.0, 0.0)]
+    return np.array(out)
+
+
+def test_result_arrays_have_documented_shapes_and_types() -> None:
+    starts = _starts_v05()
+    r = batch.find_attractors(V05, starts, workers=1)
+    assert len(r) == len(starts)
+    d = r.as_dict()
+    assert set(d) == {f for f in batch.BatchResult.__dataclass_fields__}
+    assert r.attractor.dtype == np.int8 and r.status.dtype == np.int8
+    assert r.overshoot.dtype == bool and r.detachment.dtype == bool
+    assert r.events.dtype == np.int64
+    for name in batch.FLOAT_FIELDS:
+        assert d[name].shape == (len(starts),) and d[name].dtype == np.float64
+
+
+def test_labels_and_numbers_match_find_attractor() -> None:
+    starts = _starts_v05()
+    r = batch.find_attractors(V05, starts, workers=1)
+    for k, (z0, v0) in enumerate(starts):
+        ref = orbits.find_attractor(V05, float(z0), float(v0))
+        assert Attractor.from_code(int(r.attractor[k])) == Attractor(ref["attractor"])
+        if ref["attractor"] == "stick_slip_orbit":
+            assert r.period[k] == pytest.approx(ref["period"], rel=1e-11)
+            assert r.stick_fraction[k] == pytest.approx(ref["stick_fraction"], rel=1e-9)
+            assert r.z_max[k] == pytest.approx(ref["z_max"], rel=1e-9)
+            assert math.isnan(r.equilibrium_z[k])
+            assert r.events[k] >= 2
+        elif ref["attractor"] == "equilibrium":
+            assert r.equilibrium_z[k] == pytest.approx(ref["z_min"], abs=1e-12)
+            assert math.isnan(r.period[k]) and r.events[k] == 0
+    codes = set(r.attractor.tolist())
+    assert {Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code} <= codes
+    assert np.all(r.status == batch.BatchStatus.OK)
+
+
+def test_one_parameter_set_per_start() -> None:
+    plist = [Params(V=0.1), Params(V=0.5), Params(V=0.5, n=3.0)]
+    starts = np.array([[1.0, 0.0], [3.0, -0.5], [2.0, 0.0]])
+    r = batch.find_attractors(plist, starts, workers=1)
+    for k, p in enumerate(plist):
+        ref = orbits.find_attractor(p, *starts[k])
+        assert int(r.attractor[k]) == Attractor(ref["attractor"]).code
+        if ref["period"] is not None:
+            assert r.period[k] == pytest.approx(ref["period"], rel=1e-11)
+
+
+def test_short_horizon_is_a_status_not_an_error() -> None:
+    r = batch.find_attractors(V05, np.array([[3.0, -0.5]]), tau_max=1.0, workers=1)
+    assert r.attractor[0] == Attractor.NOT_CONVERGED.code
+    assert r.status[0] == batch.BatchStatus.HORIZON
+    assert math.isnan(r.period[0]) and r.events[0] == -1
+
+
+@pytest.mark.parametrize(
+    ("params", "starts", "match"),
+    [
+        (V05, np.zeros((3,)), "shape"),
+        (V05, np.array([[math.nan, 0.0]]), "finite"),
+        ([V05, V05], np.zeros((3, 2)), "one per start"),
+    ],
+)
+def test_bad_input_is_a_value_error(params, starts, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        batch.find_attractors(params, starts, workers=1)
+
+
+def test_bad_horizon_is_a_value_error() -> None:
+    with pytest.raises(ValueError, match="tau_max"):
+        batch.find_attractors(V05, np.zeros((1, 2)), tau_max=-1.0)
+
+
+def test_worker_processes_give_the_same_arrays() -> None:
+    starts = _starts_v05()
+    one = batch.find_attractors(V05, starts, workers=1).as_dict()
+    two = batch.find_attractors(V05, starts, workers=2).as_dict()
+    for name, arr in one.items():
+        np.testing.assert_array_equal(arr, two[name], err_msg=name)
