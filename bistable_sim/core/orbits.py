@@ -612,7 +612,7 @@ def attractor_details(
     z0: float | None = None,
     z_dot0: float | None = None,
     *,
-    tau_max: float = _ATTRACTOR_HORIZON,
+    tau_max: float | None = None,
 ) -> dict[str, Any]:
     """
     Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as the orbit dict.
@@ -639,6 +639,8 @@ def attractor_details(
     A stable slip-only cycle is not looked for: none was found in a scan of the paper's parameter
     ranges, and such a start ends as ``not_converged``. ``tau_max``: the horizon (default 30000).
     """
+    if tau_max is None:
+        tau_max = _ATTRACTOR_HORIZON
     if z0 is None or z_dot0 is None:
         dz, dv = default_start(params)
         z0 = dz if z0 is None else z0
