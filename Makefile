@@ -59,6 +59,7 @@ bench: setup
 	$(PY) bench/integrator.py
 	$(PY) bench/bag.py
 	$(PY) bench/node.py
+	$(PY) bench/atlas.py
 
 clean:
 	rm -rf $(VENV) build install log paper_out demo_out

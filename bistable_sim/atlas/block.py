@@ -22,9 +22,10 @@ Starts (``STARTS``, the store's ``start`` coordinate), all at rest (``z_dot = 0`
 * ``far``: ``z = -B`` with ``B = alpha + mu(V)*(n + 1) + 1``, the bound beyond which there is no
   equilibrium: a large excursion left of everything.
 
-``attractors_from_starts`` is the one place that runs the attractor engine, so the engine can
-change (today ``core.orbits.attractor_details`` per start; the compiled batch kernel when it is
-there) without touching the rest.
+``attractors_from_starts`` is the one place that runs the attractor engine,
+``core.batch.find_attractors`` (all starts of the block in one call), so the engine behind that
+interface (per-start ``orbits.attractor_details`` today, the compiled kernel next) can change
+without touching the rest.
 """
 
 from __future__ import annotations
@@ -39,14 +40,14 @@ import numpy as np
 
 from bistable_sim.atlas.equilibria import KIND_CODES, SLOTS, find_block_equilibria
 from bistable_sim.atlas.regimes import Regime, classify_regimes
-from bistable_sim.core import bifurcation, orbits
+from bistable_sim.core import batch, bifurcation, orbits
 from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.params import Params
 
 STARTS = ("right", "left", "far")
 START_OFFSET = 0.05
 CYCLE_MARGIN = 1.25
-ENGINE = "core.orbits.attractor_details"
+ENGINE = "core.batch.find_attractors"
 STARTS_DOC = (
     "all at rest (z_dot = 0). right: z_R + 0.05 + 1.25*(z_max of the slip cycle around R - z_R), R the right "
     "(or single) equilibrium, the cycle term 0 without a cycle (= core.orbits.default_start, the start of "
@@ -92,6 +93,9 @@ class BlockResult:
     min_contact_force: np.ndarray
     overshoot: np.ndarray
     detachment: np.ndarray
+    attractor_equilibrium_z: np.ndarray
+    events: np.ndarray
+    status: np.ndarray
     regime: np.ndarray
 
     def as_dict(self) -> dict[str, np.ndarray]:
@@ -122,6 +126,9 @@ VARIABLES: dict[str, tuple[str | None, str, dict[str, Any]]] = {
     "min_contact_force": ("start", "float64", {"long_name": "smallest contact force R on the attractor"}),
     "overshoot": ("start", "int8", {"long_name": "the attractor overshoots the belt (z_dot > V)"}),
     "detachment": ("start", "int8", {"long_name": "the attractor loses contact (min R <= 0)"}),
+    "attractor_equilibrium_z": ("start", "float64", {"long_name": "z of the equilibrium reached (NaN otherwise)"}),
+    "events": ("start", "int32", {"long_name": "phase-transition events along one period (-1: not converged)"}),
+    "status": ("start", "int8", {"long_name": "why the start was or was not classified (core.batch.BatchStatus)"}),
     "regime": (None, "int8", {"long_name": "regime: which attractors coexist"}),
 }
 
@@ -136,29 +143,19 @@ def attractors_from_starts(params: Sequence[Params], starts: np.ndarray) -> dict
     """
     Return the attractor reached from each start and its figures; the one call into the engine.
 
-    ``params``: ``m`` points, ``starts``: shape (m, 2) (``z``, ``z_dot``). Returns arrays of shape
-    (m,): ``attractor`` (int8 ``Attractor`` codes), the ``ORBIT_FIGURES`` (NaN where not defined),
-    ``overshoot`` and ``detachment`` (int8 1/0, -1 where not converged), ``at_rest`` (bool).
+    ``params``: ``m`` points, ``starts``: shape (m, 2) (``z``, ``z_dot``). The engine is
+    ``core.batch.find_attractors`` in this process (``workers=1``: the block is already one task
+    of the cluster). Returns arrays of shape (m,): its fields, with ``overshoot`` and
+    ``detachment`` as int8 1/0 (-1 where not converged), and ``at_rest`` (bool: an equilibrium
+    with stick fraction 1, the slider held by static friction with the belt stopped).
     """
-    m = len(params)
-    out: dict[str, np.ndarray] = {"attractor": np.zeros(m, dtype=np.int8)}
-    for key in ORBIT_FIGURES:
-        out[key] = np.full(m, np.nan)
-    out["overshoot"] = np.full(m, -1, dtype=np.int8)
-    out["detachment"] = np.full(m, -1, dtype=np.int8)
-    out["at_rest"] = np.zeros(m, dtype=bool)
-    for i, p in enumerate(params):
-        result = orbits.attractor_details(p, float(starts[i, 0]), float(starts[i, 1]))
-        kind = Attractor(result["attractor"])
-        out["attractor"][i] = kind.code
-        if kind is Attractor.NOT_CONVERGED:
-            continue
-        for key in ORBIT_FIGURES:
-            value = result[key]
-            out[key][i] = np.nan if value is None else float(value)
-        out["overshoot"][i] = int(bool(result["overshoot"]))
-        out["detachment"][i] = int(result["min_contact_force"] <= 0.0)
-        out["at_rest"][i] = result.get("equilibrium") == "stuck"
+    result = batch.find_attractors(list(params), np.asarray(starts, dtype=float), workers=1)
+    out = result.as_dict()
+    failed = out["attractor"] == Attractor.NOT_CONVERGED.code
+    for key in ("overshoot", "detachment"):
+        out[key] = np.where(failed, -1, out[key].astype(np.int8)).astype(np.int8)
+    out["events"] = out["events"].astype(np.int32)
+    out["at_rest"] = (out["attractor"] == Attractor.EQUILIBRIUM.code) & (out["stick_fraction"] == 1.0)
     return out
 
 
@@ -295,6 +292,9 @@ def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo
         figures["attractor"] = np.full((k, 3), -1, dtype=np.int8)
         figures["overshoot"] = np.full((k, 3), -1, dtype=np.int8)
         figures["detachment"] = np.full((k, 3), -1, dtype=np.int8)
+        figures["equilibrium_z"] = np.full((k, 3), np.nan)
+        figures["events"] = np.full((k, 3), -1, dtype=np.int32)
+        figures["status"] = np.full((k, 3), -1, dtype=np.int8)
         regime = np.full(k, Regime.NOT_COMPUTED.code, dtype=np.int8)
     return BlockResult(
         equilibrium_count=eq.count,
@@ -312,5 +312,8 @@ def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo
         **{key: figures[key] for key in ORBIT_FIGURES},
         overshoot=figures["overshoot"],
         detachment=figures["detachment"],
+        attractor_equilibrium_z=figures["equilibrium_z"],
+        events=figures["events"],
+        status=figures["status"],
         regime=regime,
     )

@@ -158,7 +158,7 @@ def plot_atlas(path: Path, out: Path, *, at: Sequence[str] = (), start: str = "r
     else:
         ax.set_yticks([])
     ax.set_xlabel(_LABELS[x])
-    ax.set_title(f"Regimes ({where})", fontsize=9)
+    ax.set_title(f"Regimes\n{where}", fontsize=9)
     fig.tight_layout()
     written.append(out / FIGURES[0])
     fig.savefig(written[-1])
@@ -184,7 +184,7 @@ def plot_atlas(path: Path, out: Path, *, at: Sequence[str] = (), start: str = "r
         else:
             ax.set_yticks([])
         ax.set_xlabel(_LABELS[x])
-        ax.set_title(f"{label.capitalize()} from the start '{start}' ({where})", fontsize=9)
+        ax.set_title(f"{label.capitalize()} from the start '{start}'\n{where}", fontsize=9)
         fig.tight_layout()
         written.append(out / filename)
         fig.savefig(written[-1])

@@ -32,6 +32,7 @@ from bistable_sim.atlas.errors import AtlasError
 from bistable_sim.atlas.grid import GridSpec
 from bistable_sim.atlas.regimes import flag_attributes as regime_flags
 from bistable_sim.core.attractors import flag_attributes as attractor_flags
+from bistable_sim.core.batch import BatchStatus
 
 FORMAT = "bistable_sim.atlas/1"
 _VERSIONED = ("bistable_sim", "numpy", "scipy", "dask", "distributed", "xarray", "zarr")
@@ -44,6 +45,7 @@ _FLAGS = {
         "flag_meanings": " ".join(atlas_block.HOPF_CRITICALITY),
     },
     "overshoot": lambda: {"flag_values": [0, 1], "flag_meanings": "no yes"},
+    "status": lambda: {"flag_values": [s.value for s in BatchStatus], "flag_meanings": " ".join(s.name.lower() for s in BatchStatus)},
     "detachment": lambda: {"flag_values": [0, 1], "flag_meanings": "no yes"},
 }
 
@@ -77,6 +79,10 @@ def check_out_path(path: Path, *, resume: bool) -> None:
         if not path.exists():
             raise AtlasError(f"no atlas at {str(path)!r} to resume")
         read_attrs(path)
+        missing = [name for name in (*atlas_block.VARIABLES, "chunk_writes") if not (path / name / "zarr.json").exists()]
+        if missing:
+            raise AtlasError(f"{str(path)!r} lacks the variables {', '.join(missing)} (made by another version); "
+                             "start a new atlas")
         if not os.access(path, os.W_OK | os.X_OK):
             raise AtlasError(f"cannot write {str(path)!r}: not writable")
         return

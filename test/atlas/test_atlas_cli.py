@@ -60,6 +60,9 @@ def test_store_layout_and_attributes(serial_small):
     assert np.isin(raw["regime"], [r.code for r in Regime]).all()
     assert np.isin(raw["attractor"], [a.code for a in Attractor]).all()
     assert set(raw["equilibrium_count"].ravel().tolist()) == {1, 3}
+    orbit = raw["attractor"] == Attractor.STICK_SLIP_ORBIT.code
+    assert orbit.any() and (raw["status"][orbit] == 0).all() and (raw["events"][orbit] >= 2).all()
+    assert np.isnan(raw["attractor_equilibrium_z"][orbit]).all()
 
 
 def test_points_agree_with_core(serial_small):

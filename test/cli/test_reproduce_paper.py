@@ -28,6 +28,8 @@ EXPECTED_FIGURES = {
     "fig2_equilibria.png", "fig3_eigenvalues.png", "fig9_net_force.png", "fig10_cycle_amplitude.png",
     "basins_V0.5.png", *(f"{c.key}_portrait.png" for c in paper.CASES),
 }
+# Reproduced by bistable_atlas (the README gallery gives the commands), not by reproduce_paper.
+ATLAS_FIGURES = {"atlas_regimes.png"}
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +65,7 @@ def test_every_figure_is_a_readable_png_of_modest_size(run):
 
 def test_docs_figures_are_the_full_set_and_small():
     docs = Path(__file__).resolve().parents[2] / "docs" / "figures"
-    assert {p.name for p in docs.glob("*.png")} == EXPECTED_FIGURES
+    assert {p.name for p in docs.glob("*.png")} == EXPECTED_FIGURES | ATLAS_FIGURES
     for path in docs.glob("*.png"):
         assert path.stat().st_size <= 150_000, path.name
         image = mpimg.imread(path)
