@@ -95,6 +95,7 @@ class SegmentAnalysis:
             "stick_to_slip_z": st.stick_to_slip_z,
             "min_contact_force": st.min_contact_force,
             "reason": st.reason,
+            "gaps": figures.get("gaps"),
             "steady": figures,
             "initial_state": {"tau": seg.tau0, "z": seg.z0, "z_dot": seg.z_dot0},
             "n_samples": seg.n_samples,
@@ -172,14 +173,25 @@ def params_from_metadata(custom_data: dict[str, str]) -> tuple[Params, dict[str,
     return params, {k: v for k, v in values.items() if k not in used}
 
 
+def _sample_interval_ns(node_params: dict[str, Any]) -> float | None:
+    """Return the node's sample grid spacing [ns] from its ``sample_rate`` parameter (None if absent or bad)."""
+    rate = node_params.get("sample_rate")
+    if isinstance(rate, (int, float)) and not isinstance(rate, bool) and 0 < rate < float("inf"):
+        return 1e9 / rate
+    return None
+
+
 def analyze_series(states: StateSeries, events: EventSeries, params: Params, *,
                    options: ConvergenceOptions | None = None, with_model: bool = True,
-                   progress: Progress | None = None) -> list[SegmentAnalysis]:
+                   progress: Progress | None = None,
+                   sample_interval_ns: float | None = None) -> list[SegmentAnalysis]:
     """
     Analyse recorded series: split into segments, classify each, compare with the model.
 
     ``params`` are the run's initial parameters; ``with_model=False`` skips the prediction.
-    ``progress(done, total)`` is called once per segment.
+    ``progress(done, total)`` is called once per segment. ``sample_interval_ns`` is the
+    node's sample grid spacing (from its ``sample_rate``), against which missing samples are
+    found (``analysis.gaps``); None: each segment's median spacing.
     """
     options = options or ConvergenceOptions()
     segments = split_segments(states, events, params)
@@ -187,7 +199,9 @@ def analyze_series(states: StateSeries, events: EventSeries, params: Params, *,
     for k, seg in enumerate(segments):
         s, e = seg.state_slice, seg.event_slice
         steady = classify_segment(states.slice(s.start, s.stop), events.slice(e.start, e.stop),
-                                  omega=seg.params.omega, options=options)
+                                  omega=seg.params.omega, options=options,
+                                  sample_interval_ns=sample_interval_ns,
+                                  t_start_ns=seg.t_start_ns, t_end_ns=seg.t_end_ns)
         prediction = predict(seg.params, seg.z0, seg.z_dot0) if with_model else None
         comparison = compare(steady, prediction) if prediction is not None else {}
         results.append(SegmentAnalysis(seg, steady, prediction, comparison))
@@ -226,7 +240,7 @@ def analyze_bag(path: str | os.PathLike[str], *, options: ConvergenceOptions | N
     if progress is not None:
         progress.stage("analysing segments")
     segments = analyze_series(states, events, params, options=options, with_model=with_model,
-                              progress=progress)
+                              progress=progress, sample_interval_ns=_sample_interval_ns(node_params))
     if progress is not None:
         progress.close()
     return BagAnalysis(str(Path(path)), params, node_params, states, events, segments, options)

@@ -23,15 +23,20 @@ Classification, tried in this order on the samples and events of one segment:
 
 Cycle-to-cycle spread (max - min of the last ``n_cycles`` periods) is reported as the
 convergence measure. Everything is dimensionless (tau, z) except the ``*_ns`` stamps.
+
+Holes in the recording (``analysis.gaps``: missing samples, phase changes without their event)
+split the analysis: only the samples after the last hole are classified, nothing is
+interpolated across a gap, and ``SteadyState.gaps`` says what was missing.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from bistable_sim.analysis.gaps import Gaps, find_gaps, last_intact
 from bistable_sim.analysis.series import (
     PHASE_STICK,
     EventKind,
@@ -91,7 +96,9 @@ class SteadyState:
     ``stick_fraction``, ``stick_onset_z``, ``stick_to_slip_z`` and ``min_contact_force`` over
     the steady part; ``z_equilibrium``, ``amplitude`` (last half-cycle), ``decay_ratio``
     (amplitude ratio per full cycle) and ``damped_period`` for slip motion; counts of
-    overshoot starts and detachments in the segment and in its steady part.
+    overshoot starts and detachments in the segment and in its steady part; ``gaps`` the
+    segment's holes (``analysis.gaps.Gaps``; the classification used only the samples after
+    the last one).
     """
 
     attractor: str
@@ -121,11 +128,13 @@ class SteadyState:
     overshoots_steady: int = 0
     detachments_steady: int = 0
     stick_intervals: np.ndarray = field(default_factory=lambda: np.empty((0, 2)), repr=False)
+    gaps: Gaps | None = None
 
     def as_dict(self) -> dict:
         """Return the figures as JSON-ready builtins (stick intervals left out)."""
         values = asdict(self)
         values.pop("stick_intervals")
+        values["gaps"] = None if self.gaps is None else self.gaps.as_dict()
         return json_ready(values)
 
 
@@ -154,17 +163,21 @@ def stick_intervals(states: StateSeries, events: EventSeries) -> np.ndarray:
     return np.asarray(intervals, dtype=float).reshape(-1, 2)
 
 
-def hermite_extrema(tau: np.ndarray, z: np.ndarray, z_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def hermite_extrema(tau: np.ndarray, z: np.ndarray, z_dot: np.ndarray, *,
+                    max_step: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Locate the extrema of z where ``z_dot`` changes sign between samples.
 
     Between samples i and i+1 z is the cubic Hermite interpolant of (z, z_dot); its derivative
-    is a quadratic whose root in [0, 1] is the section crossing. Returns ``tau_x``, ``z_x``
+    is a quadratic whose root in [0, 1] is the section crossing. Pairs of samples further apart
+    than ``max_step`` (a gap in the recording) are not interpolated. Returns ``tau_x``, ``z_x``
     (shape (j,)) and ``is_max`` (bool, shape (j,): z_dot went from > 0 to <= 0).
     """
     v0, v1 = z_dot[:-1], z_dot[1:]
     idx = np.flatnonzero(((v0 > 0) & (v1 <= 0)) | ((v0 < 0) & (v1 >= 0)))
     idx = idx[tau[idx + 1] > tau[idx]]
+    if max_step is not None:
+        idx = idx[tau[idx + 1] - tau[idx] <= max_step]
     if idx.size == 0:
         empty = np.empty(0)
         return empty, empty, np.empty(0, dtype=bool)
@@ -372,7 +385,8 @@ def _slip_motion(states: StateSeries, events: EventSeries, intervals: np.ndarray
 
 
 def classify_segment(states: StateSeries, events: EventSeries, *, omega: float,
-                     options: ConvergenceOptions | None = None) -> SteadyState:
+                     options: ConvergenceOptions | None = None, sample_interval_ns: float | None = None,
+                     t_start_ns: int | None = None, t_end_ns: int | None = None) -> SteadyState:
     """
     Discard the transient of one segment and classify its steady state.
 
@@ -380,8 +394,24 @@ def classify_segment(states: StateSeries, events: EventSeries, *, omega: float,
     the stamps. Stick-slip is reported when stick phases go on to the end of the segment
     (the last one started at most one period before its end); otherwise the slip motion after
     the last stick phase is classified. See the module docstring for the tests.
+    ``sample_interval_ns`` is the node's sample grid spacing if known (else the samples'
+    median spacing), ``t_start_ns``/``t_end_ns`` the segment's bounds: holes are found with
+    them (``analysis.gaps``) and only the samples after the last hole are classified.
     """
-    options = options or ConvergenceOptions()
+    gaps = find_gaps(states, events, interval_ns=sample_interval_ns, t_start_ns=t_start_ns, t_end_ns=t_end_ns)
+    result = _classify_intact(*last_intact(states, events, gaps), omega=omega,
+                              options=options or ConvergenceOptions())
+    if gaps.complete:
+        return replace(result, gaps=gaps)
+    reason = f"{result.reason} ({gaps.describe()}"
+    if gaps.intact_from:
+        reason += (f"; only the {len(states) - gaps.intact_from} samples after the last hole, from "
+                   f"t = {states.stamp_ns[gaps.intact_from] * 1e-9:.6f} s, were analysed")
+    return replace(result, gaps=gaps, reason=reason + ")")
+
+
+def _classify_intact(states: StateSeries, events: EventSeries, *, omega: float,
+                     options: ConvergenceOptions) -> SteadyState:
     intervals = stick_intervals(states, events)
     if intervals.size:
         result = _stick_slip(states, events, intervals, omega, options)

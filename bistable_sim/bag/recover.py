@@ -8,7 +8,10 @@ and a ``metadata.yaml`` with the true counts is written. Reading stops at the fi
 incomplete or corrupt record: only what sat in the open chunk is lost.
 
 The source is never modified: the recovered bag is a new folder, by default
-``<source>_recovered`` beside the source (``<stem>_recovered`` for a bare ``.mcap`` file).
+``<source>_recovered`` beside the source (``<stem>_recovered`` for a bare ``.mcap`` file; for
+an ``.mcap`` inside a bag folder, beside that folder, never inside it). The folder is built
+under a temporary name and renamed when complete, so a failure (full disk, not an MCAP file)
+leaves nothing behind and a retry starts afresh.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.paths import atomic_dir
 from bistable_sim.bag.reader import MCAP_METADATA_NAME
 from bistable_sim.bag.recorder import (
     FileRecord,
@@ -133,9 +137,33 @@ def _split_index(path: Path) -> tuple[str, int]:
     return (stem, int(number)) if number.isdigit() else (path.stem, -1)
 
 
+def _bag_folder_of(src: Path) -> Path | None:
+    """Return the bag folder holding the ``.mcap`` file ``src`` (one with metadata.yaml or named like it), else None."""
+    if not src.is_file():
+        return None
+    folder = src.parent.resolve()
+    stem, _ = _split_index(src)
+    if (folder / "metadata.yaml").is_file() or stem == folder.name:
+        return folder
+    return None
+
+
 def _default_dst(src: Path) -> Path:
-    name = src.stem if src.is_file() else src.name
-    return src.parent / f"{name}_recovered"
+    if not src.is_file():
+        return src.parent / f"{src.name}_recovered"
+    folder = _bag_folder_of(src)
+    return (folder.parent if folder is not None else src.parent) / f"{src.stem}_recovered"
+
+
+def _check_magic(files: list[Path]) -> None:
+    for source in files:
+        try:
+            with source.open("rb") as f:
+                head = f.read(len(_MAGIC))
+        except OSError as err:
+            raise BagError(f"cannot read {source}: {err.strerror or err}") from err
+        if head != _MAGIC:
+            raise BagError(f"{source} is not an MCAP file (it does not start with the MCAP magic)")
 
 
 class _Copier:
@@ -279,12 +307,20 @@ def recover_bag(
     """
     src = Path(src)
     files, info = _source_files(src)
+    _check_magic(files)
     dst = Path(dst) if dst is not None else _default_dst(src)
-    if dst.resolve() == src.resolve() or src.resolve() in dst.resolve().parents:
-        raise BagError(f"destination {dst} must lie outside the source {src}")
-    if dst.exists() and (not dst.is_dir() or any(dst.iterdir())):
-        raise BagError(f"destination {dst} already exists and is not an empty folder")
-    dst.mkdir(parents=True, exist_ok=True)
+    if str(dst) == "":
+        raise BagError("the destination must not be empty")
+    inside = [src.resolve()] + ([folder] if (folder := _bag_folder_of(src)) is not None else [])
+    for outer in inside:
+        if dst.resolve() == outer or outer in dst.resolve().parents:
+            raise BagError(f"destination {dst} must lie outside the source {outer}")
+    with atomic_dir(dst) as tmp:
+        return _recover_into(src, dst, tmp, files, info, progress)
+
+
+def _recover_into(src: Path, dst: Path, tmp: Path, files: list[Path], info: dict[str, Any],
+                  progress: Progress | None) -> RecoverResult:
     custom: dict[str, str] = {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
     from_yaml = bool(custom)
     topics: dict[str, TopicRecord] = {}
@@ -299,16 +335,17 @@ def recover_bag(
 
     try:
         for i, source in enumerate(files):
-            output = dst / f"{dst.name}_{i}.mcap"
+            name = f"{dst.name}_{i}.mcap"
             recovery, file_record = _copy_file(
-                source, output, topics, custom, take_custom=not from_yaml, progress=report
+                source, tmp / name, topics, custom, take_custom=not from_yaml, progress=report
             )
+            recovery.output = dst / name
             done += recovery.source_bytes
             result.files.append(recovery)
             file_records.append(file_record)
-        write_metadata_yaml(dst, bagfile_information(list(topics.values()), file_records, custom))
+        write_metadata_yaml(tmp, bagfile_information(list(topics.values()), file_records, custom))
     except OSError as err:
-        raise BagError(f"writing the recovered bag {dst} failed: {err}") from err
+        raise BagError(f"writing the recovered bag {dst} failed: {err.strerror or err}") from err
     result.messages = sum(f.messages for f in result.files)
     result.topics = {t.name: t.count for t in topics.values()}
     return result

@@ -68,7 +68,7 @@ def test_json_object_has_the_documented_keys(paper_analysis):
             "stick_fraction", "stick_onset_z", "stick_to_slip_z", "min_contact_force", "predicted"}
     # The documented keys, exactly spelt, plus the extras analyze_bag adds (and nothing unlisted).
     extras = {"index", "cause", "period_s", "z_dot_min", "z_dot_max", "reason", "steady", "initial_state",
-              "n_samples", "params", "predicted_attractor", "attractor_agrees", "comparison"}
+              "n_samples", "params", "predicted_attractor", "attractor_agrees", "comparison", "gaps"}
     assert len(data["segments"]) == 3
     for seg in data["segments"]:
         assert set(seg) == keys | extras

@@ -235,3 +235,59 @@ def test_full_disk_recording_is_recoverable(tmp_path):
     states = reader.read_states(result.dst)
     assert 100 < states.size < 40_000 and result.messages == states.size
     np.testing.assert_array_equal(states["z"], np.arange(states.size))
+
+
+FULL_DISK_RECOVER_CHILD = """
+import resource, signal, sys
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.recover import recover_bag
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+try:
+    recover_bag(sys.argv[1], sys.argv[2])
+except BagError as err:
+    print("BagError", err)
+"""
+
+
+def test_failed_recovery_leaves_nothing_and_retry_works(original, tmp_path):
+    """Issue 15 item 6: a recovery that fails midway (full disk) leaves no folder; the retry succeeds."""
+    dst = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-c", FULL_DISK_RECOVER_CHILD, str(original), str(dst)],
+                          capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("BagError") and "File too large" in done.stdout, done.stdout
+    assert list(tmp_path.iterdir()) == []
+    result = recover_bag(original, dst)
+    assert result.messages == N + 6 and sorted(p.name for p in dst.iterdir()) == ["metadata.yaml", "out_0.mcap"]
+    np.testing.assert_array_equal(reader.read_states(dst), reader.read_states(original))
+
+
+def test_non_mcap_input_leaves_nothing(tmp_path):
+    (tmp_path / "junk.mcap").write_bytes(b"hello world, not mcap")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        recover_bag(tmp_path / "junk.mcap")
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(b"\x89MCAP")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        recover_bag(bag, tmp_path / "out")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag", "junk.mcap"]
+
+
+@pytest.mark.parametrize("dst", ["/proc/x", "/proc/self/nothere/x", "/sys/x", "FILE/x"])
+def test_unwritable_destination_is_a_bag_error(original, tmp_path, dst):
+    (tmp_path / "FILE").write_text("a file, not a folder")
+    with pytest.raises(BagError, match="cannot create"):
+        recover_bag(original, dst.replace("FILE", str(tmp_path / "FILE")))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
+
+
+def test_mcap_inside_its_bag_folder_recovers_beside_the_folder(original, tmp_path):
+    bag = tmp_path / "run"
+    shutil.copytree(original, bag)
+    result = recover_bag(bag / "run_0.mcap")
+    assert result.dst == tmp_path / "run_0_recovered" and result.messages == N + 6
+    assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "run_0.mcap"]
+    with pytest.raises(BagError, match="outside the source"):
+        recover_bag(bag / "run_0.mcap", bag / "inner")
