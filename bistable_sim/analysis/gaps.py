@@ -104,11 +104,11 @@ def grid_interval_ns(stamp_ns: np.ndarray, known_ns: float | None = None) -> int
     diffs = np.diff(np.asarray(stamp_ns, dtype=np.int64))
     diffs = diffs[diffs > 0]
     if diffs.size == 0:
-        return None if known_ns is None else int(round(known_ns))
+        return None if known_ns is None else round(known_ns)
     median = float(np.median(diffs))
     if known_ns is not None and known_ns > 0 and abs(median - known_ns) <= 0.01 * known_ns:
-        return int(round(known_ns))
-    return int(round(median))
+        return round(known_ns)
+    return round(median)
 
 
 def find_gaps(states: StateSeries, events: EventSeries, *, interval_ns: float | None = None,
@@ -126,7 +126,7 @@ def find_gaps(states: StateSeries, events: EventSeries, *, interval_ns: float | 
     stamps = np.asarray(states.stamp_ns, dtype=np.int64)
     spacing = np.diff(stamps)
     big = np.flatnonzero(spacing > GAP_FACTOR * interval)
-    spans = tuple((int(stamps[i]), int(stamps[i + 1]), int(round(spacing[i] / interval)) - 1) for i in big)
+    spans = tuple((int(stamps[i]), int(stamps[i + 1]), round(spacing[i] / interval) - 1) for i in big)
 
     phase = np.asarray(states.phase)
     changed = np.flatnonzero(phase[1:] != phase[:-1])
@@ -141,7 +141,7 @@ def find_gaps(states: StateSeries, events: EventSeries, *, interval_ns: float | 
     lost = lost[~np.isin(lost, big)]
 
     def edge(distance: int) -> int:
-        return max(0, int(round(distance / interval)) - 1) if distance > GAP_FACTOR * interval else 0
+        return max(0, round(distance / interval) - 1) if distance > GAP_FACTOR * interval else 0
 
     at_start = edge(int(stamps[0]) - t_start_ns) if t_start_ns is not None else 0
     at_end = edge(t_end_ns - int(stamps[-1])) if t_end_ns is not None else 0

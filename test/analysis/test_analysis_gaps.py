@@ -43,7 +43,7 @@ def _analyse(states, events):
 
 def test_bridged_gap_is_not_interpolated(run):
     """Between two samples 70 tau apart the Hermite cubic invents an extremum far outside the data."""
-    states, events, intact = run
+    states, events, _ = run
     # Keep every sample only in short bursts, as a recorder that drops most of its queue does.
     t = states["stamp_ns"] * 1e-9
     keep = (t < 100) | (np.mod(t - 100, 7.0) < 0.05)
@@ -79,7 +79,7 @@ def test_random_drops_never_give_a_wrong_converged_result(run, seed):
 
 
 def test_lost_events_are_found_from_the_phases(run):
-    states, events, intact = run
+    states, events, _ = run
     late = [e for e in events if e["stamp_ns"] * 1e-9 > 150]
     victim = late[len(late) // 2]
     kept = [e for e in events if e is not victim]
