@@ -26,12 +26,12 @@ setup(
     python_requires=">=3.11",
     entry_points={
         "console_scripts": [
-            "sim_node = bistable_sim.ros.sim_node:main",
-            "send_command = bistable_sim.ros.send_command:main",
-            "bistable_model = bistable_sim.cli.model:main",
-            "analyze_bag = bistable_sim.cli.analyze_bag:main",
-            "recover_bag = bistable_sim.cli.recover_bag:main",
-            "reproduce_paper = bistable_sim.cli.reproduce_paper:main",
+            "sim_node = bistable_sim.cli.console:sim_node",
+            "send_command = bistable_sim.cli.console:send_command",
+            "bistable_model = bistable_sim.cli.console:bistable_model",
+            "analyze_bag = bistable_sim.cli.console:analyze_bag",
+            "recover_bag = bistable_sim.cli.console:recover_bag",
+            "reproduce_paper = bistable_sim.cli.console:reproduce_paper",
         ],
     },
 )
