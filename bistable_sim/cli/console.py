@@ -97,7 +97,7 @@ def _silence_stdout() -> None:
     os.dup2(devnull, 1)
     if devnull != 1:
         os.close(devnull)
-    sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (lives until the interpreter exits)
+    sys.stdout = open(os.devnull, "w")  # lives until the interpreter exits
 
 
 def _ros_message(err: BaseException) -> str:
