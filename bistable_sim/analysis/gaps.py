@@ -10,6 +10,10 @@ The node samples the state on a regular grid (``sample_rate`` samples per simula
   between them (``(tau_i, tau_i+1]``); every phase change of the integrator is an event, so
   the event was lost.
 
+Samples or events with a non-finite time, position, velocity (or contact force) are not
+data: they are left out and counted (``nonfinite_samples``/``nonfinite_events``), so they
+become gaps or unrecorded transitions in turn.
+
 Samples missing before the first sample or after the last one of a segment (a recovered tail,
 a segment whose end was lost) are counted too, as ``missing_at_start``/``missing_at_end``.
 The steady-state analysis uses only the samples after the last hole (``last_intact``):
@@ -39,7 +43,8 @@ class Gaps:
     ``missing_at_start``/``missing_at_end`` grid samples missing between the segment's start
     (end) and its first (last) sample; ``unrecorded_transitions`` phase changes between two
     samples with no event there, with ``transition_stamps_ns`` the later sample's stamp;
-    ``intact_from`` index of the first sample after the last hole (0: no hole).
+    ``intact_from`` index of the first sample after the last hole (0: no hole), counted among
+    the finite samples; ``nonfinite_samples``/``nonfinite_events`` records left out as not finite.
     """
 
     interval_ns: int | None
@@ -50,6 +55,8 @@ class Gaps:
     unrecorded_transitions: int = 0
     transition_stamps_ns: tuple[int, ...] = ()
     intact_from: int = 0
+    nonfinite_samples: int = 0
+    nonfinite_events: int = 0
 
     @property
     def holes(self) -> int:
@@ -58,12 +65,17 @@ class Gaps:
 
     @property
     def complete(self) -> bool:
-        """Tell whether nothing at all is missing (no hole, nothing missing at either end)."""
-        return self.holes == 0 and self.missing_at_start == 0 and self.missing_at_end == 0
+        """Tell whether nothing at all is missing (no hole, nothing missing at either end, all finite)."""
+        return (self.holes == 0 and self.missing_at_start == 0 and self.missing_at_end == 0
+                and self.nonfinite_samples == 0 and self.nonfinite_events == 0)
 
     def describe(self) -> str:
         """Return the holes in words ("" when complete)."""
         parts = []
+        if self.nonfinite_samples:
+            parts.append(f"{self.nonfinite_samples} samples with non-finite values left out")
+        if self.nonfinite_events:
+            parts.append(f"{self.nonfinite_events} events with non-finite values left out")
         if self.spans:
             parts.append(f"{len(self.spans)} gap{'s' if len(self.spans) > 1 else ''} in the samples "
                          f"({self.missing_samples} missing, the longest "
@@ -89,6 +101,8 @@ class Gaps:
             "unrecorded_transitions": self.unrecorded_transitions,
             "spans": [list(s) for s in self.spans],
             "transition_stamps_ns": list(self.transition_stamps_ns),
+            "nonfinite_samples": self.nonfinite_samples,
+            "nonfinite_events": self.nonfinite_events,
         })
 
 
@@ -152,6 +166,17 @@ def find_gaps(states: StateSeries, events: EventSeries, *, interval_ns: float | 
         transition_stamps_ns=tuple(int(stamps[i + 1]) for i in lost),
         intact_from=int(holes.max() + 1) if holes.size else 0,
     )
+
+
+def finite_records(states: StateSeries, events: EventSeries) -> tuple[StateSeries, EventSeries, int, int]:
+    """Return the finite samples and events and how many of each were left out."""
+    good_states, good_events = states.finite(), events.finite()
+    dropped_states, dropped_events = int((~good_states).sum()), int((~good_events).sum())
+    if dropped_states:
+        states = states.take(good_states)
+    if dropped_events:
+        events = events.take(good_events)
+    return states, events, dropped_states, dropped_events
 
 
 def last_intact(states: StateSeries, events: EventSeries, gaps: Gaps) -> tuple[StateSeries, EventSeries]:

@@ -32,7 +32,8 @@ class Segment:
 
     ``t_start_ns``/``t_end_ns`` header stamps bounding it [ns]; ``params`` in effect;
     ``state_slice``/``event_slice`` index ranges into the recording's series; ``tau0``, ``z0``,
-    ``z_dot0`` the state at its start (the boundary event's, else the first sample's);
+    ``z_dot0`` the state at its start (the boundary event's, else the first finite sample's;
+    NaN if the segment has none);
     ``cause`` what opened it: ``"start"``, ``"reset"`` or the command names joined by ``+``.
     """
 
@@ -131,8 +132,13 @@ def split_segments(states: StateSeries, events: EventSeries, params: Params) -> 
                 f"segment {index} ({cause} at t={t_start * 1e-9:.6f} s) is empty: no SliderState "
                 f"sample before the next segment starts at t={t_end * 1e-9:.6f} s"
             )
-        if event_index is None:
-            tau0, z0, z_dot0 = states.tau[s0], states.z[s0], states.z_dot[s0]
+        if event_index is None or not np.isfinite(
+                [events.tau[event_index], events.z[event_index], events.z_dot[event_index]]).all():
+            # The first sample with finite values (a non-finite record is not a start).
+            ok = np.flatnonzero(np.isfinite(states.tau[s0:s1]) & np.isfinite(states.z[s0:s1])
+                                & np.isfinite(states.z_dot[s0:s1]))
+            i0 = s0 + int(ok[0]) if ok.size else s0
+            tau0, z0, z_dot0 = states.tau[i0], states.z[i0], states.z_dot[i0]
         else:
             tau0, z0, z_dot0 = events.tau[event_index], events.z[event_index], events.z_dot[event_index]
         segments.append(Segment(

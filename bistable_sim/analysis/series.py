@@ -73,6 +73,15 @@ class StateSeries:
         """Return the samples ``start:stop`` (views, no copy)."""
         return StateSeries(**{f.name: getattr(self, f.name)[start:stop] for f in fields(self)})
 
+    def take(self, index: np.ndarray) -> StateSeries:
+        """Return the samples selected by ``index`` (a bool mask or indices, shape (j,))."""
+        return StateSeries(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    def finite(self) -> np.ndarray:
+        """Return the bool mask (k,) of samples whose tau, z, z_dot and contact force are all finite."""
+        return (np.isfinite(self.tau) & np.isfinite(self.z) & np.isfinite(self.z_dot)
+                & np.isfinite(self.contact_force))
+
 
 @dataclass(frozen=True)
 class EventSeries:
@@ -107,6 +116,16 @@ class EventSeries:
         values = {f.name: getattr(self, f.name)[start:stop] for f in fields(self)}
         values["command"] = tuple(values["command"])
         return EventSeries(**values)
+
+    def take(self, index: np.ndarray) -> EventSeries:
+        """Return the events selected by ``index`` (a bool mask or indices, shape (j,))."""
+        values = {f.name: getattr(self, f.name)[index] for f in fields(self) if f.name != "command"}
+        picked = np.arange(len(self))[index]
+        return EventSeries(**values, command=tuple(self.command[i] for i in picked))
+
+    def finite(self) -> np.ndarray:
+        """Return the bool mask (k,) of events whose tau, z and z_dot are all finite."""
+        return np.isfinite(self.tau) & np.isfinite(self.z) & np.isfinite(self.z_dot)
 
     def of_kind(self, kind: EventKind) -> np.ndarray:
         """Return the indices (shape (j,)) of the events of one kind."""

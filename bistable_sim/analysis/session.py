@@ -9,6 +9,7 @@ parameters from ``custom_data`` key ``bistable_sim.params``) and hands the array
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
@@ -202,7 +203,8 @@ def analyze_series(states: StateSeries, events: EventSeries, params: Params, *,
                                   omega=seg.params.omega, options=options,
                                   sample_interval_ns=sample_interval_ns,
                                   t_start_ns=seg.t_start_ns, t_end_ns=seg.t_end_ns)
-        prediction = predict(seg.params, seg.z0, seg.z_dot0) if with_model else None
+        start_known = math.isfinite(seg.z0) and math.isfinite(seg.z_dot0)
+        prediction = predict(seg.params, seg.z0, seg.z_dot0) if with_model and start_known else None
         comparison = compare(steady, prediction) if prediction is not None else {}
         results.append(SegmentAnalysis(seg, steady, prediction, comparison))
         if progress is not None:

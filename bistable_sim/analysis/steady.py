@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from bistable_sim.analysis.gaps import Gaps, find_gaps, last_intact
+from bistable_sim.analysis.gaps import Gaps, find_gaps, finite_records, last_intact
 from bistable_sim.analysis.series import (
     PHASE_STICK,
     EventKind,
@@ -398,7 +398,11 @@ def classify_segment(states: StateSeries, events: EventSeries, *, omega: float,
     median spacing), ``t_start_ns``/``t_end_ns`` the segment's bounds: holes are found with
     them (``analysis.gaps``) and only the samples after the last hole are classified.
     """
-    gaps = find_gaps(states, events, interval_ns=sample_interval_ns, t_start_ns=t_start_ns, t_end_ns=t_end_ns)
+    states, events, bad_states, bad_events = finite_records(states, events)
+    gaps = replace(find_gaps(states, events, interval_ns=sample_interval_ns, t_start_ns=t_start_ns,
+                             t_end_ns=t_end_ns), nonfinite_samples=bad_states, nonfinite_events=bad_events)
+    if len(states) == 0:
+        return SteadyState(NOT_CONVERGED, f"no finite sample in the segment ({gaps.describe()})", gaps=gaps)
     result = _classify_intact(*last_intact(states, events, gaps), omega=omega,
                               options=options or ConvergenceOptions())
     if gaps.complete:

@@ -120,3 +120,35 @@ def test_find_gaps_counts_the_ends(run):
     s = states_from_records(states[(states["stamp_ns"] >= int(10e9)) & (states["stamp_ns"] <= int(150e9))])
     gaps = find_gaps(s, events_from_records(events), interval_ns=5e6, t_start_ns=0, t_end_ns=int(200e9))
     assert gaps.missing_at_start == 1999 and gaps.missing_at_end == 9999 and gaps.holes == 0
+
+
+@pytest.mark.parametrize("damage", ["all", "first", "some", "event"])
+def test_non_finite_records_are_left_out_and_reported(run, tmp_path, capsys, damage):
+    """Issue 15 item 7: NaN states in a bag gave a ValueError traceback from the model's initial state."""
+    from bistable_sim.cli.analyze_bag import main
+
+    states, events, intact = run
+    states, events = states.copy(), [dict(e) for e in events]
+    if damage == "all":
+        states["z"][:] = np.nan
+    elif damage == "first":
+        states["z"][0] = states["z_dot"][0] = np.nan
+    elif damage == "some":
+        states["z"][5000:5010] = np.nan
+        states["z_dot"][6000] = np.inf
+    else:
+        events[3]["z"] = float("nan")
+    bag = write_recording(tmp_path / damage, states, events, PARAMS, node_params={"sample_rate": RATE})
+    assert main([str(bag), "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert err == ""
+    seg = json.loads(out)["segments"][0]
+    expected = {"all": (40001, 0), "first": (1, 0), "some": (11, 0), "event": (0, 1)}[damage]
+    assert (seg["gaps"]["nonfinite_samples"], seg["gaps"]["nonfinite_events"]) == expected
+    assert "non-finite values left out" in seg["reason"]
+    if damage == "all":
+        assert seg["attractor"] == NOT_CONVERGED and seg["predicted"] is None
+    else:
+        assert seg["attractor"] == STICK_SLIP and seg["period"] == pytest.approx(intact.period, rel=1e-9)
+        assert seg["z_min"] == pytest.approx(intact.z_min, abs=1e-6)
+        assert seg["predicted"]["attractor"] == "stick_slip_orbit"
