@@ -20,6 +20,8 @@ import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 
+from bistable_sim.bag.paths import make_output_dir, save_figure_atomic
+
 DPI = 90
 ZETA_COLORS = {0.0: "tab:red", 0.01: "tab:blue", 0.05: "black"}
 KIND_MARKERS = {
@@ -44,9 +46,11 @@ KIND_LABELS = {
 
 def _save(fig: plt.Figure, path: str | os.PathLike[str]) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    make_output_dir(path.parent)
+    try:
+        save_figure_atomic(fig, path, dpi=DPI)
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -18,6 +18,7 @@ from bistable_sim.analysis import plots
 from bistable_sim.analysis.compare import cycle_curve, orbit_curve
 from bistable_sim.analysis.session import BagAnalysis, SegmentAnalysis
 from bistable_sim.analysis.steady import STICK_SLIP
+from bistable_sim.bag.paths import make_output_dir, save_figure_atomic, write_text_atomic
 
 CONVERGENCE_TEXT = """\
 Transient and convergence tests (dimensionless thresholds in the table below):
@@ -113,9 +114,14 @@ def _segment_section(seg: SegmentAnalysis, image: str) -> list[str]:
 
 
 def write_report(analysis: BagAnalysis, folder: str | os.PathLike[str], *, dpi: int = 110) -> Path:
-    """Write ``report.md`` and its PNG figures into ``folder`` (created if needed); return the report's path."""
-    out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
+    """
+    Write ``report.md`` and its PNG figures into ``folder`` (created if needed); return the report's path.
+
+    Each file is written under a temporary name and renamed when complete, ``report.md``
+    last: a failed run leaves no partial file. ``bag.BagError`` when the folder or a file
+    cannot be written.
+    """
+    out = make_output_dir(folder)
     lines = [f"# Analysis of `{analysis.path}`", "",
              "Run parameters: " + ", ".join(f"{k} = {v:g}" for k, v in analysis.params.as_dict().items()) + ".",
              f"{len(analysis.states)} state samples, {len(analysis.events)} events, "
@@ -137,14 +143,14 @@ def write_report(analysis: BagAnalysis, folder: str | os.PathLike[str], *, dpi: 
         image = f"phase_segment_{seg.segment.index}.png"
         orbit, cycles = predicted_curves(seg)
         fig = plots.phase_portrait(analysis, seg, predicted_orbit=orbit, cycles=cycles)
-        fig.savefig(out / image, dpi=dpi)
+        save_figure_atomic(fig, out / image, dpi=dpi)
         lines += _segment_section(seg, image)
-    plots.time_series(analysis).savefig(out / "time_series.png", dpi=dpi)
-    plots.forces(analysis).savefig(out / "forces.png", dpi=dpi)
+    save_figure_atomic(plots.time_series(analysis), out / "time_series.png", dpi=dpi)
+    save_figure_atomic(plots.forces(analysis), out / "forces.png", dpi=dpi)
     lines += ["## Time series", "", "![z and z_dot over time](time_series.png)", "",
               "![contact force and friction coefficient over time](forces.png)", ""]
     path = out / "report.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
+    write_text_atomic(path, "\n".join(lines))
     return path
 
 

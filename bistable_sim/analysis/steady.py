@@ -77,10 +77,18 @@ class ConvergenceOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-        if self.n_cycles < 2:
-            raise ValueError(f"n_cycles must be >= 2, got {self.n_cycles!r}")
-        if self.max_multiplicity < 1:
-            raise ValueError(f"max_multiplicity must be >= 1, got {self.max_multiplicity!r}")
+        if not 2 <= self.n_cycles <= 1_000_000:
+            raise ValueError(f"n_cycles must be in [2, 1000000], got {_short_int(self.n_cycles)}")
+        if not 1 <= self.max_multiplicity <= 1000:
+            raise ValueError(f"max_multiplicity must be in [1, 1000], got {_short_int(self.max_multiplicity)}")
+
+
+def _short_int(value: int) -> str:
+    """Return an integer for a message, with 3 significant digits beyond 15 digits."""
+    text = str(abs(value)) if isinstance(value, int) else repr(value)
+    if not isinstance(value, int) or len(text) <= 15:
+        return repr(value)
+    return f"{'-' if value < 0 else ''}{text[0]}.{text[1:3]}e+{len(text) - 1}"
 
 
 @dataclass(frozen=True)

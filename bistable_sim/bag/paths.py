@@ -65,7 +65,7 @@ def atomic_file(path: str | os.PathLike[str]) -> Iterator[BinaryIO]:
     exception the temporary file is removed and ``path`` is untouched. An ``OSError`` is raised
     as ``BagError``.
     """
-    path = Path(path)
+    path = Path(os.path.abspath(path))
     _check_parent(path)
     tmp = _temporary(path)
     try:
@@ -127,7 +127,7 @@ def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
     the temporary folder and everything in it are removed, so a retry finds ``path`` as before.
     ``OSError`` becomes ``BagError``.
     """
-    path = Path(path)
+    path = Path(os.path.abspath(path))
     if path.exists() and (not path.is_dir() or any(path.iterdir())):
         raise BagError(f"destination {path} already exists and is not an empty folder")
     _check_parent(path, create=True)

@@ -308,9 +308,9 @@ def recover_bag(
     src = Path(src)
     files, info = _source_files(src)
     _check_magic(files)
-    dst = Path(dst) if dst is not None else _default_dst(src)
-    if str(dst) == "":
+    if dst is not None and not str(dst).strip():
         raise BagError("the destination must not be empty")
+    dst = Path(dst) if dst is not None else _default_dst(src)
     inside = [src.resolve()] + ([folder] if (folder := _bag_folder_of(src)) is not None else [])
     for outer in inside:
         if dst.resolve() == outer or outer in dst.resolve().parents:

@@ -24,7 +24,7 @@ from bistable_sim.analysis.session import analyze_bag
 from bistable_sim.analysis.steady import ConvergenceOptions
 from bistable_sim.bag import BagError
 from bistable_sim.bag.reader import open_bag
-from bistable_sim.cli.common import CliParser, UsageError, finite_float, report_error
+from bistable_sim.cli.common import CliParser, UsageError, finite_float, integer, report_error
 
 EXIT_BAD_INPUT = 1
 EXIT_OUTPUT_CLOSED = 1
@@ -40,7 +40,8 @@ def build_parser() -> CliParser:
     parser.add_argument("--report", metavar="DIR", help="write report.md and PNG figures into DIR")
     parser.add_argument("--no-model", action="store_true", help="skip the comparison with the model")
     parser.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
-                        help=f"progress bar on stderr (auto: bags of {PROGRESS_MIN_MESSAGES} messages or more)")
+                        help=f"progress bar on stderr (auto: on a terminal, for bags of {PROGRESS_MIN_MESSAGES} "
+                             "messages or more)")
     defaults = ConvergenceOptions()
     group = parser.add_argument_group("convergence tests")
     group.add_argument("--period-rtol", type=finite_float, default=defaults.period_rtol, metavar="X",
@@ -49,7 +50,7 @@ def build_parser() -> CliParser:
                        help=f"slip cycle: relative spread on the Poincare section (default {defaults.section_rtol:g})")
     group.add_argument("--amplitude-tol", type=finite_float, default=defaults.amplitude_tol, metavar="X",
                        help=f"equilibrium: half-cycle amplitude in z (default {defaults.amplitude_tol:g})")
-    group.add_argument("--cycles", type=int, default=defaults.n_cycles, metavar="N",
+    group.add_argument("--cycles", type=integer, default=defaults.n_cycles, metavar="N",
                        help=f"number of last periods compared (default {defaults.n_cycles})")
     return parser
 
@@ -66,11 +67,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         options = ConvergenceOptions(period_rtol=args.period_rtol, section_rtol=args.section_rtol,
                                      amplitude_tol=args.amplitude_tol, n_cycles=args.cycles)
+        if args.report is not None and not args.report.strip():
+            raise UsageError("--report needs a folder name, got an empty string")
     except (UsageError, ValueError) as err:
         return report_error(str(err))
     try:
         show = args.progress == "always" or (
-            args.progress == "auto" and open_bag(args.bag).message_count >= PROGRESS_MIN_MESSAGES)
+            args.progress == "auto" and sys.stderr.isatty()
+            and open_bag(args.bag).message_count >= PROGRESS_MIN_MESSAGES)
         bar = ProgressBar(sys.stderr, enabled=show)
         analysis = analyze_bag(args.bag, options=options, with_model=not args.no_model, progress=bar)
         report = write_report(analysis, args.report) if args.report else None

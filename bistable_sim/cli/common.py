@@ -60,10 +60,46 @@ def finite_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"invalid number: {quoted(text)}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {quoted(text)}")
     return value
+
+
+def number_text(value: float | int) -> str:
+    """Return a number for a message: as is when short, else with 3 significant digits (never 300 digits)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**15:
+        digits = len(str(abs(value)))
+        return f"{'-' if value < 0 else ''}{str(abs(value))[0]}.{str(abs(value))[1:3]}e+{digits - 1}"
+    if isinstance(value, float):
+        return f"{value:.6g}" if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def quoted(text: str, limit: int = 40) -> str:
+    """Return ``repr(text)``, cut to ``limit`` characters with the full length named (for messages)."""
+    if len(text) <= limit:
+        return repr(text)
+    return f"{text[:limit]!r}... ({len(text)} characters)"
+
+
+def real(text: str) -> float:
+    """Parse a float option, NaN and inf included (argparse ``type``); a bad value is quoted short."""
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid float value: {quoted(text)}") from None
+
+
+def integer(text: str) -> int:
+    """Parse an integer option (argparse ``type``); a bad value is quoted short in the message."""
+    try:
+        return int(text)
+    except ValueError:
+        digits = text.strip().lstrip("+-")
+        if digits.isdigit():  # beyond Python's int-from-text limit (4300 digits)
+            raise argparse.ArgumentTypeError(f"out of range: a number with {len(digits)} digits") from None
+        raise argparse.ArgumentTypeError(f"invalid int value: {quoted(text)}") from None
 
 
 def params_parent() -> argparse.ArgumentParser:
@@ -80,7 +116,7 @@ def params_parent() -> argparse.ArgumentParser:
         group.add_argument(
             option,
             dest=name,
-            type=float,
+            type=real,
             default=None,
             metavar="X",
             help=f"{_HELP[name]}, in {describe_range(name)} (default {getattr(defaults, name):g})",

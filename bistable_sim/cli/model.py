@@ -21,6 +21,8 @@ from bistable_sim.cli.common import (
     CliParser,
     emit,
     finite_float,
+    integer,
+    number_text,
     params_from_args,
     params_parent,
     parse_or_exit_code,
@@ -69,7 +71,7 @@ def run_equilibria(args: argparse.Namespace, params: Params) -> tuple[dict[str, 
 def run_hopf(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """List the belt speeds where a spiral changes stability (trace of J crosses zero)."""
     if not 2 <= args.samples <= 20000:
-        raise ValueError(f"--samples must be in [2, 20000], got {args.samples}")
+        raise ValueError(f"--samples must be in [2, 20000], got {number_text(args.samples)}")
     points = find_hopf(params, V_min=args.V_min, V_max=args.V_max, samples=args.samples)
     lines = [_header(params), f"Hopf points for V in [{args.V_min:g}, {args.V_max:g}]:"]
     if not points:
@@ -150,7 +152,7 @@ def run_fnet(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
 
 def _grid(args: argparse.Namespace) -> np.ndarray:
     if args.num < 2 or args.num > 100000:
-        raise ValueError(f"--num must be in [2, 100000], got {args.num}")
+        raise ValueError(f"--num must be in [2, 100000], got {number_text(args.num)}")
     return np.linspace(args.start, args.stop, args.num)
 
 
@@ -176,6 +178,12 @@ def run_sweep(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     return data, "\n".join(lines)
 
 
+def zeta_key(zeta: float) -> str:
+    """Return the JSON key of a zeta: ``f"{zeta:g}"`` when that reads back as the same number, else ``repr``."""
+    short = f"{zeta:g}"
+    return short if float(short) == zeta else repr(float(zeta))
+
+
 def run_eigen_sweep(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """Tabulate the real parts of the spirals' eigenvalues versus ``V`` (the paper's Fig. 3)."""
     V_values = _grid(args)
@@ -188,7 +196,7 @@ def run_eigen_sweep(args: argparse.Namespace, params: Params) -> tuple[dict[str,
     data: dict[str, Any] = {"params": params.as_dict(), "V": [float(v) for v in V_values], "zetas": {}}
     lines = [_header(params), f"{'zeta':>6} {'V':>10} {'Re left':>13} {'Re right':>13} {'Re single':>13}"]
     for zeta, per in parts.items():
-        data["zetas"][f"{zeta:g}"] = {
+        data["zetas"][zeta_key(zeta)] = {
             name: [[_json_float(a), _json_float(b)] for a, b in arr] for name, arr in per.items()
         }
         for i, V in enumerate(V_values):
@@ -196,7 +204,7 @@ def run_eigen_sweep(args: argparse.Namespace, params: Params) -> tuple[dict[str,
                 f"{per[name][i, 0]:13.8f}" if math.isfinite(per[name][i, 0]) else f"{'-':>13}"
                 for name in ("left", "right", "single")
             )
-            lines.append(f"{zeta:6g} {V:10.6g} {cells}")
+            lines.append(f"{zeta_key(zeta):>6} {V:10.6g} {cells}")
     return data, "\n".join(lines)
 
 
@@ -218,7 +226,7 @@ def register(subparsers: argparse._SubParsersAction, parents: list[argparse.Argu
         "--V-min", dest="V_min", type=finite_float, default=0.01, help="lowest belt speed (0.01)"
     )
     sub.add_argument("--V-max", dest="V_max", type=finite_float, default=5.0, help="highest belt speed (5)")
-    sub.add_argument("--samples", type=int, default=400, help="grid points used to bracket (400)")
+    sub.add_argument("--samples", type=integer, default=400, help="grid points used to bracket (400)")
     sub.set_defaults(run=run_hopf)
 
     sub = subparsers.add_parser(
@@ -236,7 +244,7 @@ def register(subparsers: argparse._SubParsersAction, parents: list[argparse.Argu
     sub.add_argument("--param", choices=SWEEP_PARAMS, required=True, help="parameter to sweep")
     sub.add_argument("--start", type=finite_float, required=True, help="first value")
     sub.add_argument("--stop", type=finite_float, required=True, help="last value")
-    sub.add_argument("--num", type=int, default=51, help="number of values (51)")
+    sub.add_argument("--num", type=integer, default=51, help="number of values (51)")
     sub.set_defaults(run=run_sweep)
 
     sub = subparsers.add_parser(
@@ -244,7 +252,7 @@ def register(subparsers: argparse._SubParsersAction, parents: list[argparse.Argu
     )
     sub.add_argument("--start", type=finite_float, default=0.01, help="first V (0.01)")
     sub.add_argument("--stop", type=finite_float, default=0.6, help="last V (0.6)")
-    sub.add_argument("--num", type=int, default=60, help="number of speeds (60)")
+    sub.add_argument("--num", type=integer, default=60, help="number of speeds (60)")
     sub.add_argument(
         "--zetas", type=_zeta_list, default=[0.0, 0.01, 0.05], help="damping ratios (0,0.01,0.05)"
     )

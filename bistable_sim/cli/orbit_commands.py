@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from bistable_sim.cli.common import finite_float
+from bistable_sim.cli.common import finite_float, integer, number_text
 from bistable_sim.core import hybrid, orbits
 from bistable_sim.core.params import Params
 
@@ -98,7 +98,7 @@ def _progress_line(label: str) -> Callable[[int, int], None]:
 def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """Follow the slip cycle around ``--around`` versus V, from its Hopf point to where it ends."""
     if not 1 <= args.num <= MAX_BRANCH_POINTS:
-        raise ValueError(f"--num must be in [1, {MAX_BRANCH_POINTS}], got {args.num}")
+        raise ValueError(f"--num must be in [1, {MAX_BRANCH_POINTS}], got {number_text(args.num)}")
     progress = _progress_line("cycle-branch") if sys.stderr.isatty() else None
     branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max, progress=progress)
     data = {
@@ -170,10 +170,14 @@ def run_simulate(args: argparse.Namespace, params: Params) -> tuple[dict[str, An
     if args.dt is not None:
         if not args.dt > 0.0:
             raise ValueError(f"--dt must be > 0, got {args.dt!r}")
-        count = math.floor(args.t_end / args.dt + 1e-9)
-        if count > 10_000_000:
-            raise ValueError(f"--dt gives {count} samples; at most 10000000")
+        ratio = args.t_end / args.dt
+        if not ratio <= 10_000_000:
+            raise ValueError(f"--dt must be at least --t-end / 1e7 = {args.t_end / 1e7:.6g}, got {args.dt:.6g} "
+                             f"({ratio:.3g} samples; at most 10000000)")
+        count = math.floor(ratio + 1e-9)
         t_eval = np.arange(count + 1) * args.dt
+        # The run ends at --t-end exactly, not at the last multiple of --dt before (or just after) it.
+        t_eval = np.append(t_eval[t_eval < args.t_end * (1 - 1e-12)], args.t_end)
     state = hybrid.initial_state(args.z0, args.z_dot0, params)
     tr = hybrid.simulate(state, args.t_end, params, t_eval=t_eval)
     if out is not None:
@@ -233,7 +237,7 @@ def register(subparsers: argparse._SubParsersAction, parents: list[argparse.Argu
         "cycle-branch", parents=parents, help="the slip cycle versus V, from its Hopf point (Fig. 10)"
     )
     sub.add_argument("--around", choices=("left", "right"), default="right", help="which equilibrium (right)")
-    sub.add_argument("--num", type=int, default=24, help="number of belt speeds on the branch, in [1, 1000] (24)")
+    sub.add_argument("--num", type=integer, default=24, help="number of belt speeds on the branch, in [1, 1000] (24)")
     sub.add_argument("--V-max", dest="V_max", type=finite_float, default=5.0, help="highest V searched (5)")
     sub.set_defaults(run=run_cycle_branch)
 

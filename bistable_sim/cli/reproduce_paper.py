@@ -25,7 +25,9 @@ from typing import Any
 import numpy as np
 
 from bistable_sim.analysis import paper, paper_global, paper_plots, paper_summary
-from bistable_sim.cli.common import CliParser, parse_or_exit_code, report_error
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.paths import write_text_atomic
+from bistable_sim.cli.common import CliParser, integer, number_text, parse_or_exit_code, report_error
 
 BASIN_V = 0.5
 EXIT_CANNOT_WRITE = 1
@@ -50,17 +52,25 @@ BASIN_Z_DOT = (-1.6, 0.5)
 
 
 class Progress:
-    """A one-line progress display on a stream: ``[done/total] last finished step, elapsed time``."""
+    """
+    A one-line progress display on a stream: ``[done/total] last finished step, elapsed time``.
 
-    def __init__(self, total: int, stream: Any = None) -> None:
+    Drawn only when the stream is a terminal (or ``enabled=True``): redraws into a log file or
+    a pipe are noise.
+    """
+
+    def __init__(self, total: int, stream: Any = None, *, enabled: bool | None = None) -> None:
         self.total = total
         self.done = 0
         self.start = time.monotonic()
         self.stream = sys.stderr if stream is None else stream
+        self.enabled = _is_terminal(self.stream) if enabled is None else enabled
 
     def advance(self, label: str) -> None:
         """Count one finished step and redraw the line."""
         self.done += 1
+        if not self.enabled:
+            return
         width = 24
         filled = round(width * self.done / self.total)
         line = (f"\rreproduce_paper [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
@@ -70,8 +80,16 @@ class Progress:
 
     def close(self) -> None:
         """End the line."""
-        self.stream.write("\n")
-        self.stream.flush()
+        if self.enabled and self.done:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _is_terminal(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 def _plain(value: Any) -> Any:
@@ -218,10 +236,10 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
     results["discrepancies"] = [row["topic"] for row in rows if not row["agrees"]]
     results["figures"] = figures
     results["wall_time_s"] = time.monotonic() - t_start
-    (out / "summary.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
+    write_text_atomic(out / "summary.json", json.dumps(results, indent=1, allow_nan=False) + "\n")
     progress.advance("summary.json")
-    (out / "summary.md").write_text(paper_summary.summary_markdown(results, rows))
-    (out / "gallery.md").write_text(paper_summary.gallery_markdown(results, rows))
+    write_text_atomic(out / "summary.md", paper_summary.summary_markdown(results, rows))
+    write_text_atomic(out / "gallery.md", paper_summary.gallery_markdown(results, rows))
     progress.advance("summary.md, gallery.md")
     return results
 
@@ -231,7 +249,7 @@ def build_parser() -> CliParser:
     parser = CliParser(prog="reproduce_paper", description=__doc__)
     parser.add_argument("--out", default="paper_out", help="output folder (paper_out)")
     parser.add_argument("--quick", action="store_true", help="coarse grids and short runs (for tests)")
-    parser.add_argument("--jobs", type=int, default=2, help="worker processes for the heavy parts (2)")
+    parser.add_argument("--jobs", type=integer, default=2, help="worker processes for the heavy parts (2)")
     parser.add_argument("--json", action="store_true", help="print summary.json on stdout")
     return parser
 
@@ -252,7 +270,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if isinstance(args, int):
         return args
     if not 1 <= args.jobs <= 64:
-        return report_error(f"--jobs must be in [1, 64], got {args.jobs}")
+        return report_error(f"--jobs must be in [1, 64], got {number_text(args.jobs)}")
+    if not args.out.strip():
+        return report_error("--out needs a folder name, got an empty string")
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -265,6 +285,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:
         progress.close()
         return _cannot_write(out, err)
+    except BagError as err:
+        progress.close()
+        print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
+        return EXIT_CANNOT_WRITE
     progress.close()
     if args.json:
         print(json.dumps(results, indent=1, allow_nan=False))
