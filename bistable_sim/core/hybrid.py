@@ -23,6 +23,11 @@ nearest window start ahead, and the stick-entry test is the same window lookup.
 A step that starts on a boundary, moves inside and is outside again at its end is retried ten
 times shorter, so that brief excursions (a short overshoot) are resolved, not skipped.
 
+Two implementations of that one engine: ``advance``, ``step`` and ``simulate`` run the compiled
+kernel (``core.kernel``, numba, cached on disk; ``warm_up`` compiles or loads it ahead of time),
+the pure-Python ``_Engine`` here (``advance_reference``, ``simulate_reference``) is kept only as
+the test oracle the kernel is checked against. Both take the field from ``core.field``.
+
 Filippov's sliding condition on the switching line ``z_dot = V``: with ``F_req`` the force that
 holds the slider (``model.required_stick_force``) the slip field there is
 ``z'' = -F_req + mu_s*R`` and the overshoot field is ``z'' = -F_req - mu_s*R`` (the Stribeck
@@ -54,6 +59,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from bistable_sim.core import field as _field_laws
 from bistable_sim.core import rk
 from bistable_sim.core.model import (
     Phase,
@@ -339,23 +345,17 @@ class _Field:
         self.p = p
         zeta, alpha, n, V = p.zeta, p.alpha, p.n, p.V
         mu_k, dmu, d = p.mu_k, p.mu_s - p.mu_k, p.d
-        sqrt, exp = math.sqrt, math.exp
         # The arguments of ``rk.step_friction`` / ``rk.dense_friction`` after ``sign``.
         self.constants = (zeta, alpha, n, V, mu_k, dmu, d)
 
         def make(sign: float) -> Callable[[float, float], float]:
+            # ``field.phase_acceleration``: the Stribeck law continued smoothly from the phase's
+            # own side (Runge-Kutta stages that step across z_dot = V must not see its kink).
+            sd, sdV, smk, sdmu = _field_laws.phase_constants(sign, V, p.mu_s, mu_k, d)
+            law = _field_laws.phase_acceleration
+
             def accel(z: float, v: float) -> float:
-                zz = z * z
-                q = zz + 1.0
-                sf = 1.0 - alpha / sqrt(q)
-                a = -(zeta * zz / q * v + sf * z)
-                if sign == 0.0:
-                    return a
-                R = n - sf - zeta * z / q * v
-                # exp(-d*|V - v|) continued smoothly from the phase's own side: Runge-Kutta stages
-                # that step across z_dot = V must not see the kink of |V - v|.
-                mu = mu_k + dmu * exp(min(-d * sign * (V - v), rk._EXP_CAP))
-                return a + sign * mu * R
+                return law(z, v, zeta, alpha, n, sd, sdV, smk, sdmu)
 
             return accel
 
@@ -369,13 +369,12 @@ class _Field:
         """Return the contact force ``R(z, z_dot)``."""
         if self._R is None:
             zeta, alpha, n = self.constants[:3]
-            sqrt = math.sqrt
+            law = _field_laws.contact_force
 
-            # Written exactly as ``rk.step_friction`` computes its ``R1`` (same rounding): the
-            # engine tests a step's end with ``R1`` and the guards must agree with it to the bit.
+            # ``field.contact_force`` is what ``rk.step_friction`` computes as ``R1`` (same
+            # rounding): the engine tests a step's end with ``R1`` and the guards agree to the bit.
             def R(z: float, v: float) -> float:
-                q = z * z + 1.0
-                return n - (zeta * v * z / q - alpha / sqrt(q) + 1.0)
+                return law(z, v, zeta, alpha, n)
 
             self._R = R
         return self._R
@@ -385,13 +384,11 @@ class _Field:
         """Return each phase's boundaries ``(g, dg/dtau, which)``, ``g < 0`` inside the phase."""
         if self._guards is None:
             zeta, alpha, _n, V = self.constants[:4]
-            sqrt = math.sqrt
             R = self.R
+            rate = _field_laws.contact_force_rate
 
             def dR(z: float, v: float, a: float) -> float:
-                zz = z * z
-                q = zz + 1.0
-                return -alpha * z / (q * sqrt(q)) * v - zeta * ((1.0 - zz) / (q * q) * v * v + z / q * a)
+                return rate(z, v, a, zeta, alpha)
 
             self._guards = {
                 Phase.SLIP: (
@@ -551,7 +548,12 @@ def _dense_root(
 
 
 class _Engine:
-    """The shared machinery of ``advance`` and ``simulate``: one run from a state to an end time."""
+    """
+    The pure-Python engine: one run from a state to an end time (``advance_reference``, ``simulate_reference``).
+
+    Kept only as the test oracle of the compiled kernel (``core.kernel.run`` is this loop,
+    statement for statement); the public functions do not use it.
+    """
 
     def __init__(
         self,
@@ -565,8 +567,7 @@ class _Engine:
         rtol: float = RTOL,
         atol: float = ATOL,
     ) -> None:
-        if not (1e-15 <= rtol < 1.0 and 0.0 < atol < 1.0):
-            raise ValueError(f"need rtol in [1e-15, 1) and atol in (0, 1), got rtol={rtol!r}, atol={atol!r}")
+        _check_tolerances(rtol, atol)
         self.rtol = rtol
         self.atol = atol
         self.field = _Field(params)
@@ -901,6 +902,24 @@ def _check_duration(name: str, value: float) -> None:
         raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
 
 
+def advance_reference(
+    state: State,
+    dtau: float,
+    params: Params,
+    *,
+    sample_taus: Sequence[float] | np.ndarray | None = None,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+) -> StepResult:
+    """``advance`` on the pure-Python engine: the test oracle of the compiled kernel."""
+    _check_duration("dtau", dtau)
+    engine = _Engine(params, sample_taus=sample_taus, max_events=max_events, rtol=rtol, atol=atol)
+    final = engine.run(state, state.tau + dtau)
+    samples = engine.samples[: engine.n_samples]
+    return StepResult(final, engine.events, samples, engine.status, engine.message)
+
+
 def advance(
     state: State,
     dtau: float,
@@ -921,10 +940,14 @@ def advance(
     ``rtol``/``atol``: the Runge-Kutta error tolerances (defaults ``RTOL``, ``ATOL``).
     """
     _check_duration("dtau", dtau)
-    engine = _Engine(params, sample_taus=sample_taus, max_events=max_events, rtol=rtol, atol=atol)
-    final = engine.run(state, state.tau + dtau)
-    samples = engine.samples[: engine.n_samples]
-    return StepResult(final, engine.events, samples, engine.status, engine.message)
+    _check_tolerances(rtol, atol)
+    at = _sample_times(sample_taus)
+    samples = np.empty((at.shape[0], 4))
+    run = _run_kernel(
+        params, state, state.tau + dtau, at=at, samples=samples, ns=0, si=0,
+        record=False, dense=False, max_events=max_events, stop_mask=0, rtol=rtol, atol=atol,
+    )
+    return StepResult(run.state, run.events, samples[: run.n_samples], run.status, run.message)
 
 
 def step(state: State, dtau: float, params: Params) -> tuple[State, list[Event]]:
@@ -939,7 +962,7 @@ def step(state: State, dtau: float, params: Params) -> tuple[State, list[Event]]
     return result.state, result.events
 
 
-def simulate(
+def simulate_reference(
     state0: State,
     tau_end: float,
     params: Params,
@@ -993,3 +1016,174 @@ def simulate(
         engine.message,
         sol,
     )
+
+
+def simulate(
+    state0: State,
+    tau_end: float,
+    params: Params,
+    *,
+    t_eval: Sequence[float] | np.ndarray | None = None,
+    dense: bool = False,
+    max_events: int = 100000,
+    stop_on: Collection[EventKind] = (),
+    rtol: float = RTOL,
+    atol: float = ATOL,
+) -> Trajectory:
+    """
+    Integrate from ``state0`` to the absolute time ``tau_end`` (dimensionless) and return the trajectory.
+
+    With ``t_eval`` (ascending, within ``[state0.tau, tau_end]``) the rows are exactly there;
+    otherwise at the internal steps and events. ``dense=True`` adds a ``DenseSolution``.
+    ``stop_on``: event kinds that end the run at their first occurrence (a Poincare section:
+    the last row is then the event's state, and ``t_eval`` rows after it are missing).
+    """
+    if not math.isfinite(tau_end) or tau_end < state0.tau:
+        raise ValueError(f"tau_end must be finite and >= state0.tau = {state0.tau!r}, got {tau_end!r}")
+    at = _EMPTY
+    if t_eval is not None:
+        at = np.ascontiguousarray(t_eval, dtype=float).ravel()
+        if at.size and (np.any(np.diff(at) < 0) or at[0] < state0.tau or at[-1] > tau_end):
+            raise ValueError("t_eval must be ascending and within [state0.tau, tau_end]")
+        if not np.all(np.isfinite(at)):
+            raise ValueError("sample_taus must be finite and ascending")
+    _check_tolerances(rtol, atol)
+    samples = np.empty((at.shape[0], 4))
+    ns = 0
+    if at.size and at[0] == state0.tau:
+        start, _ = reclassify(state0, params)
+        samples[0] = (start.tau, start.z, start.z_dot, float(start.phase))
+        ns = 1
+    mask = 0
+    for kind in stop_on:
+        mask |= 1 << int(kind)
+    run = _run_kernel(
+        params, state0, tau_end, at=at, samples=samples, ns=ns, si=ns,
+        record=t_eval is None, dense=dense, max_events=max_events, stop_mask=mask, rtol=rtol, atol=atol,
+    )
+    rows = samples[: run.n_samples] if t_eval is not None else run.rows
+    sol = None
+    if dense and run.segments.shape[0]:
+        sol = DenseSolution(_segments(run.segments))
+    return Trajectory(
+        rows[:, 0].copy(),
+        rows[:, 1].copy(),
+        rows[:, 2].copy(),
+        rows[:, 3].astype(np.int64),
+        run.events,
+        run.status,
+        run.message,
+        sol,
+    )
+
+
+_EMPTY = np.empty(0)
+_PHASES = tuple(Phase)
+_KINDS = tuple(EventKind)
+
+
+def _check_tolerances(rtol: float, atol: float) -> None:
+    if not (1e-15 <= rtol < 1.0 and 0.0 < atol < 1.0):
+        raise ValueError(f"need rtol in [1e-15, 1) and atol in (0, 1), got rtol={rtol!r}, atol={atol!r}")
+
+
+def _sample_times(sample_taus: Sequence[float] | np.ndarray | None) -> np.ndarray:
+    if sample_taus is None:
+        return _EMPTY
+    at = np.ascontiguousarray(sample_taus, dtype=float).ravel()
+    if at.size and (not np.all(np.isfinite(at)) or np.any(at[1:] < at[:-1])):
+        raise ValueError("sample_taus must be finite and ascending")
+    return at
+
+
+@functools.lru_cache(maxsize=256)
+def _window_arrays(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the stick exit windows as the kernel's arrays ``(starts (3, m), ends (3, m), counts (3,))``."""
+    windows = _stick_windows(params)
+    m = max(1, *(len(starts) for starts, _, _ in windows))
+    ws = np.zeros((3, m))
+    we = np.zeros((3, m))
+    wn = np.zeros(3, dtype=np.int64)
+    for k, (starts, ends, _phase) in enumerate(windows):
+        ws[k, : len(starts)] = starts
+        we[k, : len(ends)] = ends
+        wn[k] = len(starts)
+    return ws, we, wn
+
+
+@dataclass(frozen=True)
+class _KernelRun:
+    state: State
+    events: list[Event]
+    n_samples: int
+    rows: np.ndarray
+    segments: np.ndarray
+    status: str
+    message: str
+
+
+def _load_kernel():
+    from bistable_sim.core import kernel
+
+    return kernel
+
+
+def _run_kernel(
+    params: Params, state: State, tau_end: float, *, at: np.ndarray, samples: np.ndarray, ns: int, si: int,
+    record: bool, dense: bool, max_events: int, stop_mask: int, rtol: float, atol: float,
+) -> _KernelRun:
+    """Run ``core.kernel.run`` from ``state`` (reclassified first) and wrap its output."""
+    kernel = _load_kernel()
+    state, events = reclassify(state, params)
+    h = state.step_hint if state.step_hint > 0.0 else _FIRST_STEP
+    ws, we, wn = _window_arrays(params)
+    p = params
+    t, z, v, phase, h, code, ns, _si, ev, rows, segs, _stopped = kernel.run(
+        float(state.tau), float(state.z), float(state.z_dot), int(state.phase), float(h), float(tau_end),
+        float(rtol), float(atol), p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d,
+        ws, we, wn, at, si, samples, ns, record, dense, int(max_events), len(events), stop_mask,
+    )
+    phases, kinds = _PHASES, _KINDS
+    for kind, te, ze, ve, R, before, after in ev.tolist():
+        events.append(Event(kinds[int(kind)], te, ze, ve, R, phases[int(before)], phases[int(after)]))
+    final_phase = phases[phase]
+    status, message = STATUS_OK, ""
+    if code == kernel.STATUS_EVENT_LIMIT:
+        status = STATUS_EVENT_LIMIT
+        message = (
+            f"stopped at tau={t!r} after {len(events)} events (max_events={max_events}):"
+            " chattering or a Zeno sequence near a phase boundary"
+        )
+    elif code == kernel.STATUS_STALLED:
+        status = STATUS_EVENT_LIMIT
+        message = f"no progress at tau={t!r} in phase {final_phase.name}: grazing a phase boundary"
+    elif code == kernel.STATUS_STEP_FAILURE:
+        status = STATUS_STEP_FAILURE
+        message = f"step size underflow at tau={t!r} in phase {final_phase.name}"
+    return _KernelRun(State(t, z, v, final_phase, h), events, ns, rows, segs, status, message)
+
+
+def _segments(segs: np.ndarray) -> list[tuple[float, float, object, Phase]]:
+    """Return the kernel's dense segment rows as ``DenseSolution`` pieces."""
+    out: list[tuple[float, float, object, Phase]] = []
+    make = rk.Dense._make
+    for row in segs.tolist():
+        t0, t1, phase, h, z0, v0 = row[:6]
+        if h == 0.0:
+            out.append((t0, t1, (z0, v0), _PHASES[int(phase)]))
+        else:
+            out.append((t0, t1, make(t0, h, z0, v0, tuple(row[6:13]), tuple(row[13:20])), _PHASES[int(phase)]))
+    return out
+
+
+def warm_up() -> None:
+    """
+    Compile the kernel, or load it from numba's on-disk cache, before it is needed.
+
+    Call it before a real-time loop (the node does, before its first tick): the first call of a
+    compiled function otherwise compiles it there (about a second, or ~0.15 s from the cache).
+    """
+    p = Params()
+    start = initial_state(2.0, 0.0, p)
+    simulate(start, 12.0, p, dense=True, stop_on=(EventKind.STICK_ONSET,))
+    advance(start, 1.0, p, sample_taus=[0.5, 1.0])

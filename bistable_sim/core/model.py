@@ -2,8 +2,8 @@
 The model of the mechanism: friction, forces and the vector field of each phase.
 
 All quantities are dimensionless (the paper's eq. 4 and 11): time tau = omega*t, position
-z = x/h, forces in units of k*h. Functions take scalars and use ``math`` so that the
-integrator's hot loop stays cheap.
+z = x/h, forces in units of k*h. Functions take scalars; the laws themselves (force, friction,
+``R``) are written once in ``core.field``, which the integrators and the compiled kernel use too.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 
+from bistable_sim.core import field
 from bistable_sim.core.params import Params
 
 
@@ -34,7 +35,7 @@ def friction_coefficient(v_rel: float, params: Params) -> float:
 
     ``mu = mu_k + (mu_s - mu_k) * exp(-d*|v_rel|)`` (the paper's eq. 5).
     """
-    return params.mu_k + (params.mu_s - params.mu_k) * math.exp(-params.d * abs(v_rel))
+    return field.friction_coefficient(v_rel, params.mu_s, params.mu_k, params.d)
 
 
 def tangential_force(z: float, z_dot: float, params: Params) -> float:
@@ -43,13 +44,12 @@ def tangential_force(z: float, z_dot: float, params: Params) -> float:
 
     It acts on the slider with a minus sign: ``z'' = -tangential_force + friction``.
     """
-    zz = z * z
-    return params.zeta * zz / (zz + 1.0) * z_dot + spring_factor(z, params.alpha) * z
+    return field.tangential_force(z, z_dot, params.zeta, params.alpha)
 
 
 def contact_force(z: float, z_dot: float, params: Params) -> float:
     """Return the normal contact force ``R = n - (1-alpha/sqrt(z^2+1)) - zeta*z/(z^2+1)*z_dot`` (eq. 11)."""
-    return params.n - spring_factor(z, params.alpha) - params.zeta * z / (z * z + 1.0) * z_dot
+    return field.contact_force(z, z_dot, params.zeta, params.alpha, params.n)
 
 
 def slip_acceleration(z: float, z_dot: float, params: Params) -> float:

@@ -142,6 +142,11 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
 
+        # Compile the integrator kernel (or load it from numba's disk cache) before the first
+        # tick, so that no JIT compile lands inside the real-time loop.
+        warm_start = time.monotonic()
+        hybrid.warm_up()
+        self.get_logger().info(f"integrator kernel ready in {time.monotonic() - warm_start:.3f} s")
         self._publish_first_state()
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         now = time.monotonic_ns()
