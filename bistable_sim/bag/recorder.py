@@ -2,9 +2,17 @@
 A rosbag2 bag recorder (MCAP storage) fed with already-serialised CDR messages.
 
 The caller's loop only appends to a queue; a writer thread moves the messages into small
-zstd chunks of an MCAP file and closes the open chunk and flushes the file at least every
-``flush_interval_s`` of wall time, so a recording killed with SIGKILL loses at most that much
-(plus one wake-up period) and stays recoverable with ``bag.recover.recover_bag``. ``close()``
+zstd chunks of an MCAP file, in batches, and closes the open chunk and flushes the file at
+least every ``flush_interval_s`` of wall time and whenever the messages not yet in the file
+span ``max_unflushed_ns`` of log time, so a recording killed with SIGKILL loses at most that
+much and stays recoverable with ``bag.recover.recover_bag``.
+
+Backpressure: the queue has a bound in bytes (``max_queued_bytes``) and in log time
+(``max_unflushed_ns``: from the oldest message not yet in the file to the newest queued). A
+producer that can wait (a simulation running as fast as possible) calls ``wait_for_room``
+before producing more, so it runs exactly as fast as the recorder keeps up and nothing is
+dropped. ``write`` itself never blocks: beyond ``max_queued`` messages, or once the file
+cannot be written (disk full), a message is dropped and counted. ``close()``
 writes the MCAP summary and footer, then ``metadata.yaml`` as rosbag2 (format version 9)
 does, with the true message counts.
 """
@@ -34,6 +42,8 @@ ROS_DISTRO = "kilted"
 METADATA_NAME = "bistable_sim"
 _COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 _WAKE_S = 0.01
+_BATCH = 2048
+"""Messages moved into the MCAP writer between two updates of the counters and flush checks."""
 
 
 def writer_library() -> str:
@@ -191,7 +201,9 @@ class BagRecorder:
     ``bistable_sim`` written at the start of the file. ``chunk_size`` is the uncompressed chunk
     size in bytes at which a chunk is closed; ``flush_interval_s`` the longest wall time the
     open chunk stays in memory; ``max_queued`` the queue length beyond which ``write`` drops
-    messages (counted in ``status()``) rather than grow without bound.
+    messages (counted in ``status()``) rather than grow without bound; ``max_queued_bytes``
+    and ``max_unflushed_ns`` (None: no bound in time) the bounds ``wait_for_room`` waits for
+    (see the module docstring).
 
     Use it as a context manager or call ``close()``; without it the file has no footer and
     needs ``recover_bag``, exactly as after SIGKILL.
@@ -206,6 +218,8 @@ class BagRecorder:
         compression: str = "zstd",
         flush_interval_s: float = 0.05,
         max_queued: int = 1_000_000,
+        max_queued_bytes: int = 64 * 1024 * 1024,
+        max_unflushed_ns: int | None = None,
     ) -> None:
         self.folder = Path(folder)
         if compression not in _COMPRESSIONS:
@@ -216,6 +230,10 @@ class BagRecorder:
             raise BagError(f"flush_interval_s must be in [0.001, 10], got {flush_interval_s}")
         if max_queued < 1:
             raise BagError(f"max_queued must be at least 1, got {max_queued}")
+        if not 1024 <= max_queued_bytes <= 2**40:
+            raise BagError(f"max_queued_bytes must be in [1024, 2**40], got {max_queued_bytes}")
+        if max_unflushed_ns is not None and not 1 <= max_unflushed_ns <= 2**63 - 1:
+            raise BagError(f"max_unflushed_ns must be a positive number of ns or None, got {max_unflushed_ns}")
         self.custom_data = dict(custom_data or {})
         bad = {k: v for k, v in self.custom_data.items() if not (isinstance(k, str) and isinstance(v, str))}
         if bad:
@@ -227,6 +245,8 @@ class BagRecorder:
         self.compression = compression
         self.flush_interval_s = flush_interval_s
         self.max_queued = max_queued
+        self.max_queued_bytes = max_queued_bytes
+        self.max_unflushed_ns = max_unflushed_ns
 
         self._stream = self.path.open("xb")
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSIONS[compression])
@@ -252,6 +272,10 @@ class BagRecorder:
         self._stopping = False
         self._closed = False
         self._count_lock = threading.Lock()
+        self._room = threading.Condition(self._count_lock)
+        self._queued_bytes = 0
+        self._newest_queued_ns: int | None = None
+        self._unflushed_from_ns: int | None = None
         self._thread = threading.Thread(
             target=self._run, name=f"BagRecorder({self.folder.name})", daemon=True
         )
@@ -314,9 +338,53 @@ class BagRecorder:
         if self._stopping or self._fatal or topic not in self._topics or len(self._queue) >= self.max_queued:
             self._drop(topic)
             return
-        self._queue.append(
-            (topic, data, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns)
-        )
+        with self._count_lock:
+            try:
+                self._queued_bytes += len(data)
+            except TypeError:
+                pass  # not bytes: rejected (and counted) by the writer thread
+            if isinstance(log_time_ns, int) and (self._newest_queued_ns is None or log_time_ns > self._newest_queued_ns):
+                self._newest_queued_ns = log_time_ns
+            self._queue.append(
+                (topic, data, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns)
+            )
+
+    def _has_room(self) -> bool:
+        """Tell whether the queue is within its bounds in bytes and log time (call with ``_count_lock``)."""
+        if self._queued_bytes >= self.max_queued_bytes:
+            return False
+        if self.max_unflushed_ns is None or self._newest_queued_ns is None:
+            return True
+        oldest = self._unflushed_from_ns
+        if oldest is None:
+            try:
+                oldest = self._queue[0][2]
+            except IndexError:
+                return True
+        return not (isinstance(oldest, int) and self._newest_queued_ns - oldest >= self.max_unflushed_ns)
+
+    def has_room(self) -> bool:
+        """Tell whether a producer may go on without waiting (the queue is within its bounds)."""
+        with self._count_lock:
+            return self._has_room() or bool(self._fatal) or self._stopping
+
+    def wait_for_room(self, timeout_s: float) -> bool:
+        """
+        Wait until the queue is within its bounds (``max_queued_bytes``, ``max_unflushed_ns``).
+
+        Returns True when there is room, or when waiting is pointless (the file cannot be
+        written any more, or the recorder is closing: later messages are dropped and counted);
+        False if ``timeout_s`` of wall time passed first.
+        """
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        self._wake.set()
+        with self._room:
+            while not (self._has_room() or self._fatal or self._stopping):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return False
+                self._room.wait(min(remaining, _WAKE_S))
+            return True
 
     def _drop(self, topic: str) -> None:
         with self._count_lock:
@@ -341,7 +409,8 @@ class BagRecorder:
 
         Keys: ``path`` (MCAP file), ``messages_written`` (handed to the MCAP writer),
         ``messages_flushed`` (in closed chunks, in the file), ``messages_queued``,
-        ``messages_dropped``, ``bytes_written`` (payload bytes), ``file_bytes``, ``errors``,
+        ``messages_dropped``, ``bytes_queued`` (payload bytes waiting), ``bytes_written``
+        (payload bytes), ``file_bytes``, ``errors``,
         ``last_error`` (the latest problem, "" if none), ``write_failed`` (the file could not be
         written: the recording stopped), ``closed``, ``topics`` (message count per topic).
         """
@@ -351,6 +420,7 @@ class BagRecorder:
                 "messages_written": self._written,
                 "messages_flushed": self._flushed,
                 "messages_queued": len(self._queue),
+                "bytes_queued": self._queued_bytes,
                 "messages_dropped": self._dropped,
                 "bytes_written": self._bytes,
                 "file_bytes": self.path.stat().st_size if self.path.exists() else 0,
@@ -367,15 +437,21 @@ class BagRecorder:
             self._fatal = self._fatal or f"writing {self.path} failed: {err}"
             self._last_error = self._fatal
 
-    def _drain(self) -> int:
-        """Move every queued message into the MCAP writer; return how many."""
+    def _drain(self, limit: int | None = None) -> int:
+        """Move up to ``limit`` (None: all) queued messages into the MCAP writer; return how many."""
         moved = 0
+        taken = 0
+        taken_bytes = 0
+        first_ns = None
         queue, topics, writer = self._queue, self._topics, self._writer
-        while queue:
+        while queue and (limit is None or taken < limit):
             try:
                 topic, data, log_ns, pub_ns = queue.popleft()
             except IndexError:
                 break
+            taken += 1
+            if isinstance(data, (bytes, bytearray, memoryview)):
+                taken_bytes += len(data)
             if self._fatal:
                 with self._count_lock:
                     self._dropped += 1
@@ -396,13 +472,26 @@ class BagRecorder:
             entry.count += 1
             moved += 1
             self._bytes += len(data)
+            if first_ns is None:
+                first_ns = log_ns
             if self._start_ns is None or log_ns < self._start_ns:
                 self._start_ns = log_ns
             if self._end_ns is None or log_ns > self._end_ns:
                 self._end_ns = log_ns
         with self._count_lock:
             self._written += moved
+            self._queued_bytes = max(0, self._queued_bytes - taken_bytes)
+            if self._unflushed_from_ns is None and first_ns is not None:
+                self._unflushed_from_ns = first_ns
+            self._room.notify_all()
         return moved
+
+    def _flush_due(self) -> bool:
+        """Tell whether the messages not yet in the file span ``max_unflushed_ns``/2 of log time."""
+        if self.max_unflushed_ns is None or self._unflushed_from_ns is None or self._end_ns is None:
+            return False
+        newest = self._newest_queued_ns if self._newest_queued_ns is not None else self._end_ns
+        return newest - self._unflushed_from_ns >= self.max_unflushed_ns // 2
 
     def _flush(self) -> None:
         try:
@@ -412,20 +501,26 @@ class BagRecorder:
             return
         with self._count_lock:
             self._flushed = self._written
+            self._unflushed_from_ns = None
+            self._room.notify_all()
 
     def _run(self) -> None:
         last_flush = time.monotonic()
         while True:
             self._wake.wait(_WAKE_S)
             self._wake.clear()
-            with self._lock:
-                self._drain()
-                now = time.monotonic()
-                if now - last_flush >= self.flush_interval_s and self._flushed != self._written:
-                    self._flush()
-                    last_flush = now
-                if self._stopping and not self._queue:
-                    return
+            while True:
+                with self._lock:
+                    moved = self._drain(_BATCH)
+                    now = time.monotonic()
+                    if self._flushed != self._written and (
+                            now - last_flush >= self.flush_interval_s or self._flush_due()):
+                        self._flush()
+                        last_flush = now
+                    if self._stopping and not self._queue:
+                        return
+                if not moved or not self._queue:
+                    break
 
     def close(self) -> dict[str, Any]:
         """
@@ -453,6 +548,7 @@ class BagRecorder:
                     self._fail(err)
             with self._count_lock:
                 self._flushed = self._written
+                self._room.notify_all()
             try:
                 self._stream.close()
             except OSError as err:
