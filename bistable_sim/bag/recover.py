@@ -125,7 +125,10 @@ def _source_files(src: Path) -> tuple[list[Path], dict[str, Any]]:
             loaded = None
         if isinstance(loaded, dict) and isinstance(loaded.get("rosbag2_bagfile_information"), dict):
             info = loaded["rosbag2_bagfile_information"]
-    listed = [src / str(name) for name in info.get("relative_file_paths") or []]
+    # metadata.yaml is only a hint here: a field of the wrong type is ignored, never trusted.
+    names = info.get("relative_file_paths")
+    listed = [src / name for name in names if isinstance(name, str) and name and "/" not in name] \
+        if isinstance(names, list) else []
     files = [f for f in listed if f.is_file()] or sorted(src.glob("*.mcap"), key=_split_index)
     if not files:
         raise BagError(f"{src} holds no .mcap file to recover")
@@ -321,7 +324,8 @@ def recover_bag(
 
 def _recover_into(src: Path, dst: Path, tmp: Path, files: list[Path], info: dict[str, Any],
                   progress: Progress | None) -> RecoverResult:
-    custom: dict[str, str] = {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+    given = info.get("custom_data")
+    custom: dict[str, str] = {str(k): str(v) for k, v in given.items()} if isinstance(given, dict) else {}
     from_yaml = bool(custom)
     topics: dict[str, TopicRecord] = {}
     result = RecoverResult(src=src, dst=dst)

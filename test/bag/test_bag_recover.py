@@ -291,3 +291,19 @@ def test_mcap_inside_its_bag_folder_recovers_beside_the_folder(original, tmp_pat
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "run_0.mcap"]
     with pytest.raises(BagError, match="outside the source"):
         recover_bag(bag / "run_0.mcap", bag / "inner")
+
+
+@pytest.mark.parametrize("field", ["custom_data: oops", "relative_file_paths: 5", "relative_file_paths: ['../x']"])
+def test_metadata_fields_of_the_wrong_type_are_ignored(original, tmp_path, field):
+    """Found by the fuzz test: custom_data 'oops' raised AttributeError; metadata.yaml is only a hint."""
+    import yaml
+
+    bag = tmp_path / "run"
+    shutil.copytree(original, bag)
+    doc = yaml.safe_load((bag / "metadata.yaml").read_text())
+    key, value = field.split(": ", 1)
+    doc["rosbag2_bagfile_information"][key] = yaml.safe_load(value)
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(doc))
+    result = recover_bag(bag, tmp_path / "out")
+    assert result.messages == N + 6
+    np.testing.assert_array_equal(reader.read_states(tmp_path / "out"), reader.read_states(original))
