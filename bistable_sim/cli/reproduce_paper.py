@@ -24,10 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from bistable_sim.analysis import paper, paper_global, paper_plots, paper_summary
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.paths import write_text_atomic
 from bistable_sim.cli.common import CliParser, integer, number_text, parse_or_exit_code, report_error
+from bistable_sim.paper import global_ as paper_global
+from bistable_sim.paper import local as paper
+from bistable_sim.paper import plots as paper_plots
+from bistable_sim.paper import summary as paper_summary
 
 BASIN_V = 0.5
 EXIT_CANNOT_WRITE = 1

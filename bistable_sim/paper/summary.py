@@ -16,7 +16,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from bistable_sim.analysis.paper import CASES, FIG3_ZETAS, PAPER_STATEMENTS
+from bistable_sim.paper.local import CASES, FIG3_ZETAS, PAPER_STATEMENTS
 
 # Numbers the paper prints, each with where it prints them; compared with ours below.
 PAPER_NUMBERS: dict[str, tuple[float, str]] = {

@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from bistable_sim.analysis.paper import Case, equilibria_table
 from bistable_sim.core import basins, hybrid, orbits
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase, contact_force, slip_acceleration
 from bistable_sim.core.params import Params
+from bistable_sim.paper.local import Case, equilibria_table
 
 SEPARATRIX_EPS = 1e-4
 SEPARATRIX_TAU = 40.0

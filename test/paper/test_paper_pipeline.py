@@ -18,11 +18,12 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from bistable_sim.analysis import paper, paper_summary
 from bistable_sim.cli import model
 from bistable_sim.cli.reproduce_paper import main
 from bistable_sim.core import basins
 from bistable_sim.core.params import Params
+from bistable_sim.paper import local as paper
+from bistable_sim.paper import summary as paper_summary
 
 EXPECTED_FIGURES = {
     "fig2_equilibria.png", "fig3_eigenvalues.png", "fig9_net_force.png", "fig10_cycle_amplitude.png",
