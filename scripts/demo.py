@@ -37,7 +37,7 @@ from typing import Any, TextIO
 from bistable_sim.cli import analyze_bag
 from bistable_sim.core import orbits
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
-from bistable_sim.paper.local import PAPER_PARAMS
+from bistable_sim.paper.cases import PAPER_PARAMS
 from bistable_sim.ros import send_command
 
 # Where in the unstable cycle around the right sink the run starts (fraction of its reach).

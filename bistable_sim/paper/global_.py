@@ -6,7 +6,7 @@ and the attractor of each start from ``core.orbits.find_attractor``, the unstabl
 ``core.orbits.find_slip_cycle`` / ``cycle_polygon`` / ``cycle_branch``, the basin map from
 ``core.basins.basin_map``. The only integration done here is for drawing: the saddle's stable separatrices are the slip field followed backward in time
 with ``scipy.integrate.solve_ivp`` (backward motion is unique only in slip, so they stop where
-``z_dot`` reaches ``V``). Functions return plain dicts of arrays and floats; ``paper_plots`` draws
+``z_dot`` reaches ``V``). Functions return plain dicts of arrays and floats; ``plots`` draws
 them. All quantities are dimensionless.
 """
 
@@ -23,7 +23,8 @@ from bistable_sim.core.equilibria import find_equilibria, label_equilibria
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase, contact_force, slip_acceleration
 from bistable_sim.core.params import Params
-from bistable_sim.paper.local import Case, equilibria_table
+from bistable_sim.paper.cases import Case
+from bistable_sim.paper.local import equilibria_table
 
 SEPARATRIX_EPS = 1e-4
 SEPARATRIX_TAU = 40.0

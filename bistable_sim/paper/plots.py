@@ -1,5 +1,5 @@
 """
-Figures of the paper's reproduction: matplotlib only, from the data of ``paper`` and ``paper_global``.
+Figures of the paper's reproduction: matplotlib only, from the data of ``local`` and ``global_``.
 
 Each ``plot_*`` function takes the data computed elsewhere and a path, draws one figure with
 labelled axes and a legend, saves it as PNG and returns the path. No numerics here.
@@ -184,7 +184,7 @@ def plot_portrait(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     """
     Draw one phase portrait (Figs. 5-8): equilibria by kind, separatrices, trajectories, orbits.
 
-    ``data`` is ``paper_global.phase_portrait``'s dict.
+    ``data`` is ``global_.phase_portrait``'s dict.
     """
     fig, ax = plt.subplots(figsize=(8.6, 4.8), constrained_layout=True)
     handles: list[Line2D] = []

@@ -2,9 +2,9 @@
 The paper's statements set against this package's numbers: comparison rows, discrepancies, Markdown.
 
 ``compare(results)`` reads the computed ``results`` (the dict that ``reproduce_paper`` writes to
-``summary.json``: ``local`` from ``paper.local_summary`` and, when computed, ``orbits``,
-``cycles``, ``cycle_branches``, ``trajectories`` and ``basins`` from ``paper_global``) and returns
-one row per statement of ``paper.PAPER_STATEMENTS``: the quotation, our numbers as text, whether
+``summary.json``: ``local`` from ``local.local_summary`` and, when computed, ``orbits``,
+``cycles``, ``cycle_branches``, ``trajectories`` and ``basins`` from ``global_``) and returns
+one row per statement of ``cases.PAPER_STATEMENTS``: the quotation, our numbers as text, whether
 they agree (decided here from the numbers, with the tolerance stated in the row) and the
 figure that shows it. Rows that do not agree are the discrepancy list.
 """
@@ -16,21 +16,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from bistable_sim.paper.local import CASES, FIG3_ZETAS, PAPER_STATEMENTS
-
-# Numbers the paper prints, each with where it prints them; compared with ours below.
-PAPER_NUMBERS: dict[str, tuple[float, str]] = {
-    "fold_n": (2.7, "Section 3, Fig. 2b"),
-    "fold_alpha": (2.0, "Section 3, Fig. 2c"),
-    "hopf_right": (3.2, "Section 10"),
-    "hopf_left": (3.5, "Section 10"),
-    "fig9_V": (5.0, "Fig. 9 caption"),
-    "fig9_V_text": (0.5, "Section 10"),
-    "detachment_speed": (300.0, "Section 4, eq. 18"),
-}
-# The paper prints these to one decimal, possibly truncated (2.77 printed as 2.7): agreement means
-# within one unit of the last digit.
-TEXT_PRECISION = 0.1
+from bistable_sim.paper.cases import CASES, FIG3_ZETAS, PAPER_NUMBERS, PAPER_STATEMENTS, TEXT_PRECISION
 
 Row = dict[str, Any]
 

@@ -22,7 +22,7 @@ from bistable_sim.cli import model
 from bistable_sim.cli.reproduce_paper import main
 from bistable_sim.core import basins
 from bistable_sim.core.params import Params
-from bistable_sim.paper import local as paper
+from bistable_sim.paper import cases as paper
 from bistable_sim.paper import summary as paper_summary
 
 EXPECTED_FIGURES = {
