@@ -12,6 +12,7 @@ from bistable_sim.analysis.synthetic import Step, simulate_recording, write_reco
 from bistable_sim.cli import analyze_bag, recover_bag, reproduce_paper
 from bistable_sim.cli import model as model_cli
 from bistable_sim.core.params import Params
+from bistable_sim.paper import pipeline
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +75,7 @@ def test_progress_bar_only_on_a_terminal(bag, capsys, monkeypatch):
     monkeypatch.setattr(analyze_bag, "PROGRESS_MIN_MESSAGES", 1)
     assert analyze_bag.main([str(bag), "--json", "--no-model"]) == 0
     assert capsys.readouterr().err == ""
-    bar = reproduce_paper.Progress(3)
+    bar = pipeline.Progress(3)
     bar.advance("x")
     bar.close()
     assert capsys.readouterr().err == ""
