@@ -22,7 +22,7 @@ import pytest
 # core always exists, so this list is never empty.
 ISOLATED = [
     name
-    for name in ("bistable_sim.core", "bistable_sim.bag", "bistable_sim.analysis")
+    for name in ("bistable_sim.core", "bistable_sim.bag", "bistable_sim.analysis", "bistable_sim.paper")
     if name == "bistable_sim.core" or importlib.util.find_spec(name) is not None
 ]
 
