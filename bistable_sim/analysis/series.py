@@ -9,7 +9,6 @@ stamps, ``t = tau/omega``); the dynamics use the dimensionless ``tau`` carried i
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
@@ -18,6 +17,7 @@ import numpy as np
 
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase
+from bistable_sim.jsonable import json_ready  # noqa: F401  (the analysis modules import it from here)
 
 
 class AnalysisError(Exception):
@@ -193,23 +193,6 @@ def events_from_records(records: Any, commands: Sequence[str] | None = None) -> 
     order = np.argsort(columns["stamp_ns"], kind="stable")
     columns = {name: column[order] for name, column in columns.items()}
     return EventSeries(**columns, command=tuple(command[i] for i in order))
-
-
-def json_ready(value: Any) -> Any:
-    """Convert numpy scalars and arrays, tuples, complex and non-finite floats (to None) to JSON builtins."""
-    if isinstance(value, Mapping):
-        return {str(k): json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_ready(value.tolist())
-    if isinstance(value, (np.integer, np.bool_)):
-        return value.item()
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, complex):
-        return [json_ready(value.real), json_ready(value.imag)]
-    return value
 
 
 def empty_events() -> EventSeries:
