@@ -8,7 +8,6 @@ Subcommands print a table, or JSON with ``--json``; each takes the model paramet
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import os
 import sys
@@ -17,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from bistable_sim.cli import orbit_commands
 from bistable_sim.cli.common import (
     CliParser,
     emit,
@@ -39,14 +39,9 @@ from bistable_sim.core.bifurcation import (
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
 from bistable_sim.core.params import PARAM_RANGES, Params
 from bistable_sim.core.stick import fnet_zeros, hold_intervals, max_overshoot_force
+from bistable_sim.jsonable import json_ready
 
-ORBIT_COMMANDS = "bistable_sim.cli.orbit_commands"
 SWEEP_PARAMS = ("V", "n", "alpha", "zeta", "mu_s", "mu_k", "d")
-
-
-def _json_float(value: float) -> float | None:
-    """Return ``value``, or ``None`` where JSON has no number (NaN, infinities)."""
-    return float(value) if math.isfinite(value) else None
 
 
 def _header(params: Params) -> str:
@@ -144,7 +139,7 @@ def run_fnet(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], 
         "params": params.as_dict(),
         "stick_to_slip": zeros["stick_to_slip"],
         "overshoot": zeros["overshoot"],
-        "hold_intervals": [[_json_float(a), _json_float(b)] for a, b in intervals],
+        "hold_intervals": [[json_ready(a), json_ready(b)] for a, b in intervals],
         "overshoot_max": overshoot_max,
     }
     return data, "\n".join(lines)
@@ -167,7 +162,7 @@ def run_sweep(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     data["values"] = [float(v) for v in values]
     data["count"] = [int(c) for c in branches["count"]]
     for name in names:
-        data[name] = [_json_float(z) for z in branches[name]]
+        data[name] = [json_ready(z) for z in branches[name]]
     lines = [_header(params), f"{args.param:>12} " + " ".join(f"{name:>13}" for name in names)]
     for i, value in enumerate(values):
         cells = " ".join(
@@ -197,7 +192,7 @@ def run_eigen_sweep(args: argparse.Namespace, params: Params) -> tuple[dict[str,
     lines = [_header(params), f"{'zeta':>6} {'V':>10} {'Re left':>13} {'Re right':>13} {'Re single':>13}"]
     for zeta, per in parts.items():
         data["zetas"][zeta_key(zeta)] = {
-            name: [[_json_float(a), _json_float(b)] for a, b in arr] for name, arr in per.items()
+            name: [[json_ready(a), json_ready(b)] for a, b in arr] for name, arr in per.items()
         }
         for i, V in enumerate(V_values):
             cells = " ".join(
@@ -265,9 +260,7 @@ def build_parser() -> CliParser:
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="command")
     parents = [params_parent()]
     register(subparsers, parents)
-    if importlib.util.find_spec(ORBIT_COMMANDS) is not None:
-        orbit_commands = importlib.import_module(ORBIT_COMMANDS)
-        orbit_commands.register(subparsers, parents)
+    orbit_commands.register(subparsers, parents)
     return parser
 
 

@@ -22,17 +22,11 @@ import numpy as np
 from bistable_sim.cli.common import finite_float, integer, number_text
 from bistable_sim.core import hybrid, orbits
 from bistable_sim.core.params import Params
+from bistable_sim.jsonable import json_ready
 
 # Upper limits of the options that set the amount of work (beyond them a run takes minutes).
 MAX_T_END = 1.0e6
 MAX_BRANCH_POINTS = 1000
-
-
-def _num(value: float | None) -> float | None:
-    """Return a JSON-safe number (None for NaN/inf or None)."""
-    if value is None or not math.isfinite(value):
-        return None
-    return float(value)
 
 
 def _fmt(value: Any) -> str:
@@ -59,7 +53,7 @@ def run_orbit(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     with ``--json``.
     """
     details = orbits.attractor_details(params, args.z0, args.z_dot0)
-    data = {k: (_num(details[k]) if isinstance(details[k], float) else details[k]) for k in orbits.ORBIT_KEYS}
+    data = {k: (json_ready(details[k]) if isinstance(details[k], float) else details[k]) for k in orbits.ORBIT_KEYS}
     lines = [_header(params)] + [f"{k:>20s}  {_fmt(v)}" for k, v in data.items()]
     if details["message"]:
         if args.json:
@@ -69,7 +63,7 @@ def run_orbit(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
 
 
 def _cycle_json(cycle: dict[str, Any]) -> dict[str, Any]:
-    return {k: _num(v) for k, v in cycle.items()}
+    return {k: json_ready(v) for k, v in cycle.items()}
 
 
 def run_cycle(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
@@ -103,8 +97,8 @@ def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str
     branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max, progress=progress)
     data = {
         "around": branch["around"],
-        "V_hopf": _num(branch["V_hopf"]),
-        "V_end": _num(branch["V_end"]),
+        "V_hopf": json_ready(branch["V_hopf"]),
+        "V_end": json_ready(branch["V_end"]),
         "end_reason": branch["end_reason"],
         "points": [_cycle_json(q) for q in branch["points"]],
     }

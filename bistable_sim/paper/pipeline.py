@@ -12,7 +12,6 @@ arguments so that spawned workers can run them.
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing
 import sys
 import time
@@ -25,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from bistable_sim.bag.paths import write_text_atomic
+from bistable_sim.jsonable import json_ready
 from bistable_sim.paper import cases as paper_cases
 from bistable_sim.paper import global_ as paper_global
 from bistable_sim.paper import local as paper
@@ -91,23 +91,6 @@ def _is_terminal(stream: Any) -> bool:
         return bool(stream.isatty())
     except (AttributeError, ValueError, OSError):
         return False
-
-
-def _plain(value: Any) -> Any:
-    """Return ``value`` with numpy types as Python ones and non-finite floats as ``None`` (JSON)."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return value
 
 
 # Jobs run in worker processes: top-level functions of plain arguments.
@@ -231,7 +214,7 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
         "basins": {"V": BASIN_V, "grid": [nz, nv], "z_range": list(BASIN_Z), "z_dot_range": list(BASIN_Z_DOT),
                    "labels": labels, "shares": paper_global.basin_shares(codes, labels)},
     }
-    results = _plain(results)
+    results = json_ready(results)
     rows = paper_summary.compare(results)
     results["comparisons"] = rows
     results["discrepancies"] = [row["topic"] for row in rows if not row["agrees"]]

@@ -7,7 +7,6 @@ import json
 import math
 import subprocess
 import sys
-import types
 
 import pytest
 
@@ -211,25 +210,9 @@ def test_emit(capsys):
     assert capsys.readouterr().out == "text\n"
 
 
-def test_orbit_commands_are_registered_when_present(capsys, monkeypatch):
-    def register(subparsers, parents):
-        sub = subparsers.add_parser("orbit", parents=parents)
-        sub.set_defaults(run=lambda args, params: ({"V": params.V}, f"V={params.V}"))
-
-    fake = types.ModuleType(cli.ORBIT_COMMANDS)
-    fake.register = register
-    fake.__spec__ = types.SimpleNamespace(name=cli.ORBIT_COMMANDS)
-    monkeypatch.setitem(sys.modules, cli.ORBIT_COMMANDS, fake)
-    assert cli.main(["orbit", "--V", "0.25", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out) == {"V": 0.25}
-
-
-def test_works_without_orbit_commands(capsys, monkeypatch):
-    monkeypatch.setattr(cli.importlib.util, "find_spec", lambda name: None)
-    assert cli.main(["equilibria", "--json"]) == 0
-    capsys.readouterr()
-    assert cli.main(["orbit"]) == 2
-    assert "invalid choice" in capsys.readouterr().err
+def test_orbit_commands_are_subcommands():
+    choices = next(a for a in cli.build_parser()._actions if a.dest == "command").choices
+    assert {"equilibria", "hopf", "fold", "fnet", "orbit", "cycle", "cycle-branch", "simulate"} <= set(choices)
 
 
 WIDE = ["--alpha", "100", "--n", "1000", "--mu-s", "10", "--mu-k", "5", "--V", "50", "--zeta", "10"]
