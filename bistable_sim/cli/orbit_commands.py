@@ -13,12 +13,12 @@ import argparse
 import math
 import sys
 from collections import Counter
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.cli.common import finite_float, integer, number_text
 from bistable_sim.core import hybrid, orbits
 from bistable_sim.core.params import Params
@@ -77,24 +77,16 @@ def run_cycle(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     return data, "\n".join(lines)
 
 
-def _progress_line(label: str) -> Callable[[int, int], None]:
-    """Return a callback that redraws ``label [####    ] k/n`` on stderr."""
-
-    def show(done: int, total: int) -> None:
-        width = 30
-        filled = width * done // max(total, 1)
-        end = "\n" if done >= total else ""
-        print(f"\r{label} [{'#' * filled}{' ' * (width - filled)}] {done}/{total}", end=end, file=sys.stderr, flush=True)
-
-    return show
-
-
 def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """Follow the slip cycle around ``--around`` versus V, from its Hopf point to where it ends."""
     if not 1 <= args.num <= MAX_BRANCH_POINTS:
         raise ValueError(f"--num must be in [1, {MAX_BRANCH_POINTS}], got {number_text(args.num)}")
-    progress = _progress_line("cycle-branch") if sys.stderr.isatty() else None
-    branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max, progress=progress)
+    progress = ProgressBar(enabled=sys.stderr.isatty())
+    progress.stage("cycle-branch")
+    try:
+        branch = orbits.cycle_branch(params, args.around, num=args.num, V_max=args.V_max, progress=progress)
+    finally:
+        progress.close()
     data = {
         "around": branch["around"],
         "V_hopf": json_ready(branch["V_hopf"]),

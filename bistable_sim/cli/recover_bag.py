@@ -13,6 +13,7 @@ import json
 import sys
 from collections.abc import Sequence
 
+from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recover import RecoverResult, recover_bag
 from bistable_sim.cli.common import CliParser, UsageError, report_error
@@ -46,39 +47,21 @@ def _text(result: RecoverResult) -> str:
     return "\n".join(lines)
 
 
-class _Bar:
-    """A one-line progress indicator on stderr, drawn only when stderr is a terminal."""
-
-    def __init__(self) -> None:
-        self.enabled = sys.stderr.isatty()
-        self.shown = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        percent = 100 * done // max(total, 1)
-        if self.enabled and percent != self.shown:
-            self.shown = percent
-            print(f"\rrecovering {percent:3d}%", end="", file=sys.stderr, flush=True)
-
-    def finish(self) -> None:
-        """End the progress line (if one was drawn)."""
-        if self.enabled and self.shown >= 0:
-            print(file=sys.stderr)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``recover_bag``; return the exit code."""
     try:
         args = _parser().parse_args(argv)
     except UsageError as err:
         return report_error(str(err))
-    bar = _Bar()
+    bar = ProgressBar(enabled=sys.stderr.isatty())
+    bar.stage("recovering")
     try:
         result = recover_bag(args.source, args.output, progress=bar)
     except BagError as err:
-        bar.finish()
+        bar.close()
         print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    bar.finish()
+    bar.close()
     if args.json:
         print(json.dumps(result.as_dict(), indent=2))
     else:

@@ -16,9 +16,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.bag.errors import BagError
 from bistable_sim.cli.common import CliParser, integer, number_text, parse_or_exit_code, report_error
-from bistable_sim.paper.pipeline import FULL, QUICK, Progress, reproduce
+from bistable_sim.paper.pipeline import FULL, QUICK, reproduce
 
 EXIT_CANNOT_WRITE = 1
 
@@ -59,7 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:
         return _cannot_write(out, err)
     settings = QUICK if args.quick else FULL
-    progress = Progress(1)
+    progress = ProgressBar(enabled=sys.stderr.isatty())
     try:
         results = reproduce(out, settings, jobs=args.jobs, progress=progress)
     except OSError as err:

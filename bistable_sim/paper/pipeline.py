@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import multiprocessing
-import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -23,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.bag.paths import write_text_atomic
 from bistable_sim.jsonable import json_ready
 from bistable_sim.paper import cases as paper_cases
@@ -52,47 +52,6 @@ BASIN_Z = (-4.5, 5.5)
 BASIN_Z_DOT = (-1.6, 0.5)
 
 
-class Progress:
-    """
-    A one-line progress display on a stream: ``[done/total] last finished step, elapsed time``.
-
-    Drawn only when the stream is a terminal (or ``enabled=True``): redraws into a log file or
-    a pipe are noise.
-    """
-
-    def __init__(self, total: int, stream: Any = None, *, enabled: bool | None = None) -> None:
-        self.total = total
-        self.done = 0
-        self.start = time.monotonic()
-        self.stream = sys.stderr if stream is None else stream
-        self.enabled = _is_terminal(self.stream) if enabled is None else enabled
-
-    def advance(self, label: str) -> None:
-        """Count one finished step and redraw the line."""
-        self.done += 1
-        if not self.enabled:
-            return
-        width = 24
-        filled = round(width * self.done / self.total)
-        line = (f"\rreproduce_paper [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
-                f"{time.monotonic() - self.start:6.1f} s  {label:<38}")
-        self.stream.write(line)
-        self.stream.flush()
-
-    def close(self) -> None:
-        """End the line."""
-        if self.enabled and self.done:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _is_terminal(stream: Any) -> bool:
-    try:
-        return bool(stream.isatty())
-    except (AttributeError, ValueError, OSError):
-        return False
-
-
 # Jobs run in worker processes: top-level functions of plain arguments.
 
 def _portrait_job(key: str, tau_end: float) -> tuple[str, dict[str, Any]]:
@@ -120,7 +79,7 @@ def _merge_basins(parts: list[tuple[int, np.ndarray, list[str]]], shape: tuple[i
     return codes, labels
 
 
-def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | None = None) -> dict[str, Any]:
+def reproduce(out: Path, settings: Settings, *, jobs: int, progress: ProgressBar | None = None) -> dict[str, Any]:
     """
     Compute every figure and the summary, write them into ``out`` and return the summary dict.
 
@@ -135,8 +94,15 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
     rows_per_job = max(2, nv // 10)
     chunks = [(i, basin_v[i:i + rows_per_job]) for i in range(0, nv, rows_per_job)]
     total = 4 + len(paper_cases.CASES) + 3 + len(chunks) + 2
-    progress = progress or Progress(total)
-    progress.total = total
+    done = 0
+
+    def advance(label: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress.stage(label)
+            progress(done, total)
+
     figures: list[str] = []
 
     executor: ProcessPoolExecutor | None = None
@@ -153,27 +119,27 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
             for fut in pending[name]:
                 res = fut.result()
                 results.append(res)
-                progress.advance(label(res))
+                advance(label(res))
         else:
             for a in args:
                 res = job(*a)
                 results.append(res)
-                progress.advance(label(res))
+                advance(label(res))
         return results
 
     try:
         local = paper.local_summary(base)
-        progress.advance("local analysis")
+        advance("local analysis")
         fig2 = paper.fig2_data(base, num=settings.fig2_num)
         figures.append(paper_plots.plot_fig2(fig2, base.as_dict(), out / "fig2_equilibria.png").name)
-        progress.advance("Fig. 2")
+        advance("Fig. 2")
         V, parts = paper.fig3_data(base, num=settings.fig3_num)
         figures.append(paper_plots.plot_fig3(V, parts, local["hopf"], out / "fig3_eigenvalues.png").name)
-        progress.advance("Fig. 3")
+        advance("Fig. 3")
         fig9 = paper.fig9_data(base, num=settings.fig9_num)
         eq_z = [row["z"] for row in paper.equilibria_table(base.replace(V=paper_cases.FIG9_V))]
         figures.append(paper_plots.plot_fig9(fig9, eq_z, out / "fig9_net_force.png").name)
-        progress.advance("Fig. 9")
+        advance("Fig. 9")
 
         portraits = dict(collect("portraits", _portrait_job, [(c.key, settings.tau_end) for c in paper_cases.CASES],
                                  lambda r: f"portrait {r[0]}"))
@@ -188,7 +154,7 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
         branches = dict(collect("branches", _branch_job, [(n, settings.branch_num) for n in ("left", "right")],
                                 lambda r: f"Fig. 10 {r[0]} branch"))
         figures.append(paper_plots.plot_fig10(branches, out / "fig10_cycle_amplitude.png").name)
-        progress.advance("Fig. 10")
+        advance("Fig. 10")
 
         parts_b = collect("basins", _basin_job, [(i, basin_z.tolist(), v.tolist()) for i, v in chunks],
                           lambda r: f"basin rows {r[0] + 1}-{r[0] + r[1].shape[0]} of {nv}")
@@ -221,8 +187,8 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: Progress | 
     results["figures"] = figures
     results["wall_time_s"] = time.monotonic() - t_start
     write_text_atomic(out / "summary.json", json.dumps(results, indent=1, allow_nan=False) + "\n")
-    progress.advance("summary.json")
+    advance("summary.json")
     write_text_atomic(out / "summary.md", paper_summary.summary_markdown(results, rows))
     write_text_atomic(out / "gallery.md", paper_summary.gallery_markdown(results, rows))
-    progress.advance("summary.md, gallery.md")
+    advance("summary.md, gallery.md")
     return results

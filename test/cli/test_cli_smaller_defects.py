@@ -12,7 +12,6 @@ from bistable_sim.analysis.synthetic import Step, simulate_recording, write_reco
 from bistable_sim.cli import analyze_bag, recover_bag, reproduce_paper
 from bistable_sim.cli import model as model_cli
 from bistable_sim.core.params import Params
-from bistable_sim.paper import pipeline
 
 
 @pytest.fixture(scope="module")
@@ -70,14 +69,19 @@ def test_analyze_bag_cycles_huge(bag, capsys):
     assert len(line) < 160, line
 
 
-def test_progress_bar_only_on_a_terminal(bag, capsys, monkeypatch):
+def test_progress_bar_only_on_a_terminal(bag, capsys, monkeypatch, tmp_path):
     """Before: 12.8 KB of redraws went into a non-terminal stderr for a big bag."""
     monkeypatch.setattr(analyze_bag, "PROGRESS_MIN_MESSAGES", 1)
     assert analyze_bag.main([str(bag), "--json", "--no-model"]) == 0
     assert capsys.readouterr().err == ""
-    bar = pipeline.Progress(3)
-    bar.advance("x")
-    bar.close()
+
+    def steps(out, settings, *, jobs, progress):
+        progress.stage("x")
+        progress(1, 3)
+        return {"figures": [], "discrepancies": [], "wall_time_s": 0.0}
+
+    monkeypatch.setattr(reproduce_paper, "reproduce", steps)
+    assert reproduce_paper.main(["--quick", "--out", str(tmp_path)]) == 0
     assert capsys.readouterr().err == ""
 
 
