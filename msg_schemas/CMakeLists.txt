@@ -51,6 +51,7 @@ find_package(builtin_interfaces REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SliderState.msg"
   "msg/StickSlipEvent.msg"
+  "msg/RunParameters.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

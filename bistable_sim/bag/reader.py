@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import sqlite3
 import struct
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -30,7 +31,14 @@ from numpy.lib.stride_tricks import as_strided
 
 from bistable_sim.bag import cdr
 from bistable_sim.bag.errors import BagError
-from bistable_sim.bag.schemas import SLIDER_STATE, STICK_SLIP_EVENT, typestore
+from bistable_sim.bag.schemas import (
+    MESSAGE_ENCODING,
+    RUN_PARAMETERS,
+    SLIDER_STATE,
+    STICK_SLIP_EVENT,
+    shared_typestore,
+    typestore,
+)
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(done, total)`` in messages of the topics being read, once per chunk."""
@@ -90,7 +98,9 @@ class Bag:
     ``info`` the ``rosbag2_bagfile_information`` mapping of ``metadata.yaml`` (empty for a
     bare ``.mcap``); ``custom_data`` from ``metadata.yaml``, else from the MCAP metadata
     record ``bistable_sim``. Times are log times in integer nanoseconds. ``summaries`` are
-    the files' MCAP summaries (schemas, channels, statistics, chunk indexes).
+    the files' MCAP summaries (schemas, channels, statistics, chunk indexes; empty for other
+    storages). ``storage`` is ``mcap``, ``sqlite3`` (rosbag2) or ``ros1``; ``warnings`` the
+    ways ``metadata.yaml`` was unusable or disagreed with the messages, one line each.
     """
 
     path: Path
@@ -102,6 +112,8 @@ class Bag:
     custom_data: dict[str, str]
     info: dict[str, Any] = field(default_factory=dict)
     summaries: tuple[Summary, ...] = field(default=(), repr=False, compare=False)
+    storage: str = "mcap"
+    warnings: tuple[str, ...] = ()
 
     def topics_of_type(self, msgtype: str) -> list[str]:
         """Return the names of the topics carrying ``msgtype``, sorted."""
@@ -147,60 +159,144 @@ def _summary(path: Path, bag: Path | None = None) -> tuple[Summary, dict[str, di
     return summary, metadata
 
 
-def _load_metadata_yaml(folder: Path) -> dict[str, Any]:
+def _problem(meta_path: Path, name: str, want: str, value: Any, effect: str) -> str:
+    return f"{meta_path}: {name} must be {want}, got {value!r}; {effect}"
+
+
+def _load_metadata_yaml(folder: Path) -> tuple[dict[str, Any], list[str]]:
+    """
+    Read ``folder/metadata.yaml`` as a hint: return its ``rosbag2_bagfile_information`` and warnings.
+
+    The messages are the truth, so a field of the wrong type is not fatal: it is reported
+    (one line each) and ignored; an unreadable file gives an empty mapping and a warning.
+    """
     meta_path = folder / "metadata.yaml"
+    warnings: list[str] = []
     try:
         loaded = yaml.safe_load(meta_path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as err:
-        raise BagError(f"{meta_path} cannot be read: {err}") from err
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        reason = " ".join(str(err).split())
+        return {}, [f"{meta_path} cannot be read ({reason}); using the data files in {folder}"]
     info = loaded.get("rosbag2_bagfile_information") if isinstance(loaded, dict) else None
     if not isinstance(info, dict):
-        raise BagError(f"{meta_path} has no rosbag2_bagfile_information mapping")
-    if info.get("storage_identifier") != "mcap":
-        raise BagError(
-            f"{meta_path}: storage_identifier must be mcap, got {info.get('storage_identifier')!r}"
-        )
-    return info
+        return {}, [f"{meta_path} has no rosbag2_bagfile_information mapping; using the data files in {folder}"]
+    info = dict(info)
+    checks: list[tuple[str, str, Callable[[Any], bool]]] = [
+        ("version", "an integer", lambda v: isinstance(v, int) and not isinstance(v, bool)),
+        ("storage_identifier", "a string (mcap or sqlite3)", lambda v: isinstance(v, str)),
+        ("relative_file_paths", "a list of file names",
+         lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v)),
+        ("files", "a list of {path: ...} mappings",
+         lambda v: isinstance(v, list) and all(isinstance(x, dict) and isinstance(x.get("path"), str) for x in v)),
+        ("starting_time", "a mapping {nanoseconds_since_epoch: integer}",
+         lambda v: isinstance(v, dict) and isinstance(v.get("nanoseconds_since_epoch"), int)),
+        ("duration", "a mapping {nanoseconds: integer}",
+         lambda v: isinstance(v, dict) and isinstance(v.get("nanoseconds"), int)),
+        ("message_count", "an integer", lambda v: isinstance(v, int) and not isinstance(v, bool)),
+        ("topics_with_message_count", "a list of {topic_metadata: {name, type}, message_count} mappings",
+         _topic_entries_ok),
+        ("custom_data", "a mapping of strings to strings (or null)",
+         lambda v: v is None or (isinstance(v, dict) and all(isinstance(k, str) and isinstance(x, str)
+                                                              for k, x in v.items()))),
+        ("ros_distro", "a string", lambda v: isinstance(v, str)),
+    ]
+    for name, want, ok in checks:
+        if name in info and not ok(info[name]):
+            warnings.append(_problem(meta_path, name, want, info.pop(name), "ignored"))
+    return info, warnings
 
 
-def open_bag(path: str | os.PathLike[str]) -> Bag:
-    """
-    Open and validate a bag folder (with ``metadata.yaml``) or a bare ``.mcap`` file.
+def _topic_entries_ok(value: Any) -> bool:
+    if not isinstance(value, list):
+        return False
+    for entry in value:
+        meta = entry.get("topic_metadata") if isinstance(entry, dict) else None
+        if not (isinstance(meta, dict) and isinstance(meta.get("name"), str) and isinstance(meta.get("type"), str)
+                and isinstance(entry.get("message_count"), int)):
+            return False
+    return True
 
-    Raises ``BagError`` for a missing path, a folder without ``metadata.yaml`` or MCAP files,
-    a file that is not MCAP, and a truncated file (no footer: suggests ``recover_bag``).
-    """
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"bag {path} does not exist")
-    info: dict[str, Any] = {}
-    if path.is_dir():
-        mcaps = sorted(path.glob("*.mcap"))
-        if not (path / "metadata.yaml").is_file():
-            if mcaps:
-                raise BagError(
-                    f"{path} has MCAP files but no metadata.yaml (the recording did not close); "
-                    + _RECOVER_HINT.format(path)
-                )
+
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+_ROS1_MAGIC = b"#ROSBAG V2.0"
+_STORAGE_SUFFIXES = {".mcap": "mcap", ".db3": "sqlite3", ".bag": "ros1"}
+
+
+def _sniff(path: Path) -> str:
+    """Return the storage of one file from its first bytes: mcap, sqlite3, ros1 or ""."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(16)
+    except OSError as err:
+        raise BagError(f"{path} cannot be read: {err}") from err
+    if head.startswith(_MAGIC):
+        return "mcap"
+    if head.startswith(_SQLITE_MAGIC):
+        return "sqlite3"
+    if head.startswith(_ROS1_MAGIC):
+        return "ros1"
+    return ""
+
+
+def _folder_files(path: Path) -> tuple[str, tuple[Path, ...]]:
+    """Return the storage and data files of a folder, found by their names (no usable metadata.yaml)."""
+    for suffix in (".mcap", ".db3"):
+        found = tuple(sorted(path.glob(f"*{suffix}")))
+        if found:
+            return _STORAGE_SUFFIXES[suffix], found
+    return "", ()
+
+
+def _bag_files(path: Path) -> tuple[str, tuple[Path, ...], dict[str, Any], list[str]]:
+    """Return (storage, data files, metadata.yaml information, warnings) of a bag path."""
+    if not path.is_dir():
+        storage = _sniff(path) or _STORAGE_SUFFIXES.get(path.suffix, "")
+        if not storage:
+            raise BagError(f"{path} is not an MCAP file (it does not start with the MCAP magic), "
+                           "nor a rosbag2 sqlite3 file or a ROS 1 bag")
+        return storage, (path,), {}, []
+    globbed_storage, globbed = _folder_files(path)
+    if not (path / "metadata.yaml").is_file():
+        if globbed_storage == "mcap":
+            raise BagError(
+                f"{path} has MCAP files but no metadata.yaml (the recording did not close); "
+                + _RECOVER_HINT.format(path)
+            )
+        if not globbed:
             raise BagError(f"{path} is not a bag: no metadata.yaml and no .mcap file in it")
-        info = _load_metadata_yaml(path)
-        names = info.get("relative_file_paths") or [f.get("path") for f in info.get("files") or []]
-        if not names:
-            raise BagError(f"{path / 'metadata.yaml'} lists no files")
-        files = tuple(path / str(name) for name in names)
+        return globbed_storage, globbed, {}, [f"{path} has no metadata.yaml; reading {len(globbed)} .db3 files"]
+    info, warnings = _load_metadata_yaml(path)
+    names = info.get("relative_file_paths") or [f["path"] for f in info.get("files") or []]
+    if names:
+        files = tuple(path / name for name in names)
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
             raise BagError(f"{path} lacks the files its metadata.yaml lists: {', '.join(missing)}")
+    elif globbed:
+        files = globbed
+        if info:
+            warnings.append(f"{path / 'metadata.yaml'} lists no files; using {', '.join(f.name for f in files)}")
     else:
-        files = (path,)
+        raise BagError(f"{path / 'metadata.yaml'} lists no files and {path} holds no .mcap or .db3 file")
+    sniffed = {_sniff(f) for f in files}
+    if len(sniffed) != 1 or "" in sniffed or "ros1" in sniffed:
+        kinds = ", ".join(f"{f.name}: {_sniff(f) or 'unknown'}" for f in files)
+        raise BagError(f"{path}: its files must all be MCAP or all rosbag2 sqlite3, found {kinds}")
+    storage = sniffed.pop()
+    declared = info.get("storage_identifier")
+    if declared is not None and declared != storage:
+        warnings.append(f"{path / 'metadata.yaml'}: storage_identifier says {declared!r}, the files are {storage}")
+    return storage, files, info, warnings
 
+
+def _mcap_contents(files: tuple[Path, ...], bag: Path | None) -> dict[str, Any]:
     topics: dict[str, list] = {}
     total = 0
     start, end = None, None
     mcap_meta: dict[str, str] = {}
     summaries = []
     for file in files:
-        summary, metadata = _summary(file, path if path.is_dir() else None)
+        summary, metadata = _summary(file, bag)
         summaries.append(summary)
         stats = summary.statistics
         counts = stats.channel_message_counts
@@ -214,17 +310,139 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
             start = stats.message_start_time if start is None else min(start, stats.message_start_time)
             end = stats.message_end_time if end is None else max(end, stats.message_end_time)
         mcap_meta.update(metadata.get(MCAP_METADATA_NAME, {}))
-    custom = info.get("custom_data") or mcap_meta
+    return {"topics": topics, "total": total, "start": start, "end": end, "custom": mcap_meta,
+            "summaries": tuple(summaries)}
+
+
+def _sqlite_connect(file: Path) -> sqlite3.Connection:
+    try:
+        return sqlite3.connect(f"file:{file}?mode=ro", uri=True)
+    except sqlite3.Error as err:
+        raise BagError(f"{file} is not a readable rosbag2 sqlite3 file ({err})") from err
+
+
+def _sqlite_contents(files: tuple[Path, ...]) -> dict[str, Any]:
+    topics: dict[str, list] = {}
+    total = 0
+    start, end = None, None
+    for file in files:
+        con = _sqlite_connect(file)
+        try:
+            names = {tid: (name, msgtype, fmt) for tid, name, msgtype, fmt in con.execute(
+                "SELECT id, name, type, serialization_format FROM topics")}
+            rows = con.execute(
+                "SELECT topic_id, COUNT(*), MIN(timestamp), MAX(timestamp) FROM messages GROUP BY topic_id").fetchall()
+        except sqlite3.Error as err:
+            raise BagError(f"{file} is not a readable rosbag2 sqlite3 file ({err})") from err
+        finally:
+            con.close()
+        for name, msgtype, fmt in names.values():
+            if fmt != MESSAGE_ENCODING:
+                raise BagError(f"{file}: topic {name} is serialised as {fmt!r}, only cdr is read")
+            topics.setdefault(name, [msgtype, 0])
+        for tid, count, first, last in rows:
+            if tid in names:
+                topics[names[tid][0]][1] += count
+                total += count
+                start = first if start is None else min(start, first)
+                end = last if end is None else max(end, last)
+    return {"topics": topics, "total": total, "start": start, "end": end, "custom": {}, "summaries": ()}
+
+
+def _ros1_contents(files: tuple[Path, ...]) -> dict[str, Any]:
+    from rosbags.rosbag1 import Reader as Ros1Reader
+    from rosbags.rosbag1 import ReaderError as Ros1Error
+
+    topics: dict[str, list] = {}
+    total = 0
+    start, end = None, None
+    for file in files:
+        try:
+            with Ros1Reader(file) as bag1:
+                for conn in bag1.connections:
+                    entry = topics.setdefault(conn.topic, [conn.msgtype, 0])
+                    entry[1] += conn.msgcount
+                total += bag1.message_count
+                if bag1.message_count:
+                    start = bag1.start_time if start is None else min(start, bag1.start_time)
+                    end = bag1.end_time - 1 if end is None else max(end, bag1.end_time - 1)
+        except Ros1Error as err:
+            raise BagError(f"{file} is not a readable ROS 1 bag ({err})") from err
+    return {"topics": topics, "total": total, "start": start, "end": end, "custom": {}, "summaries": ()}
+
+
+def _metadata_disagreements(path: Path, info: dict[str, Any], topics: dict[str, list]) -> list[str]:
+    """Where ``metadata.yaml``'s topic list and counts disagree with the data files, one line each."""
+    listed = info.get("topics_with_message_count")
+    if listed is None:
+        return []
+    meta = {e["topic_metadata"]["name"]: (e["topic_metadata"]["type"], e["message_count"]) for e in listed}
+    found = {name: (t, n) for name, (t, n) in topics.items()}
+    diffs = []
+    for name in sorted(set(meta) | set(found)):
+        if name not in meta:
+            diffs.append(f"{name} ({found[name][1]} messages) is not listed")
+        elif name not in found:
+            diffs.append(f"{name} is listed but not in the files")
+        elif meta[name] != found[name]:
+            diffs.append(f"{name}: listed {meta[name][0]} x {meta[name][1]}, the files hold {found[name][0]} x "
+                         f"{found[name][1]}")
+    if not diffs:
+        return []
+    shown = "; ".join(diffs[:4]) + (f"; and {len(diffs) - 4} more" if len(diffs) > 4 else "")
+    return [f"{path / 'metadata.yaml'} disagrees with the messages (they are used): {shown}"]
+
+
+def is_bag(path: str | os.PathLike[str]) -> bool:
+    """
+    Tell whether ``path`` looks like a bag (by name, not content).
+
+    A bag is a folder with ``metadata.yaml`` or with data files named as rosbag2 names them
+    (``<folder>_0.mcap``: a recording that did not close), or a ``.mcap``, ``.db3`` or ``.bag``
+    file. A folder of other ``.mcap`` files or of bag folders is a folder of bags.
+    """
+    path = Path(path)
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file() or any(
+            f.name.startswith(f"{path.name}_") for f in _folder_files(path)[1])
+    return path.is_file() and path.suffix in _STORAGE_SUFFIXES
+
+
+def open_bag(path: str | os.PathLike[str]) -> Bag:
+    """
+    Open and validate a bag: a rosbag2 folder, a bare ``.mcap`` or ``.db3`` file, or a ROS 1 ``.bag``.
+
+    A rosbag2 folder holds MCAP or sqlite3 files, one or several (a split or merged bag).
+
+    Topics, counts and times come from the data files (``metadata.yaml`` is a hint: its
+    disagreements and wrongly typed fields are in ``Bag.warnings``). Raises ``BagError`` for
+    a missing path, a folder without data files, a file of no known storage, and a truncated
+    MCAP file (no footer: suggests ``recover_bag``).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"bag {path} does not exist")
+    storage, files, info, warnings = _bag_files(path)
+    if storage == "mcap":
+        found = _mcap_contents(files, path if path.is_dir() else None)
+    elif storage == "sqlite3":
+        found = _sqlite_contents(files)
+    else:
+        found = _ros1_contents(files)
+    warnings += _metadata_disagreements(path, info, found["topics"])
+    custom = info.get("custom_data") or found["custom"]
     return Bag(
         path=path,
         files=files,
-        topics={name: TopicInfo(name, t, n) for name, (t, n) in topics.items()},
-        message_count=total,
-        start_ns=start or 0,
-        end_ns=end or 0,
+        topics={name: TopicInfo(name, t, n) for name, (t, n) in found["topics"].items()},
+        message_count=found["total"],
+        start_ns=found["start"] or 0,
+        end_ns=found["end"] or 0,
         custom_data={str(k): str(v) for k, v in custom.items()},
         info=info,
-        summaries=tuple(summaries),
+        summaries=found["summaries"],
+        storage=storage,
+        warnings=tuple(warnings),
     )
 
 
@@ -451,25 +669,45 @@ class _Pending:
         return buf, offsets
 
 
-def _read_states_fast(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
+def _unchunked_offsets(file: Path, channel_ids: set[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Return the whole file as uint8 and the offsets of the ``channel_ids`` message records outside chunks."""
+    data = np.fromfile(file, dtype=np.uint8)
+    return data, _scan_offsets(memoryview(data)[len(_MAGIC):], channel_ids) + len(_MAGIC)
+
+
+def _read_states_mcap(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
     total = sum(bag.topics[t].message_count for t in topics)
     out = np.empty(total, dtype=STATES_DTYPE)
     filled = done = 0
     pending = _Pending()
 
-    def decode_pending() -> None:
-        nonlocal out, filled
-        buf, offsets = pending.take()
-        end = filled + offsets.size
+    def grow(end: int) -> None:
+        nonlocal out
         if end > out.size:  # the summary's message counts were short
             grown = np.empty(max(end, 2 * out.size), dtype=STATES_DTYPE)
             grown[:filled] = out[:filled]
             out = grown
+
+    def decode_pending() -> None:
+        nonlocal filled
+        buf, offsets = pending.take()
+        end = filled + offsets.size
+        grow(end)
         _decode_records(buf, offsets, out[filled:end])
         filled = end
 
     for file, summary in zip(bag.files, bag.summaries, strict=True):
         channel_ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
+        if not summary.chunk_indexes:
+            # An unchunked file (mcap's Writer with use_chunking=False): records in the data section.
+            data, offsets = _unchunked_offsets(file, channel_ids)
+            grow(filled + offsets.size)
+            _decode_records(data, offsets, out[filled:filled + offsets.size])
+            filled += offsets.size
+            done += offsets.size
+            if progress is not None:
+                progress(done, total)
+            continue
         for data, _index, offsets in _iter_chunks(file, summary, channel_ids, pending.space):
             if offsets is None:
                 offsets = _scan_offsets(data, channel_ids)
@@ -479,21 +717,93 @@ def _read_states_fast(bag: Bag, topics: list[str], progress: Progress | None) ->
             done += offsets.size
             if progress is not None:
                 progress(done, total)
-    if pending.offsets:
-        decode_pending()
+        if pending.offsets:
+            decode_pending()
     return _sorted(out[:filled] if filled < out.size else out)
 
 
-def _rosbags_messages(bag: Bag, topics: list[str], progress: Progress | None) -> Iterator[tuple[int, Any]]:
-    from rosbags.highlevel import AnyReader, AnyReaderError
+def _sqlite_raw(bag: Bag, topics: list[str]) -> Iterator[tuple[str, int, bytes]]:
+    """Yield ``(topic, log_time_ns, CDR bytes)`` of ``topics`` from every sqlite3 file, file by file in time order."""
+    for file in bag.files:
+        con = _sqlite_connect(file)
+        try:
+            ids = {tid: name for tid, name in con.execute("SELECT id, name FROM topics") if name in topics}
+            if not ids:
+                continue
+            marks = ",".join("?" * len(ids))
+            query = f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({marks}) ORDER BY timestamp, id"
+            for tid, stamp, data in con.execute(query, tuple(ids)):
+                yield ids[tid], int(stamp), bytes(data)
+        except sqlite3.Error as err:
+            raise BagError(f"{file} cannot be read as rosbag2 sqlite3 ({err})") from err
+        finally:
+            con.close()
 
+
+def _read_states_sqlite(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
+    total = sum(bag.topics[t].message_count for t in topics)
+    times: list[int] = []
+    payloads: list[bytes] = []
+    for _topic, stamp, data in _sqlite_raw(bag, topics):
+        times.append(stamp)
+        payloads.append(data)
+    decoded = cdr.decode_states(payloads)
+    out = np.empty(len(payloads), dtype=STATES_DTYPE)
+    out["log_time_ns"] = times
+    for name in cdr.STATE_DTYPE.names:
+        out[name] = decoded[name]
+    if progress is not None:
+        progress(len(payloads), total)
+    return _sorted(out)
+
+
+def _mcap_raw(bag: Bag, topics: list[str]) -> Iterator[tuple[str, int, bytes]]:
+    """Yield ``(topic, log_time_ns, bytes)`` of ``topics`` from every MCAP file with mcap's reader."""
+    for file in bag.files:
+        try:
+            with file.open("rb") as f:
+                for _schema, channel, message in SeekingReader(f).iter_messages(topics=topics):
+                    yield channel.topic, message.log_time, message.data
+        except (McapError, OSError, ValueError, struct.error) as err:
+            raise BagError(f"{file} cannot be read ({err})") from err
+
+
+def _messages(bag: Bag, topics: list[str], progress: Progress | None) -> Iterator[tuple[str, int, Any]]:
+    """
+    Yield ``(topic, log_time_ns, message)`` of ``topics``, deserialised by rosbags.
+
+    CDR containers (MCAP, sqlite3) are read here (mcap's reader, sqlite3) and each payload
+    deserialised with our typestore, so nothing depends on ``metadata.yaml``; a ROS 1 bag is
+    read by rosbags' AnyReader with the message definitions it carries.
+    """
     total = sum(bag.topics[t].message_count for t in topics)
     step = max(1, total // 100)
+    if bag.storage == "ros1":
+        yield from _ros1_messages(bag, topics, progress, total, step)
+        return
+    store = shared_typestore()
+    msgtypes = {t: bag.topics[t].msgtype for t in topics}
+    raw = _mcap_raw(bag, topics) if bag.storage == "mcap" else _sqlite_raw(bag, topics)
+    for done, (topic, log_time, data) in enumerate(raw, start=1):
+        try:
+            msg = store.deserialize_cdr(data, msgtypes[topic])
+        except Exception as err:  # rosbags raises assorted errors on malformed payloads
+            raise BagError(f"{bag.path}: a {msgtypes[topic]} message on {topic} at log time {log_time} ns "
+                           f"cannot be deserialised ({err})") from err
+        yield topic, log_time, msg
+        if progress is not None and (done % step == 0 or done == total):
+            progress(done, total)
+
+
+def _ros1_messages(bag: Bag, topics: list[str], progress: Progress | None, total: int,
+                   step: int) -> Iterator[tuple[str, int, Any]]:
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
     try:
-        with AnyReader([bag.path], default_typestore=typestore()) as reader:
-            conns = [c for c in reader.connections if c.topic in topics]
-            for done, (conn, log_time, raw) in enumerate(reader.messages(connections=conns), start=1):
-                yield log_time, reader.deserialize(raw, conn.msgtype)
+        with AnyReader(list(bag.files), default_typestore=typestore()) as any_reader:
+            conns = [c for c in any_reader.connections if c.topic in topics]
+            for done, (conn, log_time, raw) in enumerate(any_reader.messages(connections=conns), start=1):
+                yield conn.topic, log_time, any_reader.deserialize(raw, conn.msgtype)
                 if progress is not None and (done % step == 0 or done == total):
                     progress(done, total)
     except AnyReaderError as err:
@@ -507,7 +817,7 @@ def _stamp_ns(stamp: Any) -> int:
 
 def _read_states_slow(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
     rows = []
-    for log_time, msg in _rosbags_messages(bag, topics, progress):
+    for _topic, log_time, msg in _messages(bag, topics, progress):
         rows.append(
             (
                 log_time,
@@ -521,36 +831,50 @@ def _read_states_slow(bag: Bag, topics: list[str], progress: Progress | None) ->
     return _sorted(np.array(rows, dtype=STATES_DTYPE))
 
 
+def _topics(bag: Bag, msgtype: str, topics: list[str] | None) -> list[str]:
+    if topics is None:
+        return bag.require_type(msgtype)
+    wrong = [t for t in topics if t not in bag.topics or bag.topics[t].msgtype != msgtype]
+    if wrong:
+        raise BagError(f"{bag.path} has no topic {', '.join(wrong)} of type {msgtype}")
+    return list(topics)
+
+
 def read_states(
-    path: str | os.PathLike[str], *, fast: bool = True, progress: Progress | None = None
+    path: str | os.PathLike[str] | Bag, *, fast: bool = True, progress: Progress | None = None,
+    topics: list[str] | None = None,
 ) -> np.ndarray:
     """
     Read every SliderState of a bag, in log-time order, as an array of ``STATES_DTYPE`` (n,).
 
     The states topic is found by type ``bistable_sim_msgs/msg/SliderState`` (all such topics
-    are merged). ``fast=False`` deserialises each message with rosbags instead of decoding
-    whole chunks with numpy; the result is identical.
+    are merged unless ``topics`` names them). ``fast=False`` deserialises each message with
+    rosbags instead of decoding whole chunks (or sqlite3 blobs) with numpy; the result is
+    identical. A ROS 1 bag (not CDR) is always read by rosbags.
     """
-    bag = open_bag(path)
-    topics = bag.require_type(SLIDER_STATE)
-    if fast:
-        return _read_states_fast(bag, topics, progress)
+    bag = path if isinstance(path, Bag) else open_bag(path)
+    topics = _topics(bag, SLIDER_STATE, topics)
+    if fast and bag.storage == "mcap":
+        return _read_states_mcap(bag, topics, progress)
+    if fast and bag.storage == "sqlite3":
+        return _read_states_sqlite(bag, topics, progress)
     return _read_states_slow(bag, topics, progress)
 
 
 def read_events(
-    path: str | os.PathLike[str], *, progress: Progress | None = None
+    path: str | os.PathLike[str] | Bag, *, progress: Progress | None = None, topics: list[str] | None = None,
 ) -> tuple[np.ndarray, list[str]]:
     """
     Read every StickSlipEvent of a bag, in log-time order.
 
     Returns ``(events, commands)``: an ``EVENTS_DTYPE`` array (n,) and the n ``command``
-    strings. The topic is found by type ``bistable_sim_msgs/msg/StickSlipEvent``.
+    strings. The topic is found by type ``bistable_sim_msgs/msg/StickSlipEvent`` (or named
+    in ``topics``).
     """
-    bag = open_bag(path)
-    topics = bag.require_type(STICK_SLIP_EVENT)
+    bag = path if isinstance(path, Bag) else open_bag(path)
+    topics = _topics(bag, STICK_SLIP_EVENT, topics)
     rows, commands = [], []
-    for log_time, msg in _rosbags_messages(bag, topics, progress):
+    for _topic, log_time, msg in _messages(bag, topics, progress):
         rows.append(
             (
                 log_time,
@@ -574,6 +898,42 @@ def read_events(
     return events[order], [commands[i] for i in order]
 
 
+def read_parameters(
+    path: str | os.PathLike[str] | Bag, *, topics: list[str] | None = None
+) -> list[tuple[int, dict[str, Any]]]:
+    """
+    Read the node's in-band run parameters (``bistable_sim_msgs/msg/RunParameters``), in log-time order.
+
+    Returns ``(log_time_ns, values)`` per message; ``values`` maps every parameter name to its
+    value: the message's typed fields (``stamp_ns``, ``version``, ``segment``, the model
+    parameters, ``sample_rate``, ``z0``, ``z_dot0``) over the JSON of ``parameters_json``
+    (the node's whole parameter set). An empty list when the bag has no such topic.
+    """
+    bag = path if isinstance(path, Bag) else open_bag(path)
+    if topics is None:
+        topics = bag.topics_of_type(RUN_PARAMETERS)
+    if not topics:
+        return []
+    found = []
+    for topic, log_time, msg in _messages(bag, _topics(bag, RUN_PARAMETERS, topics), None):
+        try:
+            values = json.loads(msg.parameters_json) if msg.parameters_json else {}
+        except json.JSONDecodeError as err:
+            raise BagError(f"{bag.path}: parameters_json of a message on {topic} is not valid JSON: {err}") from err
+        if not isinstance(values, dict):
+            raise BagError(f"{bag.path}: parameters_json of a message on {topic} must be a JSON object")
+        values.update({name: getattr(msg, name) for name in RUN_PARAMETER_FIELDS})
+        values["stamp_ns"] = _stamp_ns(msg.header.stamp)
+        found.append((log_time, values))
+    found.sort(key=lambda item: item[0])
+    return found
+
+
+RUN_PARAMETER_FIELDS = ("version", "segment", "zeta", "alpha", "normal_load", "belt_speed", "mu_s", "mu_k", "d",
+                        "omega", "h", "sample_rate", "z0", "z_dot0")
+"""The typed fields of ``RunParameters`` besides ``header`` and ``parameters_json``."""
+
+
 def read_topic(
     path: str | os.PathLike[str], topic: str, *, progress: Progress | None = None
 ) -> list[tuple[int, Any]]:
@@ -583,7 +943,7 @@ def read_topic(
         raise BagError(
             f"{bag.path} has no topic {topic}; its topics: {', '.join(sorted(bag.topics)) or 'none'}"
         )
-    return list(_rosbags_messages(bag, [topic], progress))
+    return [(log_time, msg) for _, log_time, msg in _messages(bag, [topic], progress)]
 
 
 def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -24,7 +24,7 @@ from types import TracebackType
 from typing import Any
 
 import yaml
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, mcap_schema, type_hash
@@ -87,6 +87,27 @@ def _parse_qos(qos_profile: str) -> list[dict[str, Any]]:
     return parsed
 
 
+# Every index but attachments: the recorder writes none, and an empty group must not get a Summary Offset.
+_INDEX_TYPES = IndexType.ALL & ~IndexType.ATTACHMENT
+
+
+def _omit_empty_groups(writer: Writer, *, schemas: bool, messages: bool) -> None:
+    """
+    Keep ``writer.finish()`` from writing Summary Offset records for groups it has nothing for.
+
+    mcap 1.6.0's ``Writer.finish`` writes a Summary Offset for every group it is configured
+    for, even an empty one (an independent validator reports that as an error); its options
+    are fixed at construction, so the groups known to be empty at the end are switched off
+    here: schemas and channels when no topic was declared, the chunk index when no message
+    was written. ``test_bag_recorder`` reads every summary offset back to check this.
+    """
+    if not schemas:
+        writer._Writer__repeat_schemas = False  # type: ignore[attr-defined]
+        writer._Writer__repeat_channels = False  # type: ignore[attr-defined]
+    if not messages:
+        writer._Writer__index_types &= ~IndexType.CHUNK  # type: ignore[attr-defined]
+
+
 def _check_message(data: object, log_ns: object, pub_ns: object) -> str:
     """Return why a queued message cannot be written ("" if it can): checked before it touches the file."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
@@ -111,6 +132,7 @@ class TopicRecord:
     type_hash: str
     count: int = 0
     channel_id: int = 0
+    last_log_ns: int = 0
 
 
 @dataclass
@@ -229,7 +251,8 @@ class BagRecorder:
         self.max_queued = max_queued
 
         self._stream = self.path.open("xb")
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSIONS[compression])
+        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSIONS[compression],
+                              index_types=_INDEX_TYPES)
         self._writer.start(profile="ros2", library=writer_library())
         if self.custom_data:
             self._writer.add_metadata(METADATA_NAME, self.custom_data)
@@ -244,6 +267,7 @@ class BagRecorder:
         self._flushed = 0
         self._bytes = 0
         self._dropped = 0
+        self._retimed = 0
         self._errors = 0
         self._last_error = ""
         self._fatal = ""
@@ -309,7 +333,10 @@ class BagRecorder:
         [0, 2**64) ns or data that is not bytes (the recording goes on); a message after
         ``close()``, beyond ``max_queued``, or after a failed file write (disk full: the
         recording stops, ``recover_bag`` restores what reached the file). ``log_time_ns`` is
-        the bag's time line (receive time); ``publish_time_ns`` defaults to it.
+        the bag's time line (receive time); ``publish_time_ns`` (send time) defaults to it.
+        As rosbag2 writes them, a channel's log times never decrease (an earlier one is
+        written as the channel's latest, counted in ``messages_retimed``) and the publish time
+        is at most the log time.
         """
         if self._stopping or self._fatal or topic not in self._topics or len(self._queue) >= self.max_queued:
             self._drop(topic)
@@ -341,7 +368,9 @@ class BagRecorder:
 
         Keys: ``path`` (MCAP file), ``messages_written`` (handed to the MCAP writer),
         ``messages_flushed`` (in closed chunks, in the file), ``messages_queued``,
-        ``messages_dropped``, ``bytes_written`` (payload bytes), ``file_bytes``, ``errors``,
+        ``messages_dropped``, ``messages_retimed`` (logged at their channel's latest log time
+        because theirs was earlier: log times never decrease within a channel),
+        ``bytes_written`` (payload bytes), ``file_bytes``, ``errors``,
         ``last_error`` (the latest problem, "" if none), ``write_failed`` (the file could not be
         written: the recording stopped), ``closed``, ``topics`` (message count per topic).
         """
@@ -352,6 +381,7 @@ class BagRecorder:
                 "messages_flushed": self._flushed,
                 "messages_queued": len(self._queue),
                 "messages_dropped": self._dropped,
+                "messages_retimed": self._retimed,
                 "bytes_written": self._bytes,
                 "file_bytes": self.path.stat().st_size if self.path.exists() else 0,
                 "errors": self._errors,
@@ -386,6 +416,12 @@ class BagRecorder:
                 continue
             log_ns, pub_ns = operator.index(log_ns), operator.index(pub_ns)
             entry = topics[topic]
+            # As rosbag2 writes them: log (receive) times never decrease within a channel and a
+            # message is never published after it is logged.
+            if log_ns < entry.last_log_ns:
+                log_ns = entry.last_log_ns
+                self._retimed += 1
+            pub_ns = min(pub_ns, log_ns)
             try:
                 writer.add_message(entry.channel_id, log_ns, data, pub_ns, entry.count)
             except Exception as err:  # disk full and other I/O failures: a status, never the caller's crash
@@ -394,6 +430,7 @@ class BagRecorder:
                     self._dropped += 1
                 continue
             entry.count += 1
+            entry.last_log_ns = log_ns
             moved += 1
             self._bytes += len(data)
             if self._start_ns is None or log_ns < self._start_ns:
@@ -446,6 +483,8 @@ class BagRecorder:
                     self._writer.add_metadata(
                         "rosbag2", {"serialized_metadata": metadata_text(self.metadata(), inner=True)}
                     )
+                    _omit_empty_groups(self._writer, schemas=bool(self._schemas),
+                                       messages=any(t.count for t in self._topics.values()))
                     self._writer.finish()
                     self._stream.flush()
                     os.fsync(self._stream.fileno())

@@ -21,7 +21,8 @@ from bistable_sim.bag.errors import BagError
 PACKAGE = "bistable_sim_msgs"
 SLIDER_STATE = "bistable_sim_msgs/msg/SliderState"
 STICK_SLIP_EVENT = "bistable_sim_msgs/msg/StickSlipEvent"
-OWN_TYPES = (SLIDER_STATE, STICK_SLIP_EVENT)
+RUN_PARAMETERS = "bistable_sim_msgs/msg/RunParameters"
+OWN_TYPES = (SLIDER_STATE, STICK_SLIP_EVENT, RUN_PARAMETERS)
 FLOAT64 = "std_msgs/msg/Float64"
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 CLOCK = "rosgraph_msgs/msg/Clock"
@@ -52,7 +53,7 @@ def _candidate_dirs() -> Iterator[Path]:
 
 def msg_dir() -> Path:
     """
-    Find the folder holding ``SliderState.msg`` and ``StickSlipEvent.msg``.
+    Find the folder holding our ``.msg`` files (``SliderState``, ``StickSlipEvent``, ``RunParameters``).
 
     Looked for, in order: the source tree's ``msg_schemas/msg`` next to the ``bistable_sim``
     package (an editable install or a checkout), ``<sys.prefix>/share/bistable_sim/msg_schemas``

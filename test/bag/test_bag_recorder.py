@@ -150,8 +150,11 @@ def test_concurrent_writers_lose_nothing(tmp_path):
     assert status["messages_written"] == 4000 and status["messages_dropped"] == 0 and status["errors"] == 0
     assert rec.close() == status
     with AnyReader([tmp_path / "mt"], default_typestore=schemas.typestore()) as reader:
-        raws = [raw for _, _, raw in reader.messages()]
-    np.testing.assert_array_equal(cdr.decode_states(raws), states)
+        logged = [(log, raw) for _, log, raw in reader.messages()]
+    # Arrival order decides where the threads' interleaved times go: log times never decrease.
+    assert [log for log, _ in logged] == sorted(log for log, _ in logged)
+    decoded = cdr.decode_states([raw for _, raw in logged])
+    np.testing.assert_array_equal(np.sort(decoded, order="stamp_ns"), states)
 
 
 def test_bad_writes_are_counted_not_raised_and_recording_goes_on(tmp_path):

@@ -83,7 +83,7 @@ def test_bag_layer_imports_without_rclpy():
 
 def copy_msgs(folder: Path) -> Path:
     folder.mkdir(parents=True)
-    for name in ("SliderState.msg", "StickSlipEvent.msg"):
+    for name in (f"{t.rsplit('/', 1)[1]}.msg" for t in schemas.OWN_TYPES):
         (folder / name).write_text((REPO / "msg_schemas" / "msg" / name).read_text())
     return folder
 

@@ -109,7 +109,8 @@ def test_bag_of_two_nodes_is_refused(tmp_path, capsys):
                 rec.write(topic, payload, int(stamp))
     assert main([str(folder)]) == 1
     assert error_line(capsys) == (f"error: the bag has 2 topics of type {SLIDER_STATE} (/a/state, /b/state); "
-                                  "analyze_bag analyses the recording of one node")
+                                  "analyze_bag analyses the recording of one node: choose it with --namespace "
+                                  "(/a or /b)")
 
 
 def test_bag_without_run_parameters(tmp_path, capsys):
@@ -157,3 +158,38 @@ def test_closed_output_pipe_is_not_a_traceback(bag):
     finally:
         os.close(write_end)
     assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
+
+
+def test_many_bags_in_parallel_one_table_one_json_and_a_broken_one(bag, tmp_path, capsys):
+    folder = tmp_path / "bags"
+    folder.mkdir()
+    shutil.copytree(bag, folder / "first")
+    shutil.copyfile(next(bag.glob("*.mcap")), folder / "second.mcap")
+    (folder / "broken.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))
+    (folder / "notes.txt").write_text("not a bag")
+    assert main([str(folder)]) == 1
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [f"error: {folder / 'broken.mcap'}: {folder / 'broken.mcap'} is truncated "
+                                         f"(no MCAP footer: the recording was cut off); run `recover_bag "
+                                         f"{folder / 'broken.mcap'}` to rebuild a readable bag from its complete chunks"]
+    rows = [line.split() for line in captured.out.splitlines()]
+    assert captured.out.splitlines()[0] == "3 bags, 1 not analysed"
+    assert [r[1] for r in rows if r[0].endswith(("first", "second.mcap"))] == ["0", "1", "0", "1"]
+
+    assert main([str(folder / "first"), str(folder / "broken.mcap"), str(folder / "second.mcap"), "--json"]) == 1
+    data = json.loads(capsys.readouterr().out)
+    assert (data["n_bags"], data["n_failed"]) == (3, 1)
+    first, broken, second = data["bags"]
+    assert set(broken) == {"bag", "error"} and "truncated" in broken["error"]
+    assert first["segments"] == second["segments"] and len(first["segments"]) == 2
+    assert main([str(bag), "--json"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert "bags" not in single and single["segments"] == first["segments"]
+
+
+def test_many_bags_write_one_report_each(bag, tmp_path, capsys):
+    assert main([str(bag), str(next(bag.glob("*.mcap"))), "--report", str(tmp_path / "out"), "--no-model"]) == 0
+    out = capsys.readouterr().out
+    reports = sorted(p.relative_to(tmp_path / "out") for p in (tmp_path / "out").glob("*/report.md"))
+    assert reports == [Path("run") / "report.md", Path("run_0") / "report.md"]
+    assert f"report: {tmp_path / 'out' / 'run' / 'report.md'}" in out
