@@ -6,8 +6,10 @@ simulated time at ``sample_rate`` 200 Hz: the paper's belt speeds 0.1, 0.33 and 
 minutes each. Then measures, on that bag, the SliderState decode rate of the fast path
 (``read_states(fast=True)``) and of rosbags (``fast=False``) in messages per second, and the
 wall time and peak resident memory of ``analyze_bag BAG --json`` and of ``analyze_bag BAG
---report DIR`` run as subprocesses. Targets: fast path at least 10x rosbags; analyze_bag under
-30 s and under 1 GiB. The last line printed is a JSON object with the figures.
+--report DIR`` run as subprocesses. Then converts the bag to rosbag2 sqlite3 storage with
+``rosbags-convert`` and measures both decode rates on that copy too (the fast path reads the
+sqlite3 blobs itself). Targets: fast path at least 10x rosbags; analyze_bag under 30 s and under
+1 GiB. The last line printed is a JSON object with the figures.
 
     .venv/bin/python bench/bag.py [--minutes-per-speed 20] [--keep DIR]
 """
@@ -114,6 +116,18 @@ def main() -> int:
         print(f"rosbags:   {slow_rate:,.0f} messages/s", flush=True)
         identical = bool(np.array_equal(fast_rows, slow_rows))
         print(f"speed-up {fast_rate / slow_rate:.1f}x (target >= 10x); results identical: {identical}", flush=True)
+        sqlite = work / "hour_sqlite3"
+        if sqlite.exists():
+            shutil.rmtree(sqlite)
+        subprocess.run([str(Path(sys.executable).with_name("rosbags-convert")), "--src", str(bag), "--dst",
+                        str(sqlite), "--dst-storage", "sqlite3"], check=True, capture_output=True)
+        sqlite_fast, sqlite_fast_rows = decode_rate(sqlite, True, 3)
+        sqlite_slow, sqlite_slow_rows = decode_rate(sqlite, False, 1)
+        sqlite_identical = bool(np.array_equal(sqlite_fast_rows, sqlite_slow_rows)
+                                and np.array_equal(sqlite_fast_rows, fast_rows))
+        print(f"sqlite3 copy: fast path {sqlite_fast:,.0f} messages/s, rosbags {sqlite_slow:,.0f} messages/s "
+              f"({sqlite_fast / sqlite_slow:.1f}x); identical to each other and to the MCAP bag: {sqlite_identical}",
+              flush=True)
     finally:
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
@@ -121,6 +135,8 @@ def main() -> int:
         **{f"bag_{k}": v for k, v in info.items()},
         "fast_path_msgs_per_s": fast_rate, "rosbags_msgs_per_s": slow_rate, "speedup": fast_rate / slow_rate,
         "fast_equals_rosbags": identical,
+        "sqlite3_fast_path_msgs_per_s": sqlite_fast, "sqlite3_rosbags_msgs_per_s": sqlite_slow,
+        "sqlite3_equals_mcap": sqlite_identical,
         "analyze_wall_s": plain["wall_s"], "analyze_peak_rss_bytes": plain["peak_rss_bytes"],
         "analyze_exit_code": plain["exit_code"],
         "analyze_report_wall_s": report["wall_s"], "analyze_report_peak_rss_bytes": report["peak_rss_bytes"],

@@ -1,0 +1,167 @@
+"""The Foxglove live view: a WebSocket client speaking the Foxglove protocol receives the bytes logged."""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from websockets.sync.client import connect
+
+from bistable_sim.bag import cdr, schemas
+from bistable_sim.ros.foxglove_view import FoxgloveError, FoxgloveView, layout
+
+REPO = Path(__file__).resolve().parents[2]
+SUBPROTOCOL = "foxglove.sdk.v1"
+TOPICS = [("/state", schemas.SLIDER_STATE), ("/events", schemas.STICK_SLIP_EVENT),
+          ("/diagnostics", schemas.DIAGNOSTIC_ARRAY), ("/parameters", schemas.RUN_PARAMETERS)]
+TIMEOUT_S = 60.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class FoxgloveClient:
+    """A minimal Foxglove WebSocket protocol client: serverInfo, advertise, subscribe, message data frames."""
+
+    def __init__(self, port: int) -> None:
+        self._connection = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=TIMEOUT_S,
+                                   close_timeout=1)
+        self.ws = self._connection.__enter__()
+        assert self.ws.subprotocol == SUBPROTOCOL
+        self.info: dict | None = None
+        self.channels: dict[str, dict] = {}
+        self.frames: list[tuple[int, int, bytes]] = []
+
+    def __enter__(self) -> FoxgloveClient:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._connection.__exit__(*exc)
+
+    def read(self, timeout: float) -> None:
+        message = self.ws.recv(timeout=timeout)
+        if isinstance(message, bytes):
+            assert message[0] == 0x01  # message data
+            sub, log_time = struct.unpack_from("<IQ", message, 1)
+            self.frames.append((sub, log_time, message[13:]))
+            return
+        data = json.loads(message)
+        if data["op"] == "serverInfo":
+            self.info = data
+        elif data["op"] == "advertise":
+            self.channels.update({c["topic"]: c for c in data["channels"]})
+
+    def wait(self, condition, what: str) -> None:
+        deadline = time.monotonic() + TIMEOUT_S
+        while not condition():
+            left = deadline - time.monotonic()
+            assert left > 0, f"timed out waiting for {what}"
+            try:
+                self.read(min(left, 1.0))
+            except TimeoutError:
+                continue
+
+    def subscribe(self, topic: str, sub_id: int) -> None:
+        self.wait(lambda: topic in self.channels, f"the advertisement of {topic}")
+        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": sub_id,
+                                                                        "channelId": self.channels[topic]["id"]}]}))
+
+
+@pytest.fixture
+def view():
+    v = FoxgloveView(TOPICS, port=free_port())
+    yield v
+    v.close()
+
+
+def states(n: int) -> np.ndarray:
+    rows = np.zeros(n, dtype=cdr.STATE_DTYPE)
+    rows["stamp_ns"] = np.arange(n) * 5_000_000
+    rows["z"] = np.sin(np.arange(n) * 0.01)
+    rows["z_dot"] = np.cos(np.arange(n) * 0.01)
+    rows["phase"] = np.arange(n) % 2
+    rows["stick"] = rows["phase"] == 1
+    return rows
+
+
+def test_client_sees_every_topic_with_its_ros2msg_schema_and_decodes_the_state_bytes(view):
+    with FoxgloveClient(view.port) as client:
+        check_client(view, client)
+
+
+def check_client(view, client) -> None:
+    client.wait(lambda: len(client.channels) == len(TOPICS), "four advertised channels")
+    assert client.info is not None and client.info["name"] == "bistable_sim"
+    for topic, msgtype in TOPICS:
+        channel = client.channels[topic]
+        assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == ("cdr", msgtype, "ros2msg")
+        assert channel["schema"] == schemas.mcap_schema(msgtype)
+    client.subscribe("/state", 3)
+    rows = states(500)
+    payloads = cdr.encode_states(rows)
+    # The subscription is served once the server has processed it: log until frames arrive.
+    deadline = time.monotonic() + TIMEOUT_S
+    while not client.frames:
+        assert time.monotonic() < deadline, "no state reached the client"
+        for payload, stamp in zip(payloads, rows["stamp_ns"], strict=True):
+            view.log("/state", payload, int(stamp))
+        try:
+            client.read(0.5)
+        except TimeoutError:
+            pass
+    client.wait(lambda: len(client.frames) >= 100, "100 states")
+    sub_ids = {sub for sub, _, _ in client.frames}
+    assert sub_ids == {3}
+    decoded = cdr.decode_states([payload for _, _, payload in client.frames])
+    by_stamp = {int(s): i for i, s in enumerate(rows["stamp_ns"])}
+    for (_, log_time, _), row in zip(client.frames, decoded, strict=True):
+        assert row == rows[by_stamp[log_time]]  # the bytes logged, under the log time given
+
+
+def test_a_stalled_client_never_blocks_the_logger(view):
+    with FoxgloveClient(view.port) as stalled, FoxgloveClient(view.port) as fresh:
+        stalled.subscribe("/state", 1)  # ... and never reads again
+        payload = cdr.encode_states(states(1))[0]
+        for i in range(200_000):  # far more than the per-client backlog
+            view.log("/state", payload, i)
+        assert view.status()["messages_logged"] == 200_000
+        fresh.subscribe("/state", 2)
+        deadline = time.monotonic() + TIMEOUT_S
+        while not fresh.frames:
+            assert time.monotonic() < deadline
+            view.log("/state", payload, 10**9)
+            try:
+                fresh.read(0.5)
+            except TimeoutError:
+                pass
+        assert fresh.frames[0][2] == payload
+
+
+def test_bad_address_port_or_port_in_use_is_a_foxglove_error(view):
+    with pytest.raises(FoxgloveError, match="foxglove_port must be an integer in"):
+        FoxgloveView(TOPICS, port=70000)
+    with pytest.raises(FoxgloveError, match="foxglove_address must be an IP address"):
+        FoxgloveView(TOPICS, port=free_port(), address="my laptop")
+    with pytest.raises(FoxgloveError, match=f"cannot serve Foxglove on 127.0.0.1:{view.port}"):
+        FoxgloveView(TOPICS, port=view.port)
+
+
+def test_shipped_layout_is_the_generated_one_and_names_real_fields():
+    shipped = json.loads((REPO / "config" / "foxglove" / "bistable_sim.json").read_text())
+    assert shipped == json.loads(layout().to_json())
+    text = json.dumps(shipped)
+    fields = set(schemas.shared_typestore().fielddefs[schemas.SLIDER_STATE][1][i][0]
+                 for i in range(len(schemas.shared_typestore().fielddefs[schemas.SLIDER_STATE][1])))
+    for path in ("/state.z", "/state.z_dot", "/state.contact_force", "/state.stick"):
+        assert f'"{path}"' in text and path.split(".")[1] in fields
+    assert '"topicPath": "/events"' in text
+    assert json.loads(layout("/robot1/").to_json())["content"]["items"][1]["content"]["items"][1]["content"][
+        "config"]["topicPath"] == "/robot1/events"
