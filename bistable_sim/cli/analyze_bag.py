@@ -101,9 +101,10 @@ def _analyse(path: Path, options: ConvergenceOptions, with_model: bool, namespac
     if report_dir is not None:
         try:
             report = str(write_report(analysis, report_dir))
+        except BagError as err:
+            return {"bag": str(path), "error": " ".join(str(err).split())}
         except OSError as err:
-            return {"bag": str(path), "error": f"cannot write the report into {report_dir}: {err}",
-                    "report_failed": True}
+            return {"bag": str(path), "error": f"cannot write the report into {report_dir}: {err}"}
     return {"json": analysis.as_dict(), "text": summary_text(analysis), "report": report,
             "warnings": list(analysis.warnings)}
 
