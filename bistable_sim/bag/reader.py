@@ -758,14 +758,37 @@ def _read_states_sqlite(bag: Bag, topics: list[str], progress: Progress | None) 
 
 
 def _mcap_raw(bag: Bag, topics: list[str]) -> Iterator[tuple[str, int, bytes]]:
-    """Yield ``(topic, log_time_ns, bytes)`` of ``topics`` from every MCAP file with mcap's reader."""
-    for file in bag.files:
-        try:
-            with file.open("rb") as f:
-                for _schema, channel, message in SeekingReader(f).iter_messages(topics=topics):
-                    yield channel.topic, message.log_time, message.data
-        except (McapError, OSError, ValueError, struct.error) as err:
-            raise BagError(f"{file} cannot be read ({err})") from err
+    """
+    Yield ``(topic, log_time_ns, bytes)`` of ``topics`` from every MCAP file, file by file in log-time order.
+
+    Chunked files: the records are found through the chunks' message indexes (or by walking a
+    chunk without them), so a sparse topic costs a decompression per chunk, not a parse of
+    every record; unchunked files are read by mcap's reader.
+    """
+    for file, summary in zip(bag.files, bag.summaries, strict=True):
+        names = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in topics}
+        if not summary.chunk_indexes:
+            try:
+                with file.open("rb") as f:
+                    for _schema, channel, message in SeekingReader(f).iter_messages(topics=topics):
+                        yield channel.topic, message.log_time, message.data
+            except (McapError, OSError, ValueError, struct.error) as err:
+                raise BagError(f"{file} cannot be read ({err})") from err
+            continue
+        found: list[tuple[int, str, bytes]] = []
+        for data, _index, offsets in _iter_chunks(file, summary, set(names), lambda size: memoryview(bytearray(size))):
+            if offsets is None:
+                offsets = _scan_offsets(data, set(names))
+            for offset in offsets.tolist():
+                if offset + _MESSAGE_HEADER > len(data) or data[offset] != _MESSAGE_OPCODE:
+                    raise BagError(f"{file}: a message index points outside its chunk or not at a message record")
+                _op, length, cid, _seq, log_time = struct.unpack_from("<BQHIQ", data, offset)
+                if offset + 9 + length > len(data) or cid not in names:
+                    raise BagError(f"{file}: a message record runs past the end of its chunk")
+                found.append((log_time, names[cid], bytes(data[offset + _MESSAGE_HEADER : offset + 9 + length])))
+        found.sort(key=lambda item: item[0])
+        for log_time, topic, payload in found:
+            yield topic, log_time, payload
 
 
 def _messages(bag: Bag, topics: list[str], progress: Progress | None) -> Iterator[tuple[str, int, Any]]:
