@@ -732,8 +732,8 @@ def _sqlite_raw(bag: Bag, topics: list[str]) -> Iterator[tuple[str, int, bytes]]
                 continue
             marks = ",".join("?" * len(ids))
             query = f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({marks}) ORDER BY timestamp, id"
-            for tid, stamp, data in con.execute(query, tuple(ids)):
-                yield ids[tid], int(stamp), bytes(data)
+            for tid, stamp, data in con.execute(query, tuple(ids)).fetchall():
+                yield ids[tid], stamp, data
         except sqlite3.Error as err:
             raise BagError(f"{file} cannot be read as rosbag2 sqlite3 ({err})") from err
         finally:
@@ -741,19 +741,34 @@ def _sqlite_raw(bag: Bag, topics: list[str]) -> Iterator[tuple[str, int, bytes]]
 
 
 def _read_states_sqlite(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
+    """
+    Decode the SliderState blobs of sqlite3 files: the blobs of one length become one matrix for ``cdr.decode_into``.
+
+    Only the payloads it declines (big-endian, unusual layouts) are deserialised one by one.
+    """
     total = sum(bag.topics[t].message_count for t in topics)
     times: list[int] = []
-    payloads: list[bytes] = []
+    blobs: list[bytes] = []
     for _topic, stamp, data in _sqlite_raw(bag, topics):
         times.append(stamp)
-        payloads.append(data)
-    decoded = cdr.decode_states(payloads)
-    out = np.empty(len(payloads), dtype=STATES_DTYPE)
+        blobs.append(data)
+    out = np.empty(len(blobs), dtype=STATES_DTYPE)
     out["log_time_ns"] = times
-    for name in cdr.STATE_DTYPE.names:
-        out[name] = decoded[name]
+    lengths = np.fromiter(map(len, blobs), dtype=np.int64, count=len(blobs))
+    for length in np.unique(lengths).tolist():
+        which = np.flatnonzero(lengths == length)
+        rows = np.frombuffer(b"".join(blobs[i] for i in which.tolist()), dtype=np.uint8).reshape(which.size, length)
+        part = np.empty(which.size, dtype=STATES_DTYPE)
+        done = cdr.decode_into(rows, part)
+        left = np.flatnonzero(~done)
+        if left.size:
+            decoded = cdr.decode_states([rows[i].tobytes() for i in left.tolist()])
+            for name in cdr.STATE_DTYPE.names:
+                part[name][left] = decoded[name]
+        for name in cdr.STATE_DTYPE.names:
+            out[name][which] = part[name]
     if progress is not None:
-        progress(len(payloads), total)
+        progress(len(blobs), total)
     return _sorted(out)
 
 
