@@ -2,31 +2,29 @@
 Basins of attraction: which attractor each start of a grid of initial conditions reaches.
 
 Labels (``BASIN_LABELS``): 0 the stick-slip orbit, 1 the right spiral sink, 2 the left spiral
-sink, -1 undetermined within the horizon. A start is followed with the hybrid integrator
-(``core.hybrid``) and classified as soon as its fate is certain:
+sink, -1 undetermined within the horizon. ``basin_map`` hands the whole grid to the batch kernel
+(``core.batch.find_attractors``: compiled, parallel over cores), which classifies each start as
+``orbits.find_attractor`` does: the stick-slip orbit once two consecutive stick episodes leave
+the belt at the same point, a sink once the trajectory enters the unstable slip cycle around it
+(a planar trajectory cannot cross the cycle) or comes within its radius.
 
-* a stick onset from which the slider rides the belt to the orbit's stick-to-slip point (every
-  later motion is then the orbit's: the stick segment forgets where it started);
-* a slip point inside the unstable slip cycle around a sink (``core.orbits``): a planar
-  trajectory cannot cross the cycle, so it converges to the sink;
-* within 1e-7 of a sink.
-
-The grid is split by rows over a ``multiprocessing`` pool ("spawn" start method, safe next to
-threads); every worker rebuilds nothing but receives the attractors located once up front.
+``basin_context`` and ``classify_start`` are the previous method, start by start (a stick onset
+from which the slider rides the belt to the orbit's stick-to-slip point; inside a slip cycle;
+within 1e-7 of a sink), kept as an independent check of the map (``reference=True`` runs it on
+the pure-Python engine, the benchmark's reference).
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
 
-from bistable_sim.core import hybrid, orbits
+from bistable_sim.core import batch, hybrid, orbits
+from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
@@ -74,9 +72,16 @@ def basin_context(params: Params) -> BasinContext:
     return BasinContext(params, exit_z, tuple(sinks), tuple(polygons))
 
 
-def classify_start(ctx: BasinContext, z0: float, z_dot0: float, *, tau_max: float = 3000.0) -> int:
-    """Return the basin label of the start ``(z0, z_dot0)`` (see the module docstring)."""
+def classify_start(
+    ctx: BasinContext, z0: float, z_dot0: float, *, tau_max: float = 3000.0, reference: bool = False
+) -> int:
+    """
+    Return the basin label of the start ``(z0, z_dot0)`` by the previous method (module docstring).
+
+    ``reference``: integrate with the pure-Python engine (``hybrid.simulate_reference``).
+    """
     p = ctx.params
+    simulate = hybrid.simulate_reference if reference else hybrid.simulate
     field = hybrid._Field(p)
     state = hybrid.initial_state(z0, z_dot0, p)
 
@@ -89,7 +94,7 @@ def classify_start(ctx: BasinContext, z0: float, z_dot0: float, *, tau_max: floa
     if state.phase is Phase.STICK and rides_to_orbit(state.z):
         return BASIN_LABELS["stick_slip_orbit"]
     while state.tau < tau_max:
-        tr = hybrid.simulate(state, state.tau + _CHUNK, p, stop_on=(EventKind.STICK_ONSET,))
+        tr = simulate(state, state.tau + _CHUNK, p, stop_on=(EventKind.STICK_ONSET,))
         if tr.status != "ok":
             return BASIN_LABELS["undetermined"]
         if tr.events and tr.events[-1].kind is EventKind.STICK_ONSET and rides_to_orbit(tr.events[-1].z):
@@ -106,11 +111,6 @@ def classify_start(ctx: BasinContext, z0: float, z_dot0: float, *, tau_max: floa
     return BASIN_LABELS["undetermined"]
 
 
-def _classify_row(args: tuple[BasinContext, float, tuple[float, ...], float]) -> list[int]:
-    ctx, z_dot0, z_values, tau_max = args
-    return [classify_start(ctx, z0, z_dot0, tau_max=tau_max) for z0 in z_values]
-
-
 def basin_map(
     params: Params,
     z_grid: Sequence[float] | np.ndarray,
@@ -123,22 +123,37 @@ def basin_map(
     Return the basin labels of a grid of starts, shape ``(len(z_dot_grid), len(z_grid))``.
 
     Element ``[i, j]`` is the label (``BASIN_LABELS``) of the start ``(z_grid[j], z_dot_grid[i])``.
-    ``processes``: worker processes (default: the CPU count; 1 runs in this process).
+    ``processes``: parallel workers of the batch kernel (default: all cores; 1 runs serially).
     """
-    z_values = tuple(float(z) for z in np.asarray(z_grid, dtype=float).ravel())
-    z_dots = [float(v) for v in np.asarray(z_dot_grid, dtype=float).ravel()]
-    if not all(math.isfinite(x) for x in (*z_values, *z_dots)):
+    z_values = np.asarray(z_grid, dtype=float).ravel()
+    z_dots = np.asarray(z_dot_grid, dtype=float).ravel()
+    if not (np.all(np.isfinite(z_values)) and np.all(np.isfinite(z_dots))):
         raise ValueError("z_grid and z_dot_grid must be finite")
     if processes is not None and processes < 1:
         raise ValueError(f"processes must be >= 1, got {processes!r}")
     if not (math.isfinite(tau_max) and tau_max > 0.0):
         raise ValueError(f"tau_max must be finite and > 0, got {tau_max!r}")
-    ctx = basin_context(params)
-    tasks = [(ctx, v, z_values, tau_max) for v in z_dots]
-    workers = min(processes or os.cpu_count() or 1, max(1, len(tasks)))
-    if workers == 1:
-        rows = [_classify_row(task) for task in tasks]
-    else:
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            rows = pool.map(_classify_row, tasks, chunksize=1)
-    return np.array(rows, dtype=np.int64).reshape(len(z_dots), len(z_values))
+    starts = np.column_stack([np.tile(z_values, z_dots.size), np.repeat(z_dots, z_values.size)])
+    result = batch.find_attractors(params, starts, tau_max=tau_max, workers=processes)
+    return labels_of(params, result).reshape(z_dots.size, z_values.size)
+
+
+def labels_of(params: Params, result: batch.BatchResult) -> np.ndarray:
+    """
+    Return the basin label (``BASIN_LABELS``) of each start of a ``find_attractors`` result, int64 (N,).
+
+    An equilibrium is named by the sink it is (right, left); a slider held at rest with the belt
+    stopped, and every not-converged start, is undetermined.
+    """
+    labels = np.full(len(result), BASIN_LABELS["undetermined"], dtype=np.int64)
+    labels[result.attractor == Attractor.STICK_SLIP_ORBIT.code] = BASIN_LABELS["stick_slip_orbit"]
+    named = orbits._named_equilibria(params)
+    names = ["right"] if "right" in named and named.get("left") is named["right"] else ["left", "right"]
+    eq = result.attractor == Attractor.EQUILIBRIUM.code
+    for name in names:
+        sink = named.get(name)
+        if sink is None:
+            continue
+        at_sink = eq & (np.abs(result.equilibrium_z - sink.z) <= 1e-9 * (1.0 + abs(sink.z)))
+        labels[at_sink] = BASIN_LABELS[name]
+    return labels

@@ -43,6 +43,7 @@ Result arrays (``BatchResult``), one element per start:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import multiprocessing
@@ -216,6 +217,87 @@ def _check_tau_max(tau_max: float) -> None:
         raise ValueError(f"tau_max must be finite and > 0, got {tau_max!r}")
 
 
+@dataclass(frozen=True)
+class _Context:
+    """What the kernel needs of one parameter set, found once (``orbits.attractor_details``'s set-up)."""
+
+    prm: np.ndarray  # (7,) zeta, alpha, n, V, mu_s, mu_k, d
+    windows: tuple[np.ndarray, np.ndarray, np.ndarray]
+    sinks: tuple[tuple[float, float, float], ...]  # (z, radius, contact force)
+    polygons: tuple[np.ndarray | None, ...]
+
+
+@functools.lru_cache(maxsize=64)
+def _context(p: Params) -> _Context:
+    from bistable_sim.core import hybrid, orbits
+
+    named = orbits._named_equilibria(p)
+    sinks, polygons = [], []
+    for name, eq in named.items():
+        if eq.kind not in ("spiral_sink", "node_sink"):
+            continue
+        cycle = orbits.find_slip_cycle(p, name)
+        radius = orbits._SINK_RADIUS
+        poly = None
+        if cycle is not None:
+            poly = orbits.cycle_polygon(p, name, cycle)
+            radius = min(orbits._SINK_RADIUS, 0.1 * (cycle["z_max"] - eq.z))
+        sinks.append((eq.z, radius, eq.contact_force))
+        polygons.append(poly)
+    prm = np.array([p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d])
+    return _Context(prm, hybrid._window_arrays(p), tuple(sinks), tuple(polygons))
+
+
+def _pack(contexts: list[_Context]) -> tuple[np.ndarray, ...]:
+    """Return the per-parameter-set arrays of ``batch_kernel.classify``, padded to common sizes."""
+    M = len(contexts)
+    m = max(c.windows[0].shape[1] for c in contexts)
+    K = 2 + max([0] + [poly.shape[0] for c in contexts for poly in c.polygons if poly is not None])
+    S = max([1] + [len(c.sinks) for c in contexts])
+    prms = np.array([c.prm for c in contexts])
+    wss = np.zeros((M, 3, m))
+    wes = np.zeros((M, 3, m))
+    wns = np.zeros((M, 3), dtype=np.int64)
+    sink_zs = np.zeros((M, S))
+    sink_rs = np.zeros((M, S))
+    n_sinks = np.zeros(M, dtype=np.int64)
+    polys = np.zeros((M, S, K, 2))
+    poly_ns = np.zeros((M, S), dtype=np.int64)
+    for j, c in enumerate(contexts):
+        ws, we, wn = c.windows
+        wss[j, :, : ws.shape[1]] = ws
+        wes[j, :, : we.shape[1]] = we
+        wns[j] = wn
+        n_sinks[j] = len(c.sinks)
+        for k, ((z, r, _R), poly) in enumerate(zip(c.sinks, c.polygons, strict=True)):
+            sink_zs[j, k] = z
+            sink_rs[j, k] = r
+            if poly is not None:
+                m = poly.shape[0]
+                polys[j, k, :m] = poly
+                polys[j, k, m] = (poly[:, 0].min(), poly[:, 0].max())
+                polys[j, k, m + 1] = (poly[:, 1].min(), poly[:, 1].max())
+                poly_ns[j, k] = m
+    return prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns
+
+
+def _orbit_groups(pidx: np.ndarray, exit_z: np.ndarray, rows: np.ndarray) -> list[np.ndarray]:
+    """Return the starts of ``rows`` grouped by parameter set and stick exit point (one orbit each)."""
+    order = rows[np.lexsort((exit_z[rows], pidx[rows]))]
+    groups: list[list[int]] = []
+    for i in order.tolist():
+        if groups:
+            j = groups[-1][0]
+            if pidx[j] == pidx[i] and abs(exit_z[i] - exit_z[j]) <= _GROUP_TOL * (1.0 + abs(exit_z[j])):
+                groups[-1].append(i)
+                continue
+        groups.append([i])
+    return [np.array(g) for g in groups]
+
+
+_GROUP_TOL = 1e-9
+
+
 def find_attractors(
     params: Params | Sequence[Params],
     starts: Any,
@@ -229,8 +311,123 @@ def find_attractors(
     ``params``: one ``Params`` for all starts or a sequence of ``N`` (one per start).
     ``starts``: array-like of shape ``(N, 2)``, columns ``z0``, ``z_dot0``.
     ``tau_max``: the horizon (dimensionless time) after which a start is not converged
-    (``orbits.find_attractor`` uses 30000). ``workers``: parallel workers (default: all cores).
-    Labels are those of ``orbits.find_attractor`` for the same start. Raises ``ValueError`` for
-    bad shapes or values; numerical trouble is ``status``, never an exception.
+    (``orbits.find_attractor`` uses 30000). ``workers``: threads of the compiled kernel (default:
+    numba's, all cores). Labels are those of ``orbits.find_attractor`` for the same start; the
+    orbit of each parameter set and hold interval is measured once (``orbits.stick_slip_orbit``
+    from the first start that reached it). Raises ``ValueError`` for bad shapes or values;
+    numerical trouble is ``status``, never an exception.
     """
-    return find_attractors_reference(params, starts, tau_max=tau_max, workers=workers)
+    from bistable_sim.core import batch_kernel, orbits
+    from bistable_sim.core.model import stick_contact_force
+
+    arr = np.ascontiguousarray(_as_starts(starts))
+    plist = _as_params(params, arr.shape[0])
+    _check_tau_max(tau_max)
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
+    n = arr.shape[0]
+    out = _empty(n)
+    if n == 0:
+        return BatchResult(**out)
+    index: dict[Params, int] = {}
+    pidx = np.array([index.setdefault(p, len(index)) for p in plist], dtype=np.int64)
+    unique = list(index)
+    contexts = [_context(p) for p in unique]
+    packed = _pack(contexts)
+    import numba
+
+    threads = numba.get_num_threads()
+    if workers is not None:
+        numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+    try:
+        outcome, sink, onset_z, exit_z = _classify(arr, pidx, packed, len(unique), float(tau_max))
+    finally:
+        numba.set_num_threads(threads)
+
+    status = out["status"]
+    status[outcome == batch_kernel.HORIZON] = BatchStatus.HORIZON
+    status[outcome == batch_kernel.INTEGRATION] = BatchStatus.INTEGRATION
+    status[outcome == batch_kernel.MULTI_STICK] = BatchStatus.MULTI_STICK
+    eq_code, orbit_code = Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code
+    for i in np.flatnonzero(outcome == batch_kernel.SINK).tolist():
+        z, _r, R = contexts[pidx[i]].sinks[sink[i]]
+        _fill_rest(out, i, eq_code, z, 0.0, R)
+    for i in np.flatnonzero(outcome == batch_kernel.STUCK).tolist():
+        z = float(onset_z[i])
+        _fill_rest(out, i, eq_code, z, 1.0, stick_contact_force(z, unique[pidx[i]]))
+    for group in _orbit_groups(pidx, exit_z, np.flatnonzero(outcome == batch_kernel.ORBIT)):
+        first = int(group[0])
+        p = unique[pidx[first]]
+        try:
+            orbit = orbits.stick_slip_orbit(float(onset_z[first]), p)
+        except orbits.OrbitError:
+            status[group] = BatchStatus.ORBIT
+            continue
+        row = _row_from_details(orbit, p)
+        for key, value in row.items():
+            out[key][group] = value
+        out["attractor"][group] = orbit_code
+    return BatchResult(**out)
+
+
+_PILOT = 64
+
+
+def _classify(
+    arr: np.ndarray, pidx: np.ndarray, packed: tuple[np.ndarray, ...], M: int, tau_max: float
+) -> tuple[np.ndarray, ...]:
+    """
+    Run ``batch_kernel.classify`` over the starts in a shuffled order (even work per thread).
+
+    A parameter set with many starts first runs a pilot of ``_PILOT`` of them; the stick-slip
+    orbit they find (its most common stick-to-slip point) lets the others stop at the first stick
+    onset that rides to it (``batch_kernel.follow``): the same labels, one period sooner.
+    """
+    from bistable_sim.core import batch_kernel
+
+    n = arr.shape[0]
+    order = np.random.default_rng(0).permutation(n)
+    known = np.full(M, np.nan)
+    counts = np.bincount(pidx, minlength=M)
+    pilot = np.zeros(n, dtype=bool)
+    if np.any(counts >= 4 * _PILOT):
+        taken = np.zeros(M, dtype=np.int64)
+        for i in order.tolist():
+            j = pidx[i]
+            if counts[j] >= 4 * _PILOT and taken[j] < _PILOT:
+                pilot[i] = True
+                taken[j] += 1
+    outcome = np.empty(n, dtype=np.int8)
+    sink = np.empty(n, dtype=np.int8)
+    onset_z = np.empty(n)
+    exit_z = np.empty(n)
+    first = order[pilot[order]]
+    rest = order[~pilot[order]]
+    for part in (first, rest):
+        if part.size == 0:
+            continue
+        res = batch_kernel.classify(arr[part], pidx[part], *packed, known, tau_max)
+        outcome[part], sink[part], onset_z[part], exit_z[part] = res
+        if part is first:
+            for j in range(M):
+                hits = exit_z[part][(pidx[part] == j) & (res[0] == batch_kernel.ORBIT)]
+                if hits.size:
+                    values, freq = np.unique(np.round(hits, 9), return_counts=True)
+                    centre = values[np.argmax(freq)]
+                    known[j] = float(hits[np.argmin(np.abs(hits - centre))])
+    return outcome, sink, onset_z, exit_z
+
+
+def _fill_rest(out: dict[str, np.ndarray], i: int, code: int, z: float, stick_fraction: float, R: float) -> None:
+    out["attractor"][i] = code
+    out["z_min"][i] = out["z_max"][i] = out["equilibrium_z"][i] = z
+    out["z_dot_min"][i] = out["z_dot_max"][i] = 0.0
+    out["stick_fraction"][i] = stick_fraction
+    out["min_contact_force"][i] = R
+    out["detachment"][i] = R <= 0.0
+    out["events"][i] = 0
+
+
+def warm_up() -> None:
+    """Compile the batch kernel, or load it from numba's disk cache, before it is needed."""
+    find_attractors(Params(), np.array([[2.0, 0.0]]), tau_max=1.0, workers=1)

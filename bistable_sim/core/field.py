@@ -43,6 +43,16 @@ def contact_force_rate(z: float, z_dot: float, z_ddot: float, zeta: float, alpha
     return -alpha * z / (q * math.sqrt(q)) * z_dot - zeta * ((1.0 - zz) / (q * q) * z_dot * z_dot + z / q * z_ddot)
 
 
+def net_force_slip(z: float, V: float, zeta: float, alpha: float, n: float, mu_s: float) -> float:
+    """Return the stick-phase net force on the slipping-back side ``F_req - mu_s*R`` at ``z_dot = V``."""
+    return tangential_force(z, V, zeta, alpha) - mu_s * contact_force(z, V, zeta, alpha, n)
+
+
+def net_force_overshoot(z: float, V: float, zeta: float, alpha: float, n: float, mu_s: float) -> float:
+    """Return the stick-phase net force on the overshooting side ``-F_req - mu_s*R`` at ``z_dot = V``."""
+    return -tangential_force(z, V, zeta, alpha) - mu_s * contact_force(z, V, zeta, alpha, n)
+
+
 def friction_coefficient(v_rel: float, mu_s: float, mu_k: float, d: float) -> float:
     """Return the Stribeck coefficient ``mu_k + (mu_s - mu_k)*exp(-d*|v_rel|)`` at ``v_rel = V - z_dot`` (eq. 5)."""
     return mu_k + (mu_s - mu_k) * math.exp(-d * abs(v_rel))

@@ -1132,18 +1132,18 @@ def _run_kernel(
     params: Params, state: State, tau_end: float, *, at: np.ndarray, samples: np.ndarray, ns: int, si: int,
     record: bool, dense: bool, max_events: int, stop_mask: int, rtol: float, atol: float,
 ) -> _KernelRun:
-    """Run ``core.kernel.run`` from ``state`` (reclassified first) and wrap its output."""
+    """Run ``core.kernel.run`` from ``state`` (reclassified first, in the kernel) and wrap its output."""
     kernel = _load_kernel()
-    state, events = reclassify(state, params)
     h = state.step_hint if state.step_hint > 0.0 else _FIRST_STEP
     ws, we, wn = _window_arrays(params)
     p = params
     t, z, v, phase, h, code, ns, _si, ev, rows, segs, _stopped = kernel.run(
         float(state.tau), float(state.z), float(state.z_dot), int(state.phase), float(h), float(tau_end),
         float(rtol), float(atol), p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d,
-        ws, we, wn, at, si, samples, ns, record, dense, int(max_events), len(events), stop_mask,
+        ws, we, wn, at, si, samples, ns, record, dense, int(max_events), 0, stop_mask, True,
     )
     phases, kinds = _PHASES, _KINDS
+    events = []
     for kind, te, ze, ve, R, before, after in ev.tolist():
         events.append(Event(kinds[int(kind)], te, ze, ve, R, phases[int(before)], phases[int(after)]))
     final_phase = phases[phase]

@@ -25,7 +25,14 @@ import math
 import numpy as np
 
 from bistable_sim.core import _dop853
-from bistable_sim.core.kernel_field import contact_force, contact_force_rate, jit, phase_acceleration
+from bistable_sim.core.kernel_field import (
+    contact_force,
+    contact_force_rate,
+    jit,
+    net_force_overshoot,
+    net_force_slip,
+    phase_acceleration,
+)
 
 SLIP = 0
 STICK = 1
@@ -46,6 +53,7 @@ NEWTON_ITERATIONS = 2
 POLISH_RTOL = 1e-10
 MAX_STALLED = 50
 MIN_EXCURSION = 1e-12
+PHASE_TOL = 1e-12
 EVENT_COLUMNS = 7
 SEGMENT_COLUMNS = 20
 
@@ -140,6 +148,47 @@ def belt_phase(ws, we, wn, z, V):
     if not found or ze != z:
         return STICK
     return ph
+
+
+@jit
+def classify(z, v, ws, we, wn, V, zeta, alpha, n):
+    """Return the phase of a fresh state ``(z, v)`` (``hybrid.classify``)."""
+    if contact_force(z, v, zeta, alpha, n) <= 0.0:
+        return DETACHED
+    if v < V:
+        return SLIP
+    if v > V:
+        return OVERSHOOT
+    return belt_phase(ws, we, wn, z, V)
+
+
+@jit
+def _consistent(z, v, phase, V, zeta, alpha, n, mu_s):
+    R = contact_force(z, v, zeta, alpha, n)
+    if phase == STICK:
+        return (
+            v == V
+            and net_force_slip(z, V, zeta, alpha, n, mu_s) <= PHASE_TOL
+            and net_force_overshoot(z, V, zeta, alpha, n, mu_s) <= PHASE_TOL
+            and R > -PHASE_TOL
+        )
+    if phase == SLIP:
+        return v <= V + PHASE_TOL and R > -PHASE_TOL
+    if phase == OVERSHOOT:
+        return v >= V - PHASE_TOL and R > -PHASE_TOL
+    return R <= PHASE_TOL
+
+
+@jit
+def reclassify(z, v, phase, ws, we, wn, V, zeta, alpha, n, mu_s):
+    """Return ``(z_dot, phase)`` re-evaluated under (possibly new) parameters (``hybrid.reclassify``)."""
+    if _consistent(z, v, phase, V, zeta, alpha, n, mu_s):
+        return v, phase
+    if phase == STICK and abs(v - V) <= PHASE_TOL * (1.0 + V) and belt_phase(ws, we, wn, z, V) == STICK:
+        return V, STICK
+    if phase == STICK and v == V:
+        return v, belt_phase(ws, we, wn, z, V)
+    return v, classify(z, v, ws, we, wn, V, zeta, alpha, n)
 
 
 @jit
@@ -244,7 +293,7 @@ def run(
     zeta, alpha, n, V, mu_s, mu_k, d,
     ws, we, wn,
     at, si, samples, ns,
-    record, dense, max_events, n_events0, stop_mask,
+    record, dense, max_events, n_events0, stop_mask, reclass,
 ):
     """
     Advance ``(t, z, v, phase)`` to ``tau_end`` (or an event bound) like ``hybrid._Engine.run``.
@@ -252,7 +301,8 @@ def run(
     ``h``: the first trial step (the state's step hint, or ``FIRST_STEP``). ``at``: ascending
     sample times, ``samples[ns:]`` filled from sample index ``si`` on. ``record``: a row at every
     step and event; ``dense``: the segments. ``max_events`` counts ``n_events0`` events already
-    made; ``stop_mask`` has bit ``k`` set for each event kind ``k`` that ends the run. Returns
+    made; ``stop_mask`` has bit ``k`` set for each event kind ``k`` that ends the run. ``reclass``:
+    re-evaluate the phase first (``reclassify``; its event, if any, is the first). Returns
     ``(t, z, v, phase, h, status, ns, si, events, rows, segments, stopped)`` (arrays trimmed).
     """
     events = np.empty((8, EVENT_COLUMNS))
@@ -270,6 +320,19 @@ def run(
     n_at = at.shape[0]
     status = STATUS_OK
     stopped = False
+    if reclass:
+        v_new, after = reclassify(z, v, phase, ws, we, wn, V, zeta, alpha, n, mu_s)
+        if after != phase:
+            events[0, 0] = event_kind(phase, after)
+            events[0, 1] = t
+            events[0, 2] = z
+            events[0, 3] = v
+            events[0, 4] = contact_force(z, v, zeta, alpha, n)
+            events[0, 5] = phase
+            events[0, 6] = after
+            n_ev = 1
+        v = v_new
+        phase = after
     if record:
         rows[0, 0] = t
         rows[0, 1] = z

@@ -27,6 +27,8 @@ _NAMES = (
     "contact_force_rate",
     "friction_coefficient",
     "phase_acceleration",
+    "net_force_slip",
+    "net_force_overshoot",
 )
 
 
@@ -60,3 +62,13 @@ contact_force = _FUNCTIONS["contact_force"]
 contact_force_rate = _FUNCTIONS["contact_force_rate"]
 friction_coefficient = _FUNCTIONS["friction_coefficient"]
 phase_acceleration = _FUNCTIONS["phase_acceleration"]
+net_force_slip = _FUNCTIONS["net_force_slip"]
+net_force_overshoot = _FUNCTIONS["net_force_overshoot"]
+
+
+def njit_parallel(fn):
+    """Compile ``fn`` with numba's ``parallel=True`` (``prange``), cached on disk like ``jit``."""
+    try:
+        return njit(cache=True, parallel=True)(fn)
+    except RuntimeError:
+        return njit(parallel=True)(fn)

@@ -101,7 +101,7 @@ def net_force_slip(z: float, params: Params) -> float:
 
     Stick holds on this side while it is negative; its zero is the stick-to-slip point (Fig. 9).
     """
-    return required_stick_force(z, params) - params.mu_s * stick_contact_force(z, params)
+    return field.net_force_slip(z, params.V, params.zeta, params.alpha, params.n, params.mu_s)
 
 
 def net_force_overshoot(z: float, params: Params) -> float:
@@ -110,7 +110,7 @@ def net_force_overshoot(z: float, params: Params) -> float:
 
     Stick holds on this side while it is negative; its zero is where overshoot would start.
     """
-    return -required_stick_force(z, params) - params.mu_s * stick_contact_force(z, params)
+    return field.net_force_overshoot(z, params.V, params.zeta, params.alpha, params.n, params.mu_s)
 
 
 def stick_holds(z: float, params: Params) -> bool:

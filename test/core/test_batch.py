@@ -14,6 +14,16 @@ from bistable_sim.core.params import Params
 V05 = Params(V=0.5)
 
 
+def assert_same(a: batch.BatchResult, b: batch.BatchResult) -> None:
+    """Integer and bool arrays equal, floats to 1e-10 relative (the orbit located from another start)."""
+    for name, x in a.as_dict().items():
+        y = getattr(b, name)
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, rtol=1e-10, atol=1e-12, err_msg=name)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+
+
 def _starts_v05() -> np.ndarray:
     """Return starts at V = 0.5 that reach each attractor: inside both unstable cycles and outside."""
     named = orbits._named_equilibria(V05)
@@ -96,3 +106,35 @@ def test_worker_processes_give_the_same_arrays() -> None:
     two = batch.find_attractors(V05, starts, workers=2).as_dict()
     for name, arr in one.items():
         np.testing.assert_array_equal(arr, two[name], err_msg=name)
+    assert_same(batch.find_attractors(V05, starts), batch.find_attractors_reference(V05, starts, workers=2))
+
+
+def test_compiled_batch_equals_the_reference_on_a_few_hundred_starts():
+    """Random starts over the Fig. 7 window at V = 0.5 (both sinks, their cycles, the orbit)."""
+    rng = np.random.default_rng(11)
+    starts = np.column_stack([rng.uniform(-4.5, 5.5, 300), rng.uniform(-1.6, 0.5, 300)])
+    got = batch.find_attractors(V05, starts)
+    ref = batch.find_attractors_reference(V05, starts, workers=2)
+    assert_same(got, ref)
+    assert set(got.attractor.tolist()) == {Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code}
+
+
+def test_pilot_and_known_orbit_shortcut_give_the_same_labels(monkeypatch):
+    """Enough starts for the pilot pass: the shortcut (stop at the onset riding to the orbit) changes nothing."""
+    rng = np.random.default_rng(5)
+    starts = np.column_stack([rng.uniform(-4.5, 5.5, 80), rng.uniform(-1.6, 0.5, 80)])
+    plain = batch.find_attractors(V05, starts)
+    monkeypatch.setattr(batch, "_PILOT", 8)
+    shortcut = batch.find_attractors(V05, starts)
+    assert_same(plain, shortcut)
+
+
+def test_belt_stopped_slider_at_rest_and_detachment_flags():
+    p = Params(V=0.0)
+    r = batch.find_attractors(p, np.array([[2.9, 0.0], [1.0, -0.2]]), workers=1)
+    for k, (z0, v0) in enumerate([(2.9, 0.0), (1.0, -0.2)]):
+        ref = orbits.find_attractor(p, z0, v0)
+        assert int(r.attractor[k]) == Attractor(ref["attractor"]).code
+        if ref["attractor"] == "equilibrium":
+            assert r.z_min[k] == pytest.approx(ref["z_min"], abs=1e-12)
+            assert r.stick_fraction[k] == ref["stick_fraction"]

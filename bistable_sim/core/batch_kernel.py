@@ -1,0 +1,159 @@
+"""
+The batch kernel: many starts followed to their attractors in compiled code, in parallel (``prange``).
+
+All quantities are dimensionless. ``classify`` follows each start with ``kernel.run`` in chunks of
+``tau = 200`` exactly as ``orbits.attractor_details`` does with ``hybrid.simulate`` (each chunk
+reclassifies its start, begins with the first trial step and stops at the first stick onset), and
+applies the same tests in the same order after each chunk: settled stick episodes (the last exit
+equals the one before: the stick-slip orbit; an earlier one: a multi-stick cycle), the belt
+stopped with the slider stuck, a slip row inside the unstable cycle around a sink, the chunk's
+end within the sink's radius. ``core.batch`` prepares the per-parameter-set arrays and measures
+the orbits found.
+
+Outcome codes (``classify``'s ``outcome``): ``ORBIT`` (``onset_z`` the last stick onset, ``exit_z``
+its hold interval's end), ``SINK`` (``sink`` the index of the sink), ``STUCK`` (belt stopped;
+``onset_z`` where), ``HORIZON``, ``INTEGRATION``, ``MULTI_STICK``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from bistable_sim.core import kernel
+from bistable_sim.core.kernel_field import jit, njit_parallel
+
+ORBIT = 0
+SINK = 1
+STUCK = 2
+HORIZON = 3
+INTEGRATION = 4
+MULTI_STICK = 5
+
+CHUNK = 200.0
+EXIT_TOL = 1e-9
+_STOP_ONSET = 1 << 0  # EventKind.STICK_ONSET
+
+
+@jit
+def inside_polygon(poly, m, z, v):
+    """
+    Tell whether ``(z, v)`` lies inside the closed polygon ``poly[:m]`` (even-odd rule, ``orbits.inside_polygon``).
+
+    ``poly[m]`` holds the bounding box (z_min, z_max), ``poly[m + 1]`` (v_min, v_max): a point
+    outside it is outside the polygon, with no edge to test.
+    """
+    if z < poly[m, 0] or z > poly[m, 1] or v < poly[m + 1, 0] or v > poly[m + 1, 1]:
+        return False
+    count = 0
+    for i in range(m):
+        xa = poly[i, 0]
+        ya = poly[i, 1]
+        j = i + 1 if i + 1 < m else 0
+        xb = poly[j, 0]
+        yb = poly[j, 1]
+        if (ya > v) != (yb > v):
+            x_cross = xa + (v - ya) * (xb - xa) / (yb - ya)
+            if z < x_cross:
+                count += 1
+    return count % 2 == 1
+
+
+@jit
+def _same_point(a, b):
+    return abs(a - b) <= EXIT_TOL * (1.0 + abs(a))
+
+
+@jit
+def follow(z0, v0, prm, ws, we, wn, sink_z, sink_r, n_sinks, polys, poly_n, known_exit, tau_max):
+    """
+    Follow one start; return ``(outcome, sink, onset_z, exit_z, tau)`` (see the module docstring).
+
+    ``prm``: zeta, alpha, n, V, mu_s, mu_k, d. ``sink_z``/``sink_r``: the sinks and their radii,
+    ``polys[k, :poly_n[k]]`` the cycle around sink ``k`` (``poly_n[k] = 0``: none), followed by its
+    bounding box (``inside_polygon``). ``known_exit``: the stick-to-slip point of a stick-slip
+    orbit already found for these parameters (NaN: none); a stick onset that rides the belt to it
+    is on that orbit, which ``attractor_details`` would confirm one period later (the same label).
+    """
+    zeta, alpha, n, V, mu_s, mu_k, d = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6]
+    t = 0.0
+    z = z0
+    v = v0
+    phase = kernel.classify(z, v, ws, we, wn, V, zeta, alpha, n)
+    exits = np.empty(16)
+    n_exits = 0
+    at = np.empty(0)
+    samples = np.empty((0, 4))
+    while t < tau_max:
+        t, z, v, phase, _h, status, _ns, _si, ev, rows, _segs, _stopped = kernel.run(
+            t, z, v, phase, kernel.FIRST_STEP, t + CHUNK, 1e-12, 1e-12,
+            zeta, alpha, n, V, mu_s, mu_k, d, ws, we, wn, at, 0, samples, 0,
+            True, False, 100000, 0, _STOP_ONSET, True,
+        )
+        if status != kernel.STATUS_OK:
+            return INTEGRATION, -1, math.nan, math.nan, t
+        for k in range(ev.shape[0]):
+            if ev[k, 5] == kernel.STICK and ev[k, 6] != kernel.STICK:
+                if n_exits == exits.shape[0]:
+                    grown = np.empty(2 * n_exits)
+                    grown[:n_exits] = exits
+                    exits = grown
+                exits[n_exits] = ev[k, 2]
+                n_exits += 1
+        n_ev = ev.shape[0]
+        if n_ev > 0 and ev[n_ev - 1, 0] == 0:
+            back = 0
+            for b in range(1, n_exits):
+                if _same_point(exits[n_exits - 1], exits[n_exits - 1 - b]):
+                    back = b
+                    break
+            if back == 1:
+                return ORBIT, -1, ev[n_ev - 1, 2], exits[n_exits - 1], t
+            if back > 1:
+                return MULTI_STICK, -1, ev[n_ev - 1, 2], exits[n_exits - 1], t
+            if V != 0.0 and not math.isnan(known_exit):
+                found, z_exit, after = kernel.first_exit(ws, we, wn, z, V)
+                if found and after == kernel.SLIP and _same_point(known_exit, z_exit):
+                    return ORBIT, -1, z, z_exit, t
+        if V == 0.0 and phase == kernel.STICK:
+            return STUCK, -1, z, math.nan, t
+        for k in range(n_sinks):
+            m = poly_n[k]
+            if m == 0:
+                continue
+            for r in range(rows.shape[0]):
+                if rows[r, 3] == kernel.SLIP and inside_polygon(polys[k], m, rows[r, 1], rows[r, 2]):
+                    return SINK, k, math.nan, math.nan, t
+        for k in range(n_sinks):
+            if phase == kernel.SLIP and math.hypot(z - sink_z[k], v) < sink_r[k]:
+                return SINK, k, math.nan, math.nan, t
+    return HORIZON, -1, math.nan, math.nan, t
+
+
+@njit_parallel
+def classify(starts, pidx, prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns, known_exits, tau_max):
+    """
+    Follow every start (in parallel); return arrays ``outcome`` (int8), ``sink`` (int8), ``onset_z``, ``exit_z``.
+
+    ``starts`` (N, 2); ``pidx`` (N,) the parameter set of each start, indexing the per-set arrays:
+    ``prms`` (M, 7), windows ``wss``/``wes`` (M, 3, m), ``wns`` (M, 3), ``sink_zs``/``sink_rs`` (M, 2),
+    ``n_sinks`` (M,), ``polys`` (M, 2, K, 2), ``poly_ns`` (M, 2), ``known_exits`` (M,) (``follow``).
+    """
+    N = starts.shape[0]
+    outcome = np.empty(N, dtype=np.int8)
+    sink = np.empty(N, dtype=np.int8)
+    onset_z = np.empty(N)
+    exit_z = np.empty(N)
+    for i in prange(N):
+        j = pidx[i]
+        o, s, zo, ze, _t = follow(
+            starts[i, 0], starts[i, 1], prms[j], wss[j], wes[j], wns[j],
+            sink_zs[j], sink_rs[j], n_sinks[j], polys[j], poly_ns[j], known_exits[j], tau_max,
+        )
+        outcome[i] = o
+        sink[i] = s
+        onset_z[i] = zo
+        exit_z[i] = ze
+    return outcome, sink, onset_z, exit_z
