@@ -21,6 +21,7 @@ import numpy as np
 
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.schemas import SLIDER_STATE, shared_typestore
+from bistable_sim.units import NS_PER_S
 
 FLOAT_FIELDS = (
     "tau",
@@ -56,7 +57,6 @@ fields by name, never by byte offset.
 """
 
 ENCAPSULATION_LE = b"\x00\x01\x00\x00"
-_NS_PER_S = 1_000_000_000
 _INT32 = (-(2**31), 2**31 - 1)
 
 
@@ -127,7 +127,7 @@ def encode_buffer(states: np.ndarray, frame_id: str = "belt") -> tuple[bytes, in
     dtype = wire_dtype(len(raw_id))
     out = np.zeros(states.shape[0], dtype=dtype)
     stamp = states["stamp_ns"].astype(np.int64)
-    sec, nanosec = np.divmod(stamp, _NS_PER_S)
+    sec, nanosec = np.divmod(stamp, NS_PER_S)
     if sec.size and (sec.min() < _INT32[0] or sec.max() > _INT32[1]):
         raise BagError(f"stamp_ns must be within int32 seconds, got range [{stamp.min()}, {stamp.max()}] ns")
     out["encapsulation"] = np.frombuffer(ENCAPSULATION_LE, np.uint8)
@@ -191,7 +191,7 @@ def _decode_layout(rows: np.ndarray, head: np.ndarray, wire: np.dtype, out: np.n
     """Decode ``rows`` (n, size), payloads of layout ``wire`` whose first 16 bytes are ``head``, into ``out``."""
     sec = _column(head, wire.fields["sec"][1], "<i4")
     nanosec = _column(head, wire.fields["nanosec"][1], "<u4")
-    out["stamp_ns"] = sec.astype(np.int64) * _NS_PER_S + nanosec
+    out["stamp_ns"] = sec.astype(np.int64) * NS_PER_S + nanosec
     out["segment"] = _column(rows, wire.fields["segment"][1], "<u4")
     target = _block_offset(out.dtype)
     if target is not None and out.flags.c_contiguous:
@@ -295,7 +295,7 @@ def _decode_each(payloads: Sequence[bytes | memoryview]) -> np.ndarray:
             raise BagError(f"payload {i} is not a valid SliderState CDR message: {err}") from err
         stamp = msg.header.stamp
         out[i] = (
-            stamp.sec * _NS_PER_S + stamp.nanosec,
+            stamp.sec * NS_PER_S + stamp.nanosec,
             msg.segment,
             *(getattr(msg, name) for name in FLOAT_FIELDS),
             msg.phase,

@@ -16,9 +16,9 @@ from std_msgs.msg import Header
 from bistable_sim.bag.cdr import STATE_DTYPE
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
+from bistable_sim.units import NS_PER_S
 
 FRAME_ID = "belt"
-NS_PER_S = 1_000_000_000
 
 
 def ros_time(stamp_ns: int) -> Time:

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-NS_PER_S = 1_000_000_000
+from bistable_sim.units import NS_PER_S
+
 MAX_CHUNK_NS = 100 * NS_PER_S
 
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-NS_PER_S = 1_000_000_000
+from bistable_sim.units import NS_PER_S
 
 
 class Timeline:
