@@ -21,14 +21,11 @@ from pathlib import Path
 
 import yaml
 import zstandard
+from mcap.opcode import Opcode
+from mcap.writer import MCAP0_MAGIC
 
-MAGIC = b"\x89MCAP0\r\n"
-OPCODES = {
-    0x01: "Header", 0x02: "Footer", 0x03: "Schema", 0x04: "Channel", 0x05: "Message", 0x06: "Chunk",
-    0x07: "MessageIndex", 0x08: "ChunkIndex", 0x09: "Attachment", 0x0A: "AttachmentIndex",
-    0x0B: "Statistics", 0x0C: "Metadata", 0x0D: "MetadataIndex", 0x0E: "SummaryOffset", 0x0F: "DataEnd",
-}
-_SUMMARY_OFFSET = 0x0E
+# Record names as the MCAP specification spells them (MessageIndex, SummaryOffset, ...).
+OPCODES = {op.value: op.name.title().replace("_", "") for op in Opcode}
 
 
 @dataclass
@@ -94,21 +91,21 @@ def _decompress(compression: str, blob: bytes, size: int) -> bytes:
 def _messages_in(facts: McapFacts, data: bytes, start: int, end: int, where: str) -> None:
     for opcode, pos, _length in _records(data, start, end):
         body = pos + 9
-        if opcode == 0x03:
+        if opcode == Opcode.SCHEMA:
             sid, = struct.unpack_from("<H", data, body)
             name, p = _string(data, body + 2)
             encoding, _ = _string(data, p)
             facts.schemas[sid] = (name, encoding)
-        elif opcode == 0x04:
+        elif opcode == Opcode.CHANNEL:
             cid, sid = struct.unpack_from("<HH", data, body)
             topic, p = _string(data, body + 4)
             encoding, p = _string(data, p)
             meta, _ = _string_map(data, p)
             facts.channels[cid] = (topic, sid, encoding, meta)
-        elif opcode == 0x05:
+        elif opcode == Opcode.MESSAGE:
             cid, _seq, log_time, publish_time = struct.unpack_from("<HIQQ", data, body)
             facts.messages.setdefault(cid, []).append((log_time, publish_time))
-        elif opcode == 0x06:
+        elif opcode == Opcode.CHUNK:
             if where != "data":
                 facts.problems.append(f"a Chunk inside a chunk at {pos}")
                 continue
@@ -122,7 +119,7 @@ def _messages_in(facts: McapFacts, data: bytes, start: int, end: int, where: str
             if times and (min(times) != t0 or max(times) != t1):
                 facts.problems.append(f"the chunk at {pos} says log times {t0}..{t1}, its messages span "
                                       f"{min(times)}..{max(times)}")
-        elif opcode == 0x01 and where == "data":
+        elif opcode == Opcode.HEADER and where == "data":
             facts.profile, _ = _string(data, body)
 
 
@@ -130,17 +127,17 @@ def read_mcap(path: str | os.PathLike[str]) -> McapFacts:
     """Read an MCAP file record by record; return what was found and the problems."""
     data = Path(path).read_bytes()
     facts = McapFacts()
-    if not (data.startswith(MAGIC) and data.endswith(MAGIC)):
+    if not (data.startswith(MCAP0_MAGIC) and data.endswith(MCAP0_MAGIC)):
         facts.problems.append("the file does not start and end with the MCAP magic")
         return facts
-    footer = len(data) - len(MAGIC) - 29
+    footer = len(data) - len(MCAP0_MAGIC) - 29
     opcode, length, summary_start, offset_start, _crc = struct.unpack_from("<BQQQI", data, footer)
-    if opcode != 0x02 or length != 20:
+    if opcode != Opcode.FOOTER or length != 20:
         facts.problems.append("no Footer record before the closing magic")
         return facts
     data_end = summary_start or footer
     try:
-        _messages_in(facts, data, len(MAGIC), data_end, "data")
+        _messages_in(facts, data, len(MCAP0_MAGIC), data_end, "data")
         summary_end = offset_start or footer
         summary = _records(data, summary_start, summary_end) if summary_start else []
         offsets = _records(data, offset_start, footer) if offset_start else []
@@ -149,13 +146,13 @@ def read_mcap(path: str | os.PathLike[str]) -> McapFacts:
         return facts
     facts.summary = summary
     for opcode, pos, _length in offsets:
-        if opcode != _SUMMARY_OFFSET:
+        if opcode != Opcode.SUMMARY_OFFSET:
             facts.problems.append(f"a {OPCODES.get(opcode, hex(opcode))} record among the Summary Offsets at {pos}")
             continue
         group, start, size = struct.unpack_from("<BQQ", data, pos + 9)
         facts.offsets.append((group, start, size))
     for opcode, pos, _length in summary:
-        if opcode == 0x0B:
+        if opcode == Opcode.STATISTICS:
             count, _sc, _cc, _ac, _mc, _chc, _t0, _t1, map_size = struct.unpack_from("<QHIIIIQQI", data, pos + 9)
             per = dict(struct.unpack_from("<HQ", data, pos + 9 + 46 + 10 * k) for k in range(map_size // 10))
             facts.statistics = (count, per)

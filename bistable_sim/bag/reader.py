@@ -24,9 +24,11 @@ import numpy as np
 import yaml
 import zstandard
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import ChunkIndex
 from mcap.summary import Summary
+from mcap.writer import MCAP0_MAGIC
 from numpy.lib.stride_tricks import as_strided
 
 from bistable_sim.bag import cdr
@@ -39,6 +41,7 @@ from bistable_sim.bag.schemas import (
     shared_typestore,
     typestore,
 )
+from bistable_sim.units import NS_PER_S
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(done, total)`` in messages of the topics being read, once per chunk."""
@@ -74,8 +77,7 @@ EVENTS_DTYPE = np.dtype(
 PARAMS_KEY = "bistable_sim.params"
 VERSION_KEY = "bistable_sim.version"
 MCAP_METADATA_NAME = "bistable_sim"
-_MAGIC = b"\x89MCAP0\r\n"
-_MESSAGE_OPCODE = 0x05
+_MESSAGE_OPCODE = int(Opcode.MESSAGE)  # a plain int: compared per record in the scan loops
 _MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8
 _RECOVER_HINT = "run `recover_bag {}` to rebuild a readable bag from its complete chunks"
 
@@ -138,11 +140,11 @@ def _summary(path: Path, bag: Path | None = None) -> tuple[Summary, dict[str, di
     hint = _RECOVER_HINT.format(path if bag is None else bag)
     try:
         with path.open("rb") as f:
-            head = f.read(len(_MAGIC))
-            if head != _MAGIC:
+            head = f.read(len(MCAP0_MAGIC))
+            if head != MCAP0_MAGIC:
                 raise BagError(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
-            f.seek(-len(_MAGIC), io.SEEK_END)
-            if f.read(len(_MAGIC)) != _MAGIC:
+            f.seek(-len(MCAP0_MAGIC), io.SEEK_END)
+            if f.read(len(MCAP0_MAGIC)) != MCAP0_MAGIC:
                 raise BagError(
                     f"{path} is truncated (no MCAP footer: the recording was cut off); " + hint
                 )
@@ -229,7 +231,7 @@ def _sniff(path: Path) -> str:
             head = f.read(16)
     except OSError as err:
         raise BagError(f"{path} cannot be read: {err}") from err
-    if head.startswith(_MAGIC):
+    if head.startswith(MCAP0_MAGIC):
         return "mcap"
     if head.startswith(_SQLITE_MAGIC):
         return "sqlite3"
@@ -478,7 +480,7 @@ def _read_chunk(
     """
     f.seek(index.chunk_start_offset)
     blob = memoryview(f.read(index.chunk_length + index.message_index_length))
-    if len(blob) < index.chunk_length or blob[0] != 0x06:
+    if len(blob) < index.chunk_length or blob[0] != Opcode.CHUNK:
         raise BagError(f"no chunk record at offset {index.chunk_start_offset}: the file is damaged")
     # Chunk body: start, end, uncompressed size (u64), crc (u32), compression (string), records (u64 + bytes).
     _, _, size, _, name_len = struct.unpack_from("<QQQII", blob, 9)
@@ -518,7 +520,7 @@ def _index_offsets(
             f.seek(offset)
             record = memoryview(f.read(15))
         opcode, _length, _cid, size = struct.unpack_from("<BQHI", record, 0)
-        if opcode != 0x07:
+        if opcode != Opcode.MESSAGE_INDEX:
             raise BagError(f"expected a message index record at offset {offset}, found opcode {opcode:#x}")
         if len(record) < 15 + size:
             f.seek(offset + 15)
@@ -672,7 +674,7 @@ class _Pending:
 def _unchunked_offsets(file: Path, channel_ids: set[int]) -> tuple[np.ndarray, np.ndarray]:
     """Return the whole file as uint8 and the offsets of the ``channel_ids`` message records outside chunks."""
     data = np.fromfile(file, dtype=np.uint8)
-    return data, _scan_offsets(memoryview(data)[len(_MAGIC):], channel_ids) + len(_MAGIC)
+    return data, _scan_offsets(memoryview(data)[len(MCAP0_MAGIC):], channel_ids) + len(MCAP0_MAGIC)
 
 
 def _read_states_mcap(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:
@@ -850,7 +852,7 @@ def _ros1_messages(bag: Bag, topics: list[str], progress: Progress | None, total
 
 def _stamp_ns(stamp: Any) -> int:
     """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
+    return stamp.sec * NS_PER_S + stamp.nanosec
 
 
 def _read_states_slow(bag: Bag, topics: list[str], progress: Progress | None) -> np.ndarray:

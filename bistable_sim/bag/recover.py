@@ -25,7 +25,7 @@ from typing import Any, BinaryIO
 import yaml
 from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import CompressionType, Writer
+from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.paths import atomic_dir
@@ -38,8 +38,6 @@ from bistable_sim.bag.recorder import (
     write_metadata_yaml,
     writer_library,
 )
-
-_MAGIC = b"\x89MCAP0\r\n"
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(done, total)`` in source bytes, after every complete record."""
@@ -162,10 +160,10 @@ def _check_magic(files: list[Path]) -> None:
     for source in files:
         try:
             with source.open("rb") as f:
-                head = f.read(len(_MAGIC))
+                head = f.read(len(MCAP0_MAGIC))
         except OSError as err:
             raise BagError(f"cannot read {source}: {err.strerror or err}") from err
-        if head != _MAGIC:
+        if head != MCAP0_MAGIC:
             raise BagError(f"{source} is not an MCAP file (it does not start with the MCAP magic)")
 
 
@@ -244,14 +242,14 @@ def _copy_file(
 ) -> tuple[FileRecovery, FileRecord]:
     result = FileRecovery(source=source, output=output, source_bytes=source.stat().st_size)
     with source.open("rb") as f:
-        if f.read(len(_MAGIC)) != _MAGIC:
+        if f.read(len(MCAP0_MAGIC)) != MCAP0_MAGIC:
             raise BagError(f"{source} is not an MCAP file (it does not start with the MCAP magic)")
         f.seek(0)
         with output.open("xb") as out:
             copier = _Copier(out, topics, custom, take_custom=take_custom)
             copier.file = FileRecord(output.name)
             records = StreamReader(f, emit_chunks=True, validate_crcs=True).records
-            result.stopped_at = len(_MAGIC)
+            result.stopped_at = len(MCAP0_MAGIC)
             while True:
                 try:
                     record = next(records)
