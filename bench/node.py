@@ -16,7 +16,6 @@ simulated time at the sustained factor. Prints a table, and as its last line a J
 from __future__ import annotations
 
 import argparse
-import fcntl
 import json
 import os
 import signal
@@ -30,6 +29,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from bistable_sim.ros import testing
+
 REPO = Path(__file__).resolve().parent.parent
 SAMPLE_RATE = 200.0
 _lock = None
@@ -42,19 +43,8 @@ def claim_domain() -> None:
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     if "ROS_DOMAIN_ID" in os.environ:
         return
-    lock_dir = Path(tempfile.gettempdir()) / "bistable_sim_domains"
-    lock_dir.mkdir(exist_ok=True)
-    for domain in range(101, 0, -1):
-        handle = (lock_dir / f"{domain}.lock").open("w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _lock = handle
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
-        return
-    raise RuntimeError("no free ROS_DOMAIN_ID")
+    domain, _lock = testing.claim_domain()
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
 
 
 claim_domain()
@@ -111,11 +101,7 @@ class Probe:
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until ``done()``; raise after ``timeout`` seconds."""
-        deadline = time.monotonic() + timeout
-        while not done():
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
+        testing.spin_until(self.executor, done, timeout, what)
 
     def close(self) -> None:
         """Destroy the probe."""

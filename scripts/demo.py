@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fcntl
 import io
 import json
 import math
@@ -28,7 +27,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +36,7 @@ from bistable_sim.cli import analyze_bag
 from bistable_sim.core import orbits
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
 from bistable_sim.paper.cases import PAPER_PARAMS
-from bistable_sim.ros import send_command
+from bistable_sim.ros import send_command, testing
 
 # Where in the unstable cycle around the right sink the run starts (fraction of its reach).
 INSIDE_FRACTION = 0.2
@@ -100,18 +98,7 @@ def claim_domain() -> tuple[int, TextIO | None]:
     """
     if "ROS_DOMAIN_ID" in os.environ:
         return int(os.environ["ROS_DOMAIN_ID"]), None
-    lock_dir = Path(tempfile.gettempdir()) / "bistable_sim_domains"
-    lock_dir.mkdir(exist_ok=True)
-    for offset in range(100):
-        domain = 1 + (os.getpid() + offset) % 100
-        handle = open(lock_dir / f"{domain}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+    return testing.claim_domain()
 
 
 def node_command(z0: float, settings: Settings, bag_dir: Path) -> list[str]:

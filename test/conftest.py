@@ -7,39 +7,24 @@ share a domain (and never see each other's nodes).
 
 from __future__ import annotations
 
-import fcntl
 import os
 import sys
 import tempfile
 from pathlib import Path
+
+from bistable_sim.ros.testing import claim_domain
 
 REPO = Path(__file__).resolve().parent.parent
 
 _domain_lock = None
 
 
-def _claim_domain() -> int:
-    global _domain_lock
-    lock_dir = Path(tempfile.gettempdir()) / "bistable_sim_domains"
-    lock_dir.mkdir(exist_ok=True)
-    start = os.getpid() % 100
-    for offset in range(100):
-        domain = 1 + (start + offset) % 100
-        handle = open(lock_dir / f"{domain}.lock", "w")  # held open for the whole run
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _domain_lock = handle
-        return domain
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
-
-
 def pytest_configure(config) -> None:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    global _domain_lock
     if "BISTABLE_SIM_TEST_DOMAIN" not in os.environ:
-        os.environ["ROS_DOMAIN_ID"] = str(_claim_domain())
+        domain, _domain_lock = claim_domain()
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
         os.environ["BISTABLE_SIM_TEST_DOMAIN"] = os.environ["ROS_DOMAIN_ID"]
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     log_dir = Path(tempfile.gettempdir()) / f"bistable_sim_ros_log_{os.getpid()}"

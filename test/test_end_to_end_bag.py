@@ -34,6 +34,7 @@ from bistable_sim.bag.reader import read_states
 from bistable_sim.bag.recover import recover_bag
 from bistable_sim.cli.analyze_bag import main as analyze_main
 from bistable_sim.core.orbits import find_attractor
+from bistable_sim.ros.testing import spin_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -86,11 +87,7 @@ class Listener:
         return self.states[-1][1] * 1e-9 if self.states else -1.0
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, predicate, timeout, what)
 
     def applied(self, value: float) -> bool:
         return any(e.kind == StickSlipEvent.KIND_COMMAND_APPLIED and e.value == value for e in self.events)

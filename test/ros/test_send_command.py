@@ -16,6 +16,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from bistable_sim.ros import testing
 from bistable_sim.ros.send_command import main
 
 pytestmark = pytest.mark.ros
@@ -48,10 +49,7 @@ def sim(tmp_path_factory):
     node.create_subscription(StickSlipEvent, f"{NAMESPACE}/events", seen["events"].append, QOS)
 
     def spin_until(predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            assert time.monotonic() < deadline, f"timed out waiting for {what}"
-            executor.spin_once(timeout_sec=0.05)
+        testing.spin_until(executor, predicate, timeout, what, period=0.05)
 
     def spin_for(seconds):
         deadline = time.monotonic() + seconds

@@ -40,6 +40,7 @@ from bistable_sim.bag.recover import recover_bag
 from bistable_sim.core import hybrid
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.ros.parameters import model_params
+from bistable_sim.ros.testing import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -89,11 +90,7 @@ class Probe:
                          for name in ("belt_speed", "normal_load")}
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.05)
+        spin_until(self.executor, predicate, timeout, what, period=0.05)
 
     def send(self, name: str, value: float) -> None:
         publisher = self.commands[name]

@@ -24,6 +24,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from bistable_sim.ros.sim_node import SimNode
+from bistable_sim.ros.testing import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -57,11 +58,7 @@ class Harness:
         self.probe.create_subscription(Clock, "/clock", self.clock.append, QOS)
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, predicate, timeout, what)
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
