@@ -1,4 +1,10 @@
-"""A plain-text progress bar on a stream (stderr), redrawn in place with carriage returns."""
+"""
+The progress lines of every command, on a stream (stderr), redrawn in place with carriage returns.
+
+``ProgressBar`` (stages and a percentage: analyze_bag, recover_bag, reproduce_paper, the
+cycle-branch command) and ``RateLine`` (count, rate and ETA: bistable_atlas). Commands draw them
+only when stderr is a terminal.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +13,28 @@ import time
 from typing import TextIO
 
 
-class ProgressBar:
+class _Line:
+    """A line redrawn in place on ``stream`` (stderr by default); ``enabled=False`` draws nothing."""
+
+    def __init__(self, stream: TextIO | None, enabled: bool) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self._drawn = False
+
+    def _draw(self, text: str) -> None:
+        self.stream.write("\r" + text)
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        """End the line (if anything was drawn)."""
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False
+
+
+class ProgressBar(_Line):
     """
     Draw ``label [#####-----]  50%`` on ``stream``, redrawn only when the percentage changes.
 
@@ -16,12 +43,10 @@ class ProgressBar:
     """
 
     def __init__(self, stream: TextIO | None = None, *, width: int = 30, enabled: bool = True) -> None:
-        self.stream = stream if stream is not None else sys.stderr
+        super().__init__(stream, enabled)
         self.width = width
-        self.enabled = enabled
         self.label = ""
         self._last: int | None = None
-        self._drawn = False
 
     def stage(self, label: str) -> None:
         """Start a new stage called ``label``."""
@@ -38,16 +63,8 @@ class ProgressBar:
         self._last = percent
         filled = self.width * percent // 100
         bar = "#" * filled + "-" * (self.width - filled)
-        self.stream.write(f"\r{self.label:<24} [{bar}] {percent:3d}%")
-        self.stream.flush()
-        self._drawn = True
+        self._draw(f"{self.label:<24} [{bar}] {percent:3d}%")
 
-    def close(self) -> None:
-        """End the bar's line (if anything was drawn)."""
-        if self._drawn:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._drawn = False
 
 
 def format_duration(seconds: float) -> str:
@@ -58,7 +75,7 @@ def format_duration(seconds: float) -> str:
     return f"{whole // 3600}:{whole % 3600 // 60:02d}:{whole % 60:02d}"
 
 
-class RateLine:
+class RateLine(_Line):
     """
     Draw ``label  done/total unit  rate unit/s  ETA H:MM:SS`` on ``stream``, redrawn in place.
 
@@ -67,12 +84,10 @@ class RateLine:
     """
 
     def __init__(self, label: str, unit: str, stream: TextIO | None = None, *, enabled: bool = True) -> None:
+        super().__init__(stream, enabled)
         self.label = label
         self.unit = unit
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled
         self._start: float | None = None
-        self._drawn = False
 
     def __call__(self, done: int, total: int) -> None:
         """Show ``done`` of ``total``."""
@@ -85,15 +100,5 @@ class RateLine:
         rate = done / elapsed if elapsed > 0 and done > 0 else float("nan")
         eta = (total - done) / rate if rate > 0 else float("nan")
         rate_text = f"{rate:.3g}" if rate == rate else "-"
-        self.stream.write(
-            f"\r{self.label} {done}/{total} {self.unit}  {rate_text} {self.unit}/s  ETA {format_duration(eta)}  "
-        )
-        self.stream.flush()
-        self._drawn = True
+        self._draw(f"{self.label} {done}/{total} {self.unit}  {rate_text} {self.unit}/s  ETA {format_duration(eta)}  ")
 
-    def close(self) -> None:
-        """End the line (if anything was drawn)."""
-        if self._drawn:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._drawn = False

@@ -141,10 +141,10 @@ def emit(data: dict[str, Any], text: str, as_json: bool) -> None:
         print(text.rstrip("\n"))
 
 
-def report_error(message: str) -> int:
-    """Print ``error: <message>`` (one line) on stderr and return the usage exit code."""
+def report_error(message: str, *, code: int = EXIT_USAGE) -> int:
+    """Print ``error: <message>`` (one line) on stderr and return ``code`` (the usage exit code by default)."""
     print(f"error: {' '.join(str(message).split())}", file=sys.stderr)
-    return EXIT_USAGE
+    return code
 
 
 def parse_or_exit_code(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> argparse.Namespace | int:

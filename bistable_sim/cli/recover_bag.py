@@ -59,8 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = recover_bag(args.source, args.output, progress=bar)
     except BagError as err:
         bar.close()
-        print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return report_error(str(err), code=EXIT_BAD_INPUT)
     bar.close()
     if args.json:
         print(json.dumps(result.as_dict(), indent=2))

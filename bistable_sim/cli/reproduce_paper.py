@@ -68,8 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _cannot_write(out, err)
     except BagError as err:
         progress.close()
-        print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
-        return EXIT_CANNOT_WRITE
+        return report_error(str(err), code=EXIT_CANNOT_WRITE)
     progress.close()
     if args.json:
         print(json.dumps(results, indent=1, allow_nan=False))

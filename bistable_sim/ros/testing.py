@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import fcntl
 import os
+import signal
+import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -57,3 +59,19 @@ def spin_until(executor: Any, predicate: Callable[[], bool], timeout: float, wha
         if time.monotonic() > deadline:
             raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
         executor.spin_once(timeout_sec=period)
+
+
+def stop_node(process: subprocess.Popen[Any], *, timeout: float = 20.0) -> None:
+    """
+    Stop a node started as a subprocess: SIGINT (a clean shutdown that closes its bag), then wait.
+
+    Waits ``timeout`` seconds for it to exit; a node still running after that (or when the wait is
+    interrupted) is killed, so no process outlives its test.
+    """
+    process.send_signal(signal.SIGINT)
+    try:
+        process.wait(timeout=timeout)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=10)

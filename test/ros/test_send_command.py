@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import signal
 import subprocess
 import sys
 import time
@@ -60,14 +59,10 @@ def sim(tmp_path_factory):
         spin_until(lambda: seen["states"], 30.0, "the first state")
         yield {"proc": proc, "seen": seen, "spin_until": spin_until, "spin_for": spin_for, "folder": folder}
     finally:
-        proc.send_signal(signal.SIGINT)
         try:
-            proc.wait(timeout=20)
+            testing.stop_node(proc)
         finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=10)
-        executor.shutdown()
+            executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     assert proc.returncode == 0

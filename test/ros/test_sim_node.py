@@ -40,7 +40,7 @@ from bistable_sim.bag.recover import recover_bag
 from bistable_sim.core import hybrid
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.ros.parameters import model_params
-from bistable_sim.ros.testing import spin_until
+from bistable_sim.ros.testing import spin_until, stop_node
 
 pytestmark = pytest.mark.ros
 
@@ -421,11 +421,7 @@ def test_simulated_time_does_not_drift_from_the_wall_clock(tmp_path):
         assert abs(late - early) < 20_000_000, f"drift of {(late - early) / 1e6:.1f} ms over 30 s"
         assert probe.diagnostic("lag_s") == "0.000000"
     finally:
-        proc.send_signal(signal.SIGINT)
         try:
-            proc.wait(timeout=20)
+            stop_node(proc)
         finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=10)
             probe.close()
