@@ -32,6 +32,7 @@ setup(
             "analyze_bag = bistable_sim.cli.analyze_bag:main",
             "recover_bag = bistable_sim.cli.recover_bag:main",
             "reproduce_paper = bistable_sim.cli.reproduce_paper:main",
+            "run_scenario = bistable_sim.cli.run_scenario:main",
         ],
     },
 )

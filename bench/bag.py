@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
 from bistable_sim.bag.reader import read_states
-from bistable_sim.core.params import Params
+from bistable_sim.sim.headless import run_to_bag
+from bistable_sim.sim.runtime import Action, Simulation
 
 SAMPLE_RATE = 200.0
 SPEEDS = (0.1, 0.33, 0.5)
@@ -37,18 +37,18 @@ GIB = 1024**3
 
 def write_bag(folder: Path, minutes_per_speed: float) -> dict:
     """Simulate the three belt speeds for ``minutes_per_speed`` each and record them into ``folder``; return its figures."""
-    params = Params(V=SPEEDS[0])
     duration = 60.0 * minutes_per_speed
-    plan = [Step(duration)] + [Step(duration, "belt_speed", v) for v in SPEEDS[1:]]
+    step_ns = round(duration * 1e9)
+    actions = [Action((i + 1) * step_ns, "belt_speed", v) for i, v in enumerate(SPEEDS[1:])]
+    sim = Simulation({"belt_speed": SPEEDS[0], "sample_rate": SAMPLE_RATE, "z0": 3.2, "z_dot0": 0.0},
+                     actions=actions, end_ns=step_ns * len(SPEEDS))
     t0 = time.perf_counter()
-    states, events = simulate_recording(params, plan, sample_rate=SAMPLE_RATE, z0=3.2)
-    t1 = time.perf_counter()
-    write_recording(folder, states, events, params, node_params={"sample_rate": SAMPLE_RATE, "z0": 3.2,
-                                                                  "z_dot0": 0.0})
+    status = run_to_bag(sim, folder)
     t2 = time.perf_counter()
     size = sum(f.stat().st_size for f in folder.iterdir())
-    return {"simulated_s": duration * len(SPEEDS), "states": int(states.size), "events": len(events),
-            "simulate_wall_s": t1 - t0, "write_wall_s": t2 - t1, "bytes": size}
+    topics = status["topics"]
+    return {"simulated_s": duration * len(SPEEDS), "states": topics["/state"], "events": topics["/events"],
+            "simulate_write_wall_s": t2 - t0, "bytes": size}
 
 
 def decode_rate(folder: Path, fast: bool, repeats: int) -> tuple[float, np.ndarray]:
@@ -99,8 +99,8 @@ def main() -> int:
                                   str(args.minutes_per_speed)], capture_output=True, text=True, check=True)
         info = json.loads(written.stdout.strip().splitlines()[-1])
         print(f"bag: {info['states']} states, {info['events']} events, {info['simulated_s']:.0f} s simulated, "
-              f"{info['bytes'] / 1e6:.1f} MB (simulated in {info['simulate_wall_s']:.1f} s, "
-              f"written in {info['write_wall_s']:.1f} s)", flush=True)
+              f"{info['bytes'] / 1e6:.1f} MB (simulated and written headless in "
+              f"{info['simulate_write_wall_s']:.1f} s)", flush=True)
         cli = [sys.executable, "-m", "bistable_sim.cli.analyze_bag", str(bag)]
         plain = run_measured([*cli, "--json", "--progress", "never"])
         print(f"analyze_bag --json: {plain['wall_s']:.1f} s, peak {plain['peak_rss_bytes'] / 2**20:.0f} MiB, "

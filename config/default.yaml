@@ -21,3 +21,5 @@ bistable_sim:
     record: true           # record a rosbag2 MCAP bag
     bag_dir: bags          # bags go to bag_dir/bistable_sim_YYYYmmdd_HHMMSS
     bag_name: ""           # or a fixed bag folder name
+    scenario: ""           # a scenario file (config/scenarios/*.yaml) scripting the run, or none
+    exit_at_end: false     # stop the node when the scenario's duration is reached

@@ -2,7 +2,9 @@
 The live demo end to end: ``scripts/demo.py --quick`` as a subprocess (real node, real DDS, bag, analysis).
 
 It must classify the start inside the unstable cycle as the sink and the three belt-speed
-regimes as stick-slip, as the model predicts, and write the report.
+regimes as stick-slip, as the model predicts, and write the report. The node runs the
+scenario ``demo_regimes_quick.yaml``: every belt-speed switch at its exact simulated time,
+so the outcome does not depend on the machine's load.
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from bistable_sim.bag.reader import read_events
+from bistable_sim.core.hybrid import EventKind
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -41,6 +46,10 @@ def test_demo_classifies_the_regimes(tmp_path):
     assert report.is_file() and report.stat().st_size > 0
     assert "demo [" in proc.stderr  # the progress line
     assert (out / "bags" / "bag" / "metadata.yaml").is_file()
+    events, _ = read_events(out / "bags" / "bag")
+    applied = events[events["kind"] == EventKind.COMMAND_APPLIED]
+    assert applied["stamp_ns"].tolist() == [150_000_000_000, 175_000_000_000, 200_000_000_000]
+    assert applied["value"].tolist() == [0.1, 0.33, 0.5]
 
 
 @pytest.mark.ros

@@ -2,10 +2,10 @@
 Split a recording into segments of constant commands.
 
 A segment starts at the beginning of the recording (with the run's initial parameters) and
-at every ``COMMAND_APPLIED`` or ``RESET`` event; events sharing one header stamp (two commands
+at every ``COMMAND_APPLIED``, ``PARAMETERS_CHANGED`` or ``RESET`` event; events sharing one header stamp (two commands
 applied at the same instant) open a single segment. The parameters of a segment are the
 initial ones updated by the commands so far: a ``belt_speed`` command sets ``V``, a
-``normal_load`` command sets ``n``; a reset keeps the commanded values in effect after it
+``normal_load`` command sets ``n``, a parameter change sets the ``Params`` field it names; a reset keeps the commanded values in effect after it
 (the event's ``belt_speed`` and ``normal_load`` fields). Samples belong to the segment whose
 start stamp is at or before their own stamp; a sample stamped exactly at a segment's start goes
 to it only if its reset counter, belt speed and normal load are the new segment's (else it was
@@ -14,15 +14,16 @@ taken just before the command or reset).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from bistable_sim.analysis.series import AnalysisError, EventKind, EventSeries, StateSeries
 from bistable_sim.core.params import Params
 
-_BOUNDARY_KINDS = (int(EventKind.COMMAND_APPLIED), int(EventKind.RESET))
+_BOUNDARY_KINDS = (int(EventKind.COMMAND_APPLIED), int(EventKind.RESET), int(EventKind.PARAMETERS_CHANGED))
 _COMMAND_FIELDS = {"belt_speed": "V", "normal_load": "n"}
+_MODEL_FIELDS = tuple(f.name for f in fields(Params) if f.name not in ("V", "n"))
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,15 @@ def _apply(params: Params, events: EventSeries, indices: np.ndarray) -> tuple[Pa
             changes["n"] = float(events.normal_load[i])
             continue
         command = events.command[i]
+        if events.kind[i] == EventKind.PARAMETERS_CHANGED:
+            if command not in _MODEL_FIELDS:
+                raise AnalysisError(
+                    f"PARAMETERS_CHANGED event at t={events.stamp_ns[i] * 1e-9:.6f} s names unknown parameter "
+                    f"{command!r} (expected one of {', '.join(_MODEL_FIELDS)})"
+                )
+            causes.append(command)
+            changes[command] = float(events.value[i])
+            continue
         if command not in _COMMAND_FIELDS:
             raise AnalysisError(
                 f"COMMAND_APPLIED event at t={events.stamp_ns[i] * 1e-9:.6f} s has unknown command "

@@ -46,7 +46,8 @@ SLIP_CYCLE = "slip_cycle"
 NOT_CONVERGED = "not_converged"
 ATTRACTORS = (EQUILIBRIUM, STICK_SLIP, SLIP_CYCLE, NOT_CONVERGED)
 
-_BOUNDARY_KINDS = (int(EventKind.COMMAND_APPLIED), int(EventKind.RESET), int(EventKind.STATUS))
+_BOUNDARY_KINDS = (int(EventKind.COMMAND_APPLIED), int(EventKind.RESET), int(EventKind.STATUS),
+                   int(EventKind.COMMAND_REJECTED), int(EventKind.PARAMETERS_CHANGED))
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ class Attractor(StrEnum):
 
     @classmethod
     def from_code(cls, code: int) -> Attractor:
-        """The attractor whose integer code is ``code`` (``ValueError`` for an unknown code)."""
+        """Return the attractor whose integer code is ``code`` (``ValueError`` for an unknown code)."""
         for member, value in _CODES.items():
             if value == code:
                 return member

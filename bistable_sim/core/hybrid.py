@@ -98,6 +98,8 @@ class EventKind(IntEnum):
     COMMAND_APPLIED = 6
     RESET = 7
     STATUS = 8
+    COMMAND_REJECTED = 9
+    PARAMETERS_CHANGED = 10
 
 
 @dataclass(frozen=True)

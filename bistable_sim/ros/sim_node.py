@@ -1,14 +1,16 @@
 """
 Simulate the stick-slip vibration of the bi-stable mechanism in real time over ROS 2.
 
-The node ``bistable_sim`` advances ``core.hybrid`` in ticks locked to the wall clock
-(``real_time_factor``: 1 real time, k k-times faster, 0 as fast as possible) and publishes
-``state`` (SliderState, ``sample_rate`` samples per simulated second, each exact at its
-stamp), ``events`` (StickSlipEvent: every phase change and applied command), ``/clock`` and
-``diagnostics``. It takes ``cmd/belt_speed`` and ``cmd/normal_load`` (std_msgs/Float64),
-the services ``reset`` (std_srvs/Trigger) and ``pause`` (std_srvs/SetBool) and records
-everything to a rosbag2 MCAP bag. Run it with
-``sim_node --ros-args --params-file config/default.yaml``.
+The node ``bistable_sim`` is I/O around one ``sim.runtime.Simulation``: every tick it asks the
+run for the simulated time the wall clock says is due (``real_time_factor``: 1 real time, k
+k-times faster, 0 as fast as possible) and publishes what comes back: ``state`` (SliderState,
+``sample_rate`` samples per simulated second, each exact at its stamp) and ``events``
+(StickSlipEvent: every phase change, applied or rejected command, parameter change, reset),
+plus ``/clock`` and ``diagnostics``. It takes ``cmd/belt_speed`` and ``cmd/normal_load``
+(std_msgs/Float64), the services ``reset`` (std_srvs/Trigger) and ``pause`` (std_srvs/SetBool)
+and records everything to a rosbag2 MCAP bag. ``-p scenario:=FILE`` scripts the run (actions
+at exact simulated times, ``sim.scenario``); ``-p exit_at_end:=true`` stops the node at its end.
+Run it with ``sim_node --ros-args --params-file config/default.yaml``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ from __future__ import annotations
 import argparse
 import collections
 import datetime
-import math
 import signal
 import sys
 import time
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from bistable_sim_msgs.msg import SliderState, StickSlipEvent
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock
@@ -46,24 +48,20 @@ from std_srvs.srv import SetBool, Trigger
 
 from bistable_sim import __version__
 from bistable_sim.bag import schemas
-from bistable_sim.bag.cdr import encode_states
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
 from bistable_sim.core import hybrid
-from bistable_sim.core.hybrid import Event, EventKind, State
-from bistable_sim.core.model import contact_force
-from bistable_sim.core.params import check_value
-from bistable_sim.ros.conversions import FRAME_ID, event_message, ros_time, state_row, state_rows
 from bistable_sim.ros.pacing import NS_PER_S, Pacer
 from bistable_sim.ros.parameters import (
     COMMANDED,
-    MODEL_FIELDS,
     PARAM_SPECS,
     check_parameter,
     descriptor,
     model_params,
 )
-from bistable_sim.ros.timeline import Timeline
+from bistable_sim.sim.records import ordered_payloads
+from bistable_sim.sim.runtime import INTEGRATOR_ERROR, RUN_PARAMETERS, Output, Simulation
+from bistable_sim.sim.scenario import Scenario, ScenarioError, load_scenario
 
 NODE_NAME = "bistable_sim"
 TICK_PERIOD_S = 0.01
@@ -77,8 +75,6 @@ LAG_WARN_S = 0.1
 ACK_TIMEOUT_S = 1.0
 # Bad commands logged one by one; beyond that, at most one warning per 5 s (all are counted).
 UNTHROTTLED_REJECTIONS = 100
-# Integrator status after an exception in core.hybrid (its own statuses are "ok", "event_limit", ...).
-INTEGRATOR_ERROR = "error"
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -86,16 +82,23 @@ DEFAULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=
                          durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = DEFAULT_QOS
 
+
+def ros_time(stamp_ns: int) -> Time:
+    """Return ``builtin_interfaces/Time`` for a non-negative stamp in nanoseconds."""
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
 class SimNode(Node):
     """
-    The simulation node: parameters in, ``core.hybrid`` ticks, messages and a bag out.
+    The simulation node: parameters, commands and services in, ``sim.Simulation`` advanced, messages and a bag out.
 
-    Every ``TICK_PERIOD_S`` of wall time (steady clock) the pacer names the simulated time due;
-    one ``hybrid.advance`` call takes the state there and returns the samples of the grid in
-    between, each exact at its stamp, and the events with their exact times. States go out
-    as CDR bytes built in bulk (``bag.cdr``), the same bytes go to the recorder, whose thread
-    does the writing. Commands, services and parameter changes run in callbacks of the same
-    mutually exclusive group, so they land between two steps.
+    Every ``TICK_PERIOD_S`` of wall time (steady clock) the pacer names the simulated time due
+    and the run returns the rows and events stamped up to it; they go out as CDR bytes
+    (``sim.records``) and the same bytes go to the recorder, whose thread does the writing.
+    Commands, services and parameter changes run in callbacks of the same mutually exclusive
+    group and are handed to the run, which applies them at the next block boundary of
+    simulated time; a scenario's actions it applies at their exact times.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -103,7 +106,11 @@ class SimNode(Node):
         self._rejected_parameters = 0
         self._rejected_commands = 0
         self._values = self._declare_parameters()
-        self._params = model_params(self._values)
+        self.scenario: Scenario | None = None
+        if self._values["scenario"]:
+            self.scenario = load_scenario(self._values["scenario"])  # ScenarioError: main() reports it
+            self._values.update(self.scenario.given)
+            self.set_parameters([Parameter(k, value=v) for k, v in self.scenario.given.items()])
 
         self._state_pub = self.create_publisher(SliderState, "state", STATE_QOS)
         self._event_pub = self.create_publisher(StickSlipEvent, "events", EVENT_QOS)
@@ -118,17 +125,15 @@ class SimNode(Node):
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(SetBool, "pause", self._on_pause)
 
-        self._segment = 0
-        self._sim_ns = 0
         self._paused = False
-        self._state = hybrid.initial_state(self._values["z0"], self._values["z_dot0"], self._params)
-        self._timeline = Timeline(base_ns=0, base_tau=self._state.tau, omega=self._params.omega,
-                                  sample_rate=self._values["sample_rate"])
+        self.done = False
+        self.sim = Simulation({name: self._values[name] for name in RUN_PARAMETERS},
+                              actions=self.scenario.actions if self.scenario else (),
+                              end_ns=self.scenario.end_ns if self.scenario else None)
         self._pacer = Pacer(self._values["real_time_factor"], tick_budget_s=TICK_BUDGET_S,
                             sample_period_ns=self._sample_period_ns())
         self._lateness: collections.deque[int] = collections.deque(maxlen=10000)
-        self._integrator_status = hybrid.STATUS_OK
-        self._integrator_message = ""
+        self._halt_reported = False
         self._published_states = 0
         self._published_events = 0
         self._recorder: BagRecorder | None = None
@@ -142,16 +147,18 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
 
-        self._publish_first_state()
+        self._publish_output(self.sim.advance_to(0))
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         now = time.monotonic_ns()
-        self._pacer.anchor(now, self._sim_ns)
+        self._pacer.anchor(now, self.sim.t_ns)
         self._diag_wall_ns = now
         self.create_timer(TICK_PERIOD_S, self._on_tick, clock=steady)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._on_diagnostics, clock=steady)
+        scenario = f", scenario {self.scenario.name!r} ({self.scenario.duration_s:g} s)" if self.scenario else ""
+        p = self.sim.params
         self.get_logger().info(
             f"simulating at real_time_factor {self._values['real_time_factor']:g}, "
-            f"sample_rate {self._values['sample_rate']:g} Hz, V={self._params.V:g}, n={self._params.n:g}")
+            f"sample_rate {self._values['sample_rate']:g} Hz, V={p.V:g}, n={p.n:g}{scenario}")
 
     # -- parameters -------------------------------------------------------------------------
 
@@ -216,28 +223,17 @@ class SimNode(Node):
         return SetParametersResult(successful=error is None, reason=error or "")
 
     def _on_parameters_set(self, parameters: list[Parameter]) -> None:
-        # Callbacks of this node never run concurrently with a tick (one mutually exclusive
-        # callback group), so the change lands between two steps.
+        # The run applies model changes at the next block boundary of simulated time, each as a
+        # PARAMETERS_CHANGED (COMMAND_APPLIED for belt_speed/normal_load) event.
         changed = {p.name: p.value for p in parameters if p.name in PARAM_SPECS}
         self._values.update(changed)
         for name, value in changed.items():
-            if name in COMMANDED:
-                self._apply_command(name, value)
-        model = {k: v for k, v in changed.items() if k in MODEL_FIELDS}
-        if model:
-            before = self._state.phase
-            self._params = self._params.replace(**model)
-            self._state, events = hybrid.reclassify(self._state, self._params)
-            description = ", ".join(f"{k}={v!r}" for k, v in model.items())
-            self._emit(EventKind.STATUS, self._state, before, command=f"parameters set: {description}")
-            for event in events:
-                self._emit_event(event)
+            if name in RUN_PARAMETERS:
+                self.sim.command(name, value, source="parameter")
         if "omega" in changed or "sample_rate" in changed:
-            self._timeline.rebase(base_ns=self._sim_ns, base_tau=self._state.tau, omega=self._params.omega,
-                                  sample_rate=self._values["sample_rate"], first_k=1)
             self._pacer.set_sample_period(self._sample_period_ns())
         if "real_time_factor" in changed:
-            self._pacer.set_real_time_factor(changed["real_time_factor"], time.monotonic_ns(), self._sim_ns)
+            self._pacer.set_real_time_factor(changed["real_time_factor"], time.monotonic_ns(), self.sim.t_ns)
         if "publish_clock" in changed:
             if changed["publish_clock"]:
                 self._start_clock()
@@ -249,7 +245,10 @@ class SimNode(Node):
                 self._start_recording()
             elif not changed["record"]:
                 self._stop_recording()
-        self.get_logger().info(f"parameters set: {changed}")
+        if self._paused:
+            self._publish_output(self.sim.flush())
+        self.get_logger().info(f"parameters set: {changed} (the run applies them at t = "
+                               f"{self.sim.frontier_ns / NS_PER_S:.9f} s)")
 
     def _sample_period_ns(self) -> int:
         return max(1, round(NS_PER_S / self._values["sample_rate"]))
@@ -280,6 +279,8 @@ class SimNode(Node):
         folder = self._bag_folder()
         custom = params_custom_data(
             {name: self.get_parameter(name).value for name in PARAM_SPECS}, __version__)
+        if self.scenario is not None:
+            custom["bistable_sim.scenario"] = Path(self.scenario.path).name
         try:
             recorder = BagRecorder(folder, custom_data=custom)
             for topic, msgtype, qos in self._recorded_topics():
@@ -315,155 +316,106 @@ class SimNode(Node):
 
     # -- messages out -----------------------------------------------------------------------
 
-    def _publish_first_state(self) -> None:
-        """Publish sample 0 of a new segment: the current state, stamped now."""
-        stamps, _ = self._timeline.take_until(self._sim_ns)
-        s = self._state
-        self._publish_rows(state_row(s.tau, s.z, s.z_dot, s.phase, int(stamps[-1]) if len(stamps) else self._sim_ns,
-                                     segment=self._segment, params=self._params))
-
-    def _publish_rows(self, rows: np.ndarray) -> None:
-        if len(rows) == 0:
+    def _publish_output(self, out: Output) -> None:
+        """Publish and record what the run produced, in stamp order (``sim.records.ordered_payloads``)."""
+        if not out:
             return
-        topic = self._state_pub.topic_name
-        publish = self._state_pub.publish
-        record = self._record
-        for payload, stamp in zip(encode_states(rows, FRAME_ID), rows["stamp_ns"].tolist(), strict=True):
-            publish(payload)
-            record(topic, payload, stamp)
-        self._published_states += len(rows)
+        state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
+        publish_state, publish_event, record = self._state_pub.publish, self._event_pub.publish, self._record
+        for is_event, payload, stamp in ordered_payloads(out.states, out.events):
+            if is_event:
+                publish_event(payload)
+                record(event_topic, payload, stamp)
+            else:
+                publish_state(payload)
+                record(state_topic, payload, stamp)
+        self._published_states += len(out.states)
+        self._published_events += len(out.events)
+        if self.sim.halted and not self._halt_reported:
+            self._halt_reported = True
+            self.get_logger().error(f"integrator: {self.sim.message}")
 
     def _publish_message(self, publisher: Any, msg: Any, stamp: int) -> None:
         data = serialize_message(msg)
         publisher.publish(data)
         self._record(publisher.topic_name, data, stamp)
 
-    def _emit(self, kind: EventKind, state: State, phase_before: int, *, command: str = "",
-              value: float = 0.0) -> None:
-        """Publish and record an event the node itself makes (command, reset, status) at ``state``, now."""
-        stamp = self._sim_ns
-        msg = event_message(kind, tau=state.tau, z=state.z, z_dot=state.z_dot,
-                            contact_force=contact_force(state.z, state.z_dot, self._params),
-                            phase_before=phase_before, phase_after=state.phase, stamp=stamp,
-                            segment=self._segment, params=self._params, command=command, value=value)
-        self._publish_message(self._event_pub, msg, stamp)
-        self._published_events += 1
-
-    def _emit_event(self, event: Event) -> None:
-        stamp = self._timeline.ns_at(event.tau)
-        msg = event_message(event.kind, tau=event.tau, z=event.z, z_dot=event.z_dot,
-                            contact_force=event.contact_force, phase_before=event.phase_before,
-                            phase_after=event.phase_after, stamp=stamp, segment=self._segment,
-                            params=self._params)
-        self._publish_message(self._event_pub, msg, stamp)
-        self._published_events += 1
-
     # -- the tick ---------------------------------------------------------------------------
 
     def _on_tick(self) -> None:
         start = time.monotonic_ns()
-        if self._paused:
+        if self._paused or self.done:
             return
-        target = self._pacer.target(start, self._sim_ns)
-        if target <= self._sim_ns:
+        was = self.sim.t_ns
+        target = self._pacer.target(start, was)
+        if target <= was:
             return
-        stamps, taus = self._timeline.take_until(target)
-        tau_end = max(self._timeline.tau_at(target), float(taus[-1]) if len(taus) else -math.inf)
-        try:
-            result = hybrid.advance(self._state, _dtau_reaching(self._state.tau, tau_end), self._params,
-                                    sample_taus=taus)
-        except Exception as err:  # an integrator bug must not kill the node or its recording
-            self._timeline.next_k -= len(stamps)
-            self._integrator_status = INTEGRATOR_ERROR
-            self._integrator_message = f"{type(err).__name__}: {err}; simulation paused: resume, after a reset, to go on"
-            self._paused = True
-            self._emit(EventKind.STATUS, self._state, self._state.phase, command=self._integrator_message)
-            self.get_logger().error(f"integrator failed at tau={self._state.tau!r}: {self._integrator_message}")
-            return
-        for event in result.events:
-            self._emit_event(event)
-        advanced_from = self._sim_ns
-        self._state = result.state
-        self._integrator_status = result.status
-        if result.status == hybrid.STATUS_OK:
-            self._sim_ns = target
-        else:
-            self._integrator_message = result.message
-            kept = len(result.samples)
-            self._timeline.next_k -= len(stamps) - kept
-            stamps = stamps[:kept]
-            self._sim_ns = max(self._sim_ns, min(target, self._timeline.ns_at(self._state.tau)))
-            self._emit(EventKind.STATUS, self._state, self._state.phase, command=result.message)
-            self.get_logger().warning(f"integrator: {result.message}", throttle_duration_sec=5.0)
-        if len(result.samples) != len(stamps):
-            self.get_logger().error(
-                f"integrator returned {len(result.samples)} samples for {len(stamps)} requested; "
-                "publishing those it returned", throttle_duration_sec=5.0)
-            stamps = stamps[:len(result.samples)]
-        self._publish_rows(state_rows(result.samples[:len(stamps)], stamps, segment=self._segment,
-                                      params=self._params))
-        if self._clock_pub is not None:
-            self._publish_message(self._clock_pub, Clock(clock=ros_time(self._sim_ns)), self._sim_ns)
+        out = self.sim.advance_to(target)
+        self._publish_output(out)
+        if self.sim.status != hybrid.STATUS_OK and self.sim.message:
+            self.get_logger().warning(f"integrator: {self.sim.message}", throttle_duration_sec=5.0)
+        if self._clock_pub is not None and self.sim.t_ns > was:
+            self._publish_message(self._clock_pub, Clock(clock=ros_time(self.sim.t_ns)), self.sim.t_ns)
         end = time.monotonic_ns()
         lateness = self._pacer.record_tick(
-            start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self._sim_ns - advanced_from,
-            newest_sample_ns=int(stamps[-1]) if len(stamps) else None, events=len(result.events))
+            start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
+            newest_sample_ns=int(out.states["stamp_ns"][-1]) if len(out.states) else None,
+            events=len(out.events))
         self._lateness.append(lateness)
+        if self.sim.finished and self._values["exit_at_end"]:
+            self.done = True
+            self.get_logger().info(f"scenario finished at t = {self.sim.t_ns / NS_PER_S:.9f} s: stopping")
 
     # -- commands and services --------------------------------------------------------------
 
     def _on_command(self, name: str, data: bytes) -> None:
         topic = self._command_subs[name].topic_name
-        self._record(topic, data, self._sim_ns)
+        self._record(topic, data, self.sim.t_ns)
         try:
             value = deserialize_message(data, Float64).data
-            check_value(COMMANDED[name], value)
-            self._params.replace(**{COMMANDED[name]: value})
         except Exception as err:  # a malformed payload is as much bad input as a bad value
+            reason = f"malformed payload ({type(err).__name__}: {err})"
+            self.sim.reject(name, float("nan"), reason)
+        else:
+            reason = self.sim.command(name, value)
+        if reason is None:
+            self.get_logger().info(f"command {name} = {value!r}: applies at t = "
+                                   f"{self.sim.frontier_ns / NS_PER_S:.9f} s")
+        else:
             self._rejected_commands += 1
-            current = getattr(self._params, COMMANDED[name])
-            message = f"rejected command on {topic}: {err}; {name} stays {current!r}"
+            current = getattr(self.sim.params, COMMANDED[name])
+            message = f"rejected command on {topic}: {reason}; {name} stays {current!r}"
             if self._rejected_commands <= UNTHROTTLED_REJECTIONS:
                 self.get_logger().warning(message)
             else:  # a flood of bad commands must not turn into a flood of log lines
                 self.get_logger().warning(f"{message} ({self._rejected_commands} rejected so far)",
                                           throttle_duration_sec=5.0)
-            return
-        self._apply_command(name, value)
-
-    def _apply_command(self, name: str, value: float) -> None:
-        """Apply a belt-speed or normal-load change now (between steps) and report it as events."""
-        before = self._state.phase
-        self._params = self._params.replace(**{COMMANDED[name]: float(value)})
-        self._state, events = hybrid.reclassify(self._state, self._params)
-        self._emit(EventKind.COMMAND_APPLIED, self._state, before, command=name, value=value)
-        for event in events:
-            self._emit_event(event)
+        if self._paused:
+            self._publish_output(self.sim.flush())
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        before = self._state.phase
-        self._segment += 1
-        self._params = self._params.replace(V=self._values["belt_speed"], n=self._values["normal_load"])
-        self._state = hybrid.initial_state(self._values["z0"], self._values["z_dot0"], self._params,
-                                           tau0=self._state.tau)
-        self._timeline.rebase(base_ns=self._sim_ns, base_tau=self._state.tau, omega=self._params.omega,
-                              sample_rate=self._values["sample_rate"], first_k=0)
-        if self._integrator_status == INTEGRATOR_ERROR:
-            self._integrator_status, self._integrator_message = hybrid.STATUS_OK, ""
-        self._emit(EventKind.RESET, self._state, before)
-        self._publish_first_state()
+        halted = self.sim.halted
+        t_ns = self.sim.frontier_ns
+        self.sim.reset()
+        if halted:  # it stood still: pace from where it stands
+            self._pacer.anchor(time.monotonic_ns(), self.sim.t_ns)
+        if self._paused or halted:
+            self._publish_output(self.sim.flush())
         response.success = True
-        response.message = f"reset to z={self._state.z!r}, z_dot={self._state.z_dot!r}: segment {self._segment}"
+        response.message = (f"reset to z={self._values['z0']!r}, z_dot={self._values['z_dot0']!r} at "
+                            f"t={t_ns / NS_PER_S:.9f} s: segment {self.sim.segment + (0 if self._paused or halted else 1)}")
         self.get_logger().info(response.message)
         return response
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         if request.data != self._paused:
             self._paused = request.data
-            if not self._paused:
-                self._pacer.anchor(time.monotonic_ns(), self._sim_ns)
+            if self._paused:
+                self._publish_output(self.sim.flush())
+            else:
+                self._pacer.anchor(time.monotonic_ns(), self.sim.t_ns)
         response.success = True
-        response.message = f"{'paused' if self._paused else 'running'} at t={self._sim_ns / NS_PER_S:.9f} s"
+        response.message = f"{'paused' if self._paused else 'running'} at t={self.sim.t_ns / NS_PER_S:.9f} s"
         self.get_logger().info(response.message)
         return response
 
@@ -479,11 +431,13 @@ class SimNode(Node):
         rtf = self._pacer.real_time_factor
         achieved = window.sim_ns / max(window.wall_ns, 1)
         lag_s = self._pacer.lag_ns / NS_PER_S
+        sim = self.sim
+        status = INTEGRATOR_ERROR if sim.halted and sim.status == INTEGRATOR_ERROR else sim.status
         problems = []
-        if not self._paused and rtf > 0.0 and lag_s > LAG_WARN_S:
+        if not self._paused and not sim.halted and not sim.finished and rtf > 0.0 and lag_s > LAG_WARN_S:
             problems.append(f"falling behind the wall clock by {lag_s:.3f} s")
-        if self._integrator_status != hybrid.STATUS_OK:
-            problems.append(f"integrator: {self._integrator_message}")
+        if sim.halted or sim.status != hybrid.STATUS_OK:
+            problems.append(f"integrator: {sim.message}")
         rec = self.recording_status()
         if rec.get("errors"):
             problems.append(f"recording: {rec.get('last_error', '')}")
@@ -505,13 +459,15 @@ class SimNode(Node):
             "rejected_commands": str(self._rejected_commands),
             "rejected_parameters": str(self._rejected_parameters),
             "paused": str(self._paused).lower(),
-            "segment": str(self._segment),
-            "sim_time_s": f"{self._sim_ns / NS_PER_S:.9f}",
-            "tau": repr(self._state.tau),
-            "phase": self._state.phase.name,
-            "belt_speed": repr(self._params.V),
-            "normal_load": repr(self._params.n),
-            "integrator_status": self._integrator_status,
+            "segment": str(sim.segment),
+            "sim_time_s": f"{sim.t_ns / NS_PER_S:.9f}",
+            "tau": repr(sim.state.tau),
+            "phase": sim.state.phase.name,
+            "belt_speed": repr(sim.params.V),
+            "normal_load": repr(sim.params.n),
+            "integrator_status": status,
+            "scenario": self.scenario.name if self.scenario else "",
+            "scenario_finished": str(sim.finished).lower(),
             "recording": "on" if self._recorder is not None else "off",
             "recording_path": str(rec.get("path", "")),
             "recording_messages_written": str(rec.get("messages_written", 0)),
@@ -519,16 +475,16 @@ class SimNode(Node):
             "recording_messages_dropped": str(rec.get("messages_dropped", 0)),
             "recording_errors": str(rec.get("errors", 0)),
         }
-        status = DiagnosticStatus(
-            level=(DiagnosticStatus.ERROR if self._integrator_status == INTEGRATOR_ERROR
+        diag = DiagnosticStatus(
+            level=(DiagnosticStatus.ERROR if sim.halted
                    else DiagnosticStatus.WARN if problems else DiagnosticStatus.OK),
             name=DIAGNOSTIC_NAME,
             message="; ".join(problems) if problems else "running" if not self._paused else "paused",
             hardware_id=self.get_fully_qualified_name(),
             values=[KeyValue(key=k, value=v) for k, v in values.items()],
         )
-        msg = DiagnosticArray(header=Header(stamp=ros_time(self._sim_ns), frame_id=""), status=[status])
-        self._publish_message(self._diag_pub, msg, self._sim_ns)
+        msg = DiagnosticArray(header=Header(stamp=ros_time(sim.t_ns), frame_id=""), status=[diag])
+        self._publish_message(self._diag_pub, msg, sim.t_ns)
         if problems and not self._paused:
             self.get_logger().warning("; ".join(problems), throttle_duration_sec=10.0)
 
@@ -547,14 +503,6 @@ class SimNode(Node):
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()
-
-
-def _dtau_reaching(tau0: float, tau_end: float) -> float:
-    """Return the smallest ``dtau >= 0`` with ``tau0 + dtau >= tau_end`` in floating point."""
-    dtau = max(0.0, tau_end - tau0)
-    while tau0 + dtau < tau_end:
-        dtau = math.nextafter(dtau, math.inf)
-    return dtau
 
 
 def _qos_yaml(qos: QoSProfile) -> str:
@@ -578,6 +526,7 @@ def _parser() -> argparse.ArgumentParser:
         " diagnostics;\nsubscribes cmd/belt_speed and cmd/normal_load (std_msgs/Float64, see send_command);"
         "\nservices reset (std_srvs/Trigger) and pause (std_srvs/SetBool)."
         "\n\nexample: sim_node --ros-args --params-file config/default.yaml -p real_time_factor:=10.0"
+        "\n         sim_node --ros-args -p scenario:=config/scenarios/paper_regimes.yaml -p exit_at_end:=true"
         "\n\nSIGINT and SIGTERM finish the current step and close the bag (metadata.yaml with the true"
         " counts).",
     )
@@ -600,10 +549,14 @@ def main(args: Sequence[str] | None = None) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = SimNode()
+        try:
+            node = SimNode()
+        except ScenarioError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 1
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop and rclpy.ok():
+        while not stop and not node.done and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
     finally:
         if node is not None:

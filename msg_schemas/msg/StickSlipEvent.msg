@@ -10,6 +10,8 @@ uint8 KIND_CONTACT_REGAINED=5   # R became positive again: contact regained
 uint8 KIND_COMMAND_APPLIED=6    # a belt-speed or normal-load command took effect (see command, value)
 uint8 KIND_RESET=7              # the simulation was reset to its initial state; a new segment starts
 uint8 KIND_STATUS=8             # numerical trouble (e.g. event storm); see command for the message
+uint8 KIND_COMMAND_REJECTED=9   # a command the node refused (NaN, out of range): value as sent, command "<name>: <reason>"
+uint8 KIND_PARAMETERS_CHANGED=10  # a model parameter changed (SetParameters or a scenario): command = its name, value = new value
 
 std_msgs/Header header     # stamp: simulated time of the event t = tau/omega [s]
 uint32 segment             # recording segment the event belongs to
@@ -22,5 +24,6 @@ uint8 phase_before         # SliderState PHASE_* constant before the event
 uint8 phase_after          # SliderState PHASE_* constant after the event
 float64 belt_speed         # dimensionless belt speed V in effect after the event [-]
 float64 normal_load        # dimensionless normal load n in effect after the event [-]
-string command             # for KIND_COMMAND_APPLIED: "belt_speed" or "normal_load"; for KIND_STATUS: a message; else empty
-float64 value              # for KIND_COMMAND_APPLIED: the commanded value; else 0
+string command             # KIND_COMMAND_APPLIED: "belt_speed" or "normal_load"; KIND_PARAMETERS_CHANGED: the parameter;
+                           # KIND_COMMAND_REJECTED: "<name>: <reason>"; KIND_STATUS: a message; else empty
+float64 value              # KIND_COMMAND_APPLIED/_REJECTED: the commanded value; KIND_PARAMETERS_CHANGED: the new value; else 0

@@ -134,3 +134,22 @@ def test_records_are_checked_and_sorted():
 def test_json_ready_converts_numpy_and_non_finite():
     out = json_ready({"a": np.float64(1.5), "b": np.int32(3), "c": (np.nan, np.array([1, 2])), "d": 2j})
     assert out == {"a": 1.5, "b": 3, "c": [None, [1, 2]], "d": [0.0, 2.0]}
+
+
+def test_a_parameter_change_from_the_runtime_opens_a_segment_with_the_new_value():
+    from bistable_sim.sim.headless import run
+    from bistable_sim.sim.records import events_array
+    from bistable_sim.sim.runtime import Action, Simulation
+
+    sim = Simulation({"sample_rate": 100.0}, actions=[Action(1_000_000_000, "zeta", 0.05),
+                                                      Action(1_500_000_000, "belt_speed", 0.2)],
+                     end_ns=2_000_000_000)
+    rows, records = run(sim)
+    columns, commands = events_array(records)
+    segs = split_segments(states_from_records(rows), events_from_records(columns, commands), Params())
+    assert [s.cause for s in segs] == ["start", "zeta", "belt_speed"]
+    assert [(s.params.zeta, s.params.V) for s in segs] == [(0.01, 0.1), (0.05, 0.1), (0.05, 0.2)]
+    assert [s.t_start_ns for s in segs] == [0, 1_000_000_000, 1_500_000_000]
+    # the sample at the change's instant shows it (actions first, then the sample)
+    assert rows["stamp_ns"][segs[1].state_slice.start] == 1_000_000_000
+    assert [s.n_samples for s in segs] == [100, 50, 51]

@@ -1,4 +1,4 @@
-"""Whole-bag analysis on bags computed with core.hybrid and written with bag.recorder."""
+"""Whole-bag analysis on bags the simulation runtime writes headless (the node's very records)."""
 
 from __future__ import annotations
 
@@ -14,20 +14,23 @@ from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.analysis.report import predicted_curves, summary_text, write_report
 from bistable_sim.analysis.session import analyze_bag, params_from_metadata
 from bistable_sim.analysis.steady import EQUILIBRIUM, STICK_SLIP, ConvergenceOptions
-from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
 from bistable_sim.core.equilibria import find_equilibria
 from bistable_sim.core.orbits import find_attractor, find_slip_cycle
 from bistable_sim.core.params import Params
+from bistable_sim.sim.headless import run_to_bag
+from bistable_sim.sim.runtime import Action, Simulation
 
-PAPER_PLAN = [Step(60.0), Step(60.0, "belt_speed", 0.33), Step(60.0, "belt_speed", 0.5)]
+S = 1_000_000_000
+
+PAPER_ACTIONS = [Action(60 * S, "belt_speed", 0.33), Action(120 * S, "belt_speed", 0.5)]
 
 
 @pytest.fixture(scope="module")
 def paper_bag(tmp_path_factory):
-    params = Params(V=0.1)
-    states, events = simulate_recording(params, PAPER_PLAN, sample_rate=200.0, z0=0.1)
-    return write_recording(tmp_path_factory.mktemp("bags") / "paper", states, events, params,
-                           node_params={"sample_rate": 200.0})
+    sim = Simulation({"belt_speed": 0.1, "z0": 0.1, "sample_rate": 200.0}, actions=PAPER_ACTIONS, end_ns=180 * S)
+    folder = tmp_path_factory.mktemp("bags") / "paper"
+    run_to_bag(sim, folder)
+    return folder
 
 
 @pytest.fixture(scope="module")
@@ -84,9 +87,10 @@ def test_equilibrium_inside_the_unstable_cycle_and_reset(tmp_path):
     z_eq = find_equilibria(params)[-1].z
     cycle = find_slip_cycle(params, "right")
     z0 = z_eq + 0.5 * (cycle["z_max"] - z_eq)
-    plan = [Step(40.0), Step(20.0, "belt_speed", 0.1), Step(0.0, "reset"), Step(40.0)]
-    states, events = simulate_recording(params, plan, z0=z0)
-    bag = write_recording(tmp_path / "eq", states, events, params)
+    sim = Simulation({"belt_speed": 0.5, "zeta": 0.05, "z0": z0},
+                     actions=[Action(40 * S, "belt_speed", 0.1), Action(60 * S, "reset")], end_ns=100 * S)
+    bag = tmp_path / "eq"
+    run_to_bag(sim, bag)
     analysis = analyze_bag(bag, options=ConvergenceOptions(amplitude_tol=1e-3))
     segs = analysis.segments
     assert [s.segment.cause for s in segs] == ["start", "belt_speed", "reset"]

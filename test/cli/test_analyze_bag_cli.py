@@ -11,21 +11,24 @@ from pathlib import Path
 
 import pytest
 
-from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
 from bistable_sim.bag.cdr import encode_states
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data
 from bistable_sim.bag.schemas import CLOCK, SLIDER_STATE
 from bistable_sim.cli.analyze_bag import main
 from bistable_sim.core.params import Params
+from bistable_sim.sim.headless import run, run_to_bag
+from bistable_sim.sim.runtime import Action, Simulation
 
 REPO = Path(__file__).resolve().parents[2]
+S = 1_000_000_000
 
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
-    params = Params(V=0.1)
-    states, events = simulate_recording(params, [Step(30.0), Step(30.0, "belt_speed", 0.33)], z0=0.1)
-    return write_recording(tmp_path_factory.mktemp("cli") / "run", states, events, params)
+    sim = Simulation({"belt_speed": 0.1, "z0": 0.1}, actions=[Action(30 * S, "belt_speed", 0.33)], end_ns=60 * S)
+    folder = tmp_path_factory.mktemp("cli") / "run"
+    run_to_bag(sim, folder)
+    return folder
 
 
 def error_line(capsys) -> str:
@@ -100,7 +103,7 @@ def test_bag_without_the_expected_topics(tmp_path, capsys):
 
 
 def test_bag_of_two_nodes_is_refused(tmp_path, capsys):
-    states, _ = simulate_recording(Params(), [Step(1.0)])
+    states, _ = run(Simulation(end_ns=S))
     folder = tmp_path / "two_nodes"
     with BagRecorder(folder, custom_data=params_custom_data(Params().as_dict(), "0.1.0")) as rec:
         for topic in ("/a/state", "/b/state"):
@@ -113,7 +116,7 @@ def test_bag_of_two_nodes_is_refused(tmp_path, capsys):
 
 
 def test_bag_without_run_parameters(tmp_path, capsys):
-    states, _ = simulate_recording(Params(), [Step(1.0)])
+    states, _ = run(Simulation(end_ns=S))
     folder = tmp_path / "noparams"
     with BagRecorder(folder) as rec:
         rec.add_topic("/state", SLIDER_STATE)
@@ -124,12 +127,12 @@ def test_bag_without_run_parameters(tmp_path, capsys):
 
 
 def test_empty_segment(tmp_path, capsys):
-    params = Params()
-    plan = [Step(2.0), Step(0.001, "belt_speed", 0.2), Step(2.0, "belt_speed", 0.3)]
-    states, events = simulate_recording(params, plan, sample_rate=200.0)
-    folder = write_recording(tmp_path / "empty_seg", states, events, params)
+    # samples every 5 ms: none between the two commands, 1 ms apart
+    actions = [Action(2_001_000_000, "belt_speed", 0.2), Action(2_002_000_000, "belt_speed", 0.3)]
+    folder = tmp_path / "empty_seg"
+    run_to_bag(Simulation({"sample_rate": 200.0}, actions=actions, end_ns=4 * S), folder)
     assert main([str(folder)]) == 1
-    assert "segment 1 (belt_speed at t=2.000000 s) is empty" in error_line(capsys)
+    assert "segment 1 (belt_speed at t=2.001000 s) is empty" in error_line(capsys)
 
 
 @pytest.mark.parametrize("argv", [["--bogus"], ["--cycles", "1"], ["--period-rtol", "nan"], []])

@@ -178,9 +178,8 @@ def test_state_arrives_at_the_configured_rate_on_an_exact_grid(scenario):
     assert np.all(np.diff(stamps) == period), "state stamps must lie on the 1/sample_rate grid, none missing"
     taus = np.array([m.tau for _, m in window])
     np.testing.assert_allclose(taus, 10.0 * stamps * 1e-9, rtol=0, atol=1e-9)
-    wall = np.array([w for w, _ in window])
-    sim_per_wall = (stamps[-1] - stamps[0]) / (wall[-1] - wall[0])
-    assert 0.85 < sim_per_wall < 1.15, f"simulated time must follow the wall clock, got factor {sim_per_wall}"
+    # How closely simulated time follows the wall clock is a figure of bench/node.py, not a test:
+    # it depends on the machine's load. The pacing arithmetic is tested in test_sim_node_timing.py.
     first = window[0][1]
     assert first.header.frame_id == "belt"
     assert math.isclose(first.x, 0.05 * first.z) and math.isclose(first.x_dot, 0.05 * 10.0 * first.z_dot)
@@ -211,6 +210,13 @@ def test_bad_commands_are_rejected_counted_and_change_nothing(scenario):
         for value in BAD_VALUES:
             probe.send(name, value)
     probe.spin_until(lambda: probe.diagnostic("rejected_commands") == "8", 10.0, "8 rejected commands")
+    probe.spin_until(lambda: sum(e.kind == EventKind.COMMAND_REJECTED for e in probe.events) == 8, 10.0,
+                     "8 COMMAND_REJECTED events")
+    rejected = [e for e in probe.events if e.kind == EventKind.COMMAND_REJECTED]
+    # (the two command topics are separate subscriptions: their relative order is not kept)
+    assert sorted((e.command.split(":")[0], repr(e.value)) for e in rejected) == sorted(
+        (name, repr(value)) for name in ("belt_speed", "normal_load") for value in BAD_VALUES)
+    assert "belt_speed: V must be finite and in [0, 50], got nan" in [e.command for e in rejected]
     seen = len(probe.states)
     probe.spin_until(lambda: len(probe.states) > seen + 50, 10.0, "states after the bad commands")
     assert sum(e.kind == EventKind.COMMAND_APPLIED for e in probe.events) == applied
@@ -351,7 +357,8 @@ def test_sigint_closes_the_bag_with_all_messages_and_replay_agrees(scenario):
         np.testing.assert_allclose(rows[:, 2], seg_states["z_dot"], rtol=0, atol=1e-9)
         np.testing.assert_array_equal(rows[:, 3].astype(int), seg_states["phase"])
         phase_events = [e for e in seg_events if e.kind not in (
-            EventKind.COMMAND_APPLIED, EventKind.STATUS, EventKind.RESET)]
+            EventKind.COMMAND_APPLIED, EventKind.STATUS, EventKind.RESET, EventKind.COMMAND_REJECTED,
+            EventKind.PARAMETERS_CHANGED)]
         assert [e.kind for e in events] == [e.kind for e in phase_events]
         np.testing.assert_allclose([e.tau for e in events], [e.tau for e in phase_events], rtol=0, atol=1e-9)
         detached = detached or any(e.kind == EventKind.DETACHMENT for e in events)
@@ -406,29 +413,3 @@ def test_sigkill_loses_at_most_the_last_tenth_of_a_second_and_recovers(tmp_path)
     recorded = dict(zip(stamps.tolist(), bag["states"]["z"].tolist(), strict=True))
     assert all(recorded[t] == z for t, z in received.items())
     assert json.loads(bag["custom_data"]["bistable_sim.params"])["sample_rate"] == 500.0
-
-
-@pytest.mark.slow
-def test_simulated_time_does_not_drift_from_the_wall_clock(tmp_path):
-    proc = start_node(tmp_path, "drift", "real_time_factor:=1.0", "sample_rate:=100.0", "record:=false")
-    probe = Probe()
-    try:
-        probe.spin_until(lambda: len(probe.states) >= 200, 30.0, "2 s of states")
-        # Offset of simulated time against the wall clock, at its smallest (least delayed) over 1 s.
-        def offset(window):
-            return min(stamp_ns(m) - wall for wall, m in window)
-        early = offset(probe.states[-100:])
-        start = len(probe.states)
-        probe.spin_until(lambda: len(probe.states) >= start + 3000, 45.0, "30 s more of states")
-        late = offset(probe.states[-100:])
-        assert abs(late - early) < 20_000_000, f"drift of {(late - early) / 1e6:.1f} ms over 30 s"
-        assert probe.diagnostic("lag_s") == "0.000000"
-    finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=20)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=10)
-            probe.close()

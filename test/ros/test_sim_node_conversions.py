@@ -1,4 +1,4 @@
-"""Messages the node builds: derived forces against core.model, CDR payloads against rclpy's own."""
+"""The records the run builds (``sim.records``): derived forces against core.model, CDR payloads against rclpy's own."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ from bistable_sim.core import model
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
-from bistable_sim.ros.conversions import derived_forces, event_message, ros_time, stamp_ns, state_rows
+from bistable_sim.ros.sim_node import ros_time
+from bistable_sim.sim.records import EventRecord, derived_forces, encode_events, state_rows
 
 
 @pytest.mark.parametrize("params", [Params(), Params(zeta=0.05, alpha=1.5, n=0.2, V=0.5, mu_s=1.0, mu_k=0.1, d=3.0)])
@@ -55,12 +56,20 @@ def test_state_payloads_are_what_rclpy_serialises_and_decodes():
     assert detached.friction_force == 0.0 and detached.friction_coefficient == 0.0
 
 
-def test_event_message_carries_the_parameters_in_effect():
-    params = Params(V=0.5, n=0.0)
-    msg = event_message(EventKind.COMMAND_APPLIED, tau=12.5, z=3.0, z_dot=0.1, contact_force=-0.1,
-                        phase_before=Phase.SLIP, phase_after=Phase.DETACHED, stamp=1_250_000_000, segment=2,
-                        params=params, command="normal_load", value=0.0)
-    back = deserialize_message(serialize_message(msg), StickSlipEvent)
-    assert back.kind == StickSlipEvent.KIND_COMMAND_APPLIED and back.command == "normal_load"
+def stamp_ns(time) -> int:
+    return time.sec * 1_000_000_000 + time.nanosec
+
+
+def test_event_payloads_are_what_rclpy_serialises_and_decodes():
+    record = EventRecord(stamp_ns=1_250_000_000, segment=2, kind=int(EventKind.COMMAND_REJECTED), tau=12.5, z=3.0,
+                         z_dot=0.1, contact_force=-0.1, phase_before=int(Phase.SLIP),
+                         phase_after=int(Phase.DETACHED), belt_speed=0.5, normal_load=0.0,
+                         command="belt_speed: V must be finite and in [0, 50], got nan", value=math.nan)
+    payload = encode_events([record])[0]
+    back = deserialize_message(payload, StickSlipEvent)
+    assert back.kind == StickSlipEvent.KIND_COMMAND_REJECTED and back.command == record.command
     assert (back.belt_speed, back.normal_load, back.segment, back.phase_after) == (0.5, 0.0, 2, 3)
+    assert math.isnan(back.value) and (back.tau, back.z, back.z_dot, back.contact_force) == (12.5, 3.0, 0.1, -0.1)
     assert stamp_ns(back.header.stamp) == 1_250_000_000 and ros_time(1_250_000_000).nanosec == 250_000_000
+    assert back.header.frame_id == "belt"
+    assert len(serialize_message(back)) == len(payload)  # rclpy leaves padding bytes uninitialised

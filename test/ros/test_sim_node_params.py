@@ -110,9 +110,10 @@ def test_model_parameter_change_lands_between_steps_and_is_reported(harness):
     h = harness()
     h.more_states(20)
     assert h.sim.set_parameters_atomically([Parameter("zeta", value=0.05), Parameter("d", value=10.0)]).successful
-    h.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_STATUS for e in h.events), 5.0, "the STATUS event")
-    event = next(e for e in h.events if e.kind == StickSlipEvent.KIND_STATUS)
-    assert event.command == "parameters set: zeta=0.05, d=10.0"
+    changed = lambda: [e for e in h.events if e.kind == StickSlipEvent.KIND_PARAMETERS_CHANGED]  # noqa: E731
+    h.spin_until(lambda: len(changed()) == 2, 5.0, "two PARAMETERS_CHANGED events")
+    assert [(e.command, e.value) for e in changed()] == [("zeta", 0.05), ("d", 10.0)]
+    assert stamp(changed()[0]) == stamp(changed()[1]), "one instant of simulated time"
     after = h.more_states(20)
     stamps = np.array([stamp(s) for s in h.states])
     assert np.all(np.diff(stamps) == 5_000_000), "no sample lost or repeated across the change"

@@ -1,5 +1,5 @@
 """
-The node's simulated time line: integer nanoseconds on ``/clock``, dimensionless ``tau`` and the sample grid.
+The simulated time line: integer nanoseconds on ``/clock``, dimensionless ``tau`` and the sample grid.
 
 Pure bookkeeping (no rclpy, no clock reads), so it is tested without ROS. Since the last
 re-basing (start, reset, change of ``omega`` or ``sample_rate``) at ``base_ns``/``base_tau``,

@@ -1,0 +1,184 @@
+"""
+The records of a run: SliderState rows and StickSlipEvent records, built from the core's states, and their CDR bytes.
+
+States are built in bulk as ``bag.cdr.STATE_DTYPE`` rows from the integrator's samples plus
+the derived quantities of ``core.model``; events are ``EventRecord`` values. Both become CDR
+payloads here (``bag.cdr`` for states, rosbags' serialiser for events), so the node and a
+headless run publish and record the same bytes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from bistable_sim.bag.cdr import STATE_DTYPE, encode_states
+from bistable_sim.bag.schemas import STICK_SLIP_EVENT, shared_typestore
+from bistable_sim.core.hybrid import Event, EventKind
+from bistable_sim.core.model import Phase
+from bistable_sim.core.params import Params
+
+FRAME_ID = "belt"
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    """
+    One StickSlipEvent, field for field (``stamp_ns`` is the header stamp, simulated time [ns]).
+
+    ``belt_speed``/``normal_load`` are those in effect after the event; ``command``/``value``
+    as ``StickSlipEvent.msg`` describes them per kind.
+    """
+
+    stamp_ns: int
+    segment: int
+    kind: int
+    tau: float
+    z: float
+    z_dot: float
+    contact_force: float
+    phase_before: int
+    phase_after: int
+    belt_speed: float
+    normal_load: float
+    command: str = ""
+    value: float = 0.0
+
+    def as_dict(self) -> dict[str, object]:
+        """Return the fields as a dict (the keys of ``analysis.series.EVENT_FIELDS`` plus ``command``)."""
+        return asdict(self)
+
+
+def event_record(event: Event, *, stamp_ns: int, segment: int, params: Params) -> EventRecord:
+    """Return the record of an event the integrator located."""
+    return EventRecord(
+        stamp_ns=int(stamp_ns), segment=int(segment), kind=int(event.kind), tau=float(event.tau),
+        z=float(event.z), z_dot=float(event.z_dot), contact_force=float(event.contact_force),
+        phase_before=int(event.phase_before), phase_after=int(event.phase_after),
+        belt_speed=float(params.V), normal_load=float(params.n),
+    )
+
+
+def instant_record(kind: EventKind, *, stamp_ns: int, segment: int, tau: float, z: float, z_dot: float,
+                   contact_force: float, phase_before: int, phase_after: int, params: Params,
+                   command: str = "", value: float = 0.0) -> EventRecord:
+    """Return the record of an event the run makes itself (command, reset, parameter change, status)."""
+    return EventRecord(
+        stamp_ns=int(stamp_ns), segment=int(segment), kind=int(kind), tau=float(tau), z=float(z),
+        z_dot=float(z_dot), contact_force=float(contact_force), phase_before=int(phase_before),
+        phase_after=int(phase_after), belt_speed=float(params.V), normal_load=float(params.n),
+        command=str(command), value=float(value),
+    )
+
+
+def state_rows(samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int, params: Params) -> np.ndarray:
+    """
+    Build SliderState rows (``bag.cdr.STATE_DTYPE``, shape (k,)) from integrator samples.
+
+    ``samples`` has shape (k, 4): tau, z, z_dot, phase, as ``core.hybrid.advance`` returns
+    them; ``stamps_ns`` (k,) their simulated times. Physical fields: ``x = h*z``,
+    ``x_dot = h*omega*z_dot``; forces and the friction coefficient are ``core.model``'s
+    for the phase of each sample (``derived_forces``).
+    """
+    samples = np.asarray(samples, dtype=np.float64).reshape(-1, 4)
+    rows = np.zeros(samples.shape[0], dtype=STATE_DTYPE)
+    rows["stamp_ns"] = stamps_ns
+    rows["segment"] = segment
+    rows["tau"] = samples[:, 0]
+    rows["z"] = samples[:, 1]
+    rows["z_dot"] = samples[:, 2]
+    rows["x"] = params.h * samples[:, 1]
+    rows["x_dot"] = (params.h * params.omega) * samples[:, 2]
+    rows["belt_speed"] = params.V
+    rows["normal_load"] = params.n
+    phases = samples[:, 3].astype(np.uint8)
+    rows["phase"] = phases
+    rows["stick"] = phases == Phase.STICK
+    contact, friction, coefficient = derived_forces(samples[:, 1], samples[:, 2], phases, params)
+    rows["contact_force"] = contact
+    rows["friction_force"] = friction
+    rows["friction_coefficient"] = coefficient
+    return rows
+
+
+def derived_forces(z: np.ndarray, z_dot: np.ndarray, phases: np.ndarray,
+                   params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return contact force ``R``, friction force and friction coefficient, each shape (k,), for k states.
+
+    The vectorised form of ``core.model.contact_force``, ``friction_force`` and
+    ``friction_coefficient_in_phase`` (the paper's eqs. 5 and 11), equal to them to rounding
+    (a test holds them together).
+    """
+    p = params
+    zz = z * z
+    spring = 1.0 - p.alpha / np.sqrt(zz + 1.0)
+    contact = p.n - spring - p.zeta * z / (zz + 1.0) * z_dot
+    mu = p.mu_k + (p.mu_s - p.mu_k) * np.exp(-p.d * np.abs(p.V - z_dot))
+    held = p.zeta * zz / (zz + 1.0) * p.V + spring * z
+    stick, detached, slip = phases == Phase.STICK, phases == Phase.DETACHED, phases == Phase.SLIP
+    friction = np.select([stick, detached, slip], [held, 0.0, mu * contact], default=-mu * contact)
+    coefficient = np.select([stick, detached], [p.mu_s, 0.0], default=mu)
+    return contact, friction, coefficient
+
+
+def state_row(tau: float, z: float, z_dot: float, phase: int, stamp: int, *, segment: int, params: Params) -> np.ndarray:
+    """Build one SliderState row (shape (1,)) from a single state."""
+    return state_rows(np.array([[tau, z, z_dot, float(phase)]]), np.array([stamp], dtype=np.int64),
+                      segment=segment, params=params)
+
+
+def encode_state_rows(rows: np.ndarray) -> list[bytes]:
+    """Return the SliderState CDR payloads of ``rows`` (``STATE_DTYPE``), frame ``belt``."""
+    return encode_states(rows, FRAME_ID)
+
+
+def encode_events(records: Sequence[EventRecord]) -> list[bytes]:
+    """Return the StickSlipEvent CDR payloads (little-endian, as rclpy publishes them) of ``records``."""
+    store = shared_typestore()
+    msg_type = store.types[STICK_SLIP_EVENT]
+    header_type = store.types["std_msgs/msg/Header"]
+    time_type = store.types["builtin_interfaces/msg/Time"]
+    payloads = []
+    for e in records:
+        sec, nanosec = divmod(int(e.stamp_ns), NS_PER_S)
+        msg = msg_type(
+            header=header_type(stamp=time_type(sec=sec, nanosec=nanosec), frame_id=FRAME_ID),
+            segment=e.segment, kind=e.kind, tau=e.tau, z=e.z, z_dot=e.z_dot,
+            contact_force=e.contact_force, phase_before=e.phase_before, phase_after=e.phase_after,
+            belt_speed=e.belt_speed, normal_load=e.normal_load, command=e.command, value=e.value,
+        )
+        payloads.append(bytes(store.serialize_cdr(msg, STICK_SLIP_EVENT)))
+    return payloads
+
+
+def events_array(records: Sequence[EventRecord]) -> tuple[np.ndarray, list[str]]:
+    """Return records as ``bag.reader.EVENTS_DTYPE``-like columns without log time: (structured array, commands)."""
+    dtype = np.dtype([("stamp_ns", np.int64), ("segment", np.uint32), ("kind", np.uint8), ("tau", np.float64),
+                      ("z", np.float64), ("z_dot", np.float64), ("contact_force", np.float64),
+                      ("phase_before", np.uint8), ("phase_after", np.uint8), ("belt_speed", np.float64),
+                      ("normal_load", np.float64), ("value", np.float64)])
+    out = np.zeros(len(records), dtype=dtype)
+    for i, e in enumerate(records):
+        out[i] = (e.stamp_ns, e.segment, e.kind, e.tau, e.z, e.z_dot, e.contact_force, e.phase_before,
+                  e.phase_after, e.belt_speed, e.normal_load, e.value)
+    return out, [e.command for e in records]
+
+
+def ordered_payloads(states: np.ndarray, events: Sequence[EventRecord]) -> list[tuple[bool, bytes, int]]:
+    """
+    Return ``(is_event, payload, stamp_ns)`` for every state row and event, merged in stamp order.
+
+    Events come first on a tie (a sample at an event's time shows the state after it). The node
+    publishes and records in this order, a headless run records in it.
+    """
+    event_payloads = encode_events(events)
+    state_payloads = encode_state_rows(states) if len(states) else []
+    stamps = [e.stamp_ns for e in events] + states["stamp_ns"].tolist()
+    n_events = len(event_payloads)
+    order = sorted(range(len(stamps)), key=stamps.__getitem__)
+    return [(True, event_payloads[i], stamps[i]) if i < n_events else (False, state_payloads[i - n_events], stamps[i])
+            for i in order]

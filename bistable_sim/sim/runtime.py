@@ -1,0 +1,365 @@
+"""
+The simulation run without ROS: parameters, state, segment, actions at exact simulated times, records out.
+
+``Simulation`` owns everything a run is made of: the parameter values (those of
+``sim.parameters``), the model ``Params`` in effect, the integrator state, the reset counter
+(segment) and the sample grid (``sim.timeline``). ``advance_to(t_ns)`` returns the SliderState
+rows and StickSlipEvent records stamped in ``(last returned, t_ns]``: the sim node publishes and
+records them, ``sim.headless`` writes them straight to a bag.
+
+Determinism. Simulated time is cut into blocks of ``BLOCK_NS`` on a fixed grid (multiples of
+``BLOCK_NS`` from t = 0) and at the time of every action; each piece is one
+``core.hybrid.advance`` call. The cuts never depend on how far or how often ``advance_to`` is
+asked to go: it computes whole blocks (at most one block beyond the time asked, kept until it
+is due), so a run paced by the wall clock and one as fast as possible give the same bytes.
+Scheduled actions (a scenario's) take effect exactly at their time. A live command (topic,
+service, parameter change) is queued at the *frontier*, the end of what is computed, and takes
+effect there: the next block boundary. At an instant, actions come first, then the sample
+stamped there (if the grid has one): a sample at an action's time shows its effect.
+"""
+
+from __future__ import annotations
+
+import bisect
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bistable_sim.bag.cdr import STATE_DTYPE
+from bistable_sim.core import hybrid
+from bistable_sim.core.hybrid import EventKind
+from bistable_sim.core.model import contact_force
+from bistable_sim.core.params import Params, check_value
+from bistable_sim.sim.parameters import COMMANDED, MODEL_FIELDS, PARAM_SPECS, check_parameter, model_params
+from bistable_sim.sim.records import EventRecord, event_record, instant_record, state_rows
+from bistable_sim.sim.timeline import NS_PER_S, Timeline
+
+BLOCK_NS = 10_000_000
+RESET = "reset"
+# Parameters the run itself uses; the others (pacing, recording, ...) belong to whoever drives it.
+RUN_PARAMETERS = (*MODEL_FIELDS, *COMMANDED, "sample_rate", "z0", "z_dot0")
+# Status of a run halted by an exception in the integrator (its own statuses are "ok", "event_limit", ...).
+INTEGRATOR_ERROR = "error"
+
+
+@dataclass(frozen=True)
+class Action:
+    """
+    A change at simulated time ``t_ns``.
+
+    ``name`` is ``"reset"``, a command (``belt_speed``, ``normal_load``) or a run parameter
+    (``zeta``, ..., ``sample_rate``, ``z0``, ``z_dot0``); ``source`` says where it came from: ``"scenario"`` and ``"command"`` (a topic command) act
+    on the run only; ``"parameter"`` (a ROS parameter set) also becomes the value a reset
+    returns to.
+    """
+
+    t_ns: int
+    name: str
+    value: float | None = None
+    source: str = "scenario"
+
+
+@dataclass
+class Output:
+    """What the run produced over a stretch of time: state rows (``STATE_DTYPE``, (k,)) and events, each in time order."""
+
+    states: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=STATE_DTYPE))
+    events: list[EventRecord] = field(default_factory=list)
+
+    def __bool__(self) -> bool:
+        return len(self.states) > 0 or len(self.events) > 0
+
+    def extend(self, other: Output) -> None:
+        """Append ``other`` (later in time) to this output."""
+        if len(other.states):
+            self.states = np.concatenate([self.states, other.states]) if len(self.states) else other.states
+        self.events.extend(other.events)
+
+
+class Simulation:
+    """
+    One simulation run (see the module docstring).
+
+    ``values`` are parameter values by ``sim.parameters`` name (missing ones take their
+    defaults; each is validated, ``ValueError`` naming it). ``actions`` are scheduled at their
+    ``t_ns``; ``end_ns`` (e.g. a scenario's duration) is where the run stops.
+    """
+
+    def __init__(self, values: Mapping[str, Any] | None = None, *, actions: Sequence[Action] = (),
+                 end_ns: int | None = None, block_ns: int = BLOCK_NS) -> None:
+        merged = {name: spec.default for name, spec in PARAM_SPECS.items()}
+        merged.update(values or {})
+        for name, value in merged.items():
+            if name in PARAM_SPECS:
+                check_parameter(name, value)
+        self.values: dict[str, Any] = merged
+        self.params: Params = model_params(merged)
+        self.block_ns = int(block_ns)
+        self.end_ns = None if end_ns is None else int(end_ns)
+        self.segment = 0
+        self.state = hybrid.initial_state(merged["z0"], merged["z_dot0"], self.params)
+        self.timeline = Timeline(base_ns=0, base_tau=self.state.tau, omega=self.params.omega,
+                                 sample_rate=merged["sample_rate"])
+        self.status = hybrid.STATUS_OK
+        self.message = ""
+        self.halted = False
+        self.t_ns = 0
+        self._frontier = 0
+        self._order = itertools.count()
+        self._schedule: list[tuple[int, int, Action]] = []
+        self._samples: list[tuple[np.ndarray, np.ndarray, int, Params]] = []
+        self._events: list[EventRecord] = []
+        for action in actions:
+            self.schedule(action)
+        self._instant(0)
+
+    # -- the public interface -------------------------------------------------------------
+
+    @property
+    def frontier_ns(self) -> int:
+        """Return how far the run is computed [ns]: live commands take effect here."""
+        return self._frontier
+
+    @property
+    def finished(self) -> bool:
+        """Tell whether the run reached ``end_ns`` (never without one)."""
+        return self.end_ns is not None and self.t_ns >= self.end_ns
+
+    def schedule(self, action: Action) -> None:
+        """Schedule ``action`` at its time (not before the frontier: a past time means the frontier)."""
+        t = max(int(action.t_ns), self._frontier)
+        bisect.insort(self._schedule, (t, next(self._order), action), key=lambda item: (item[0], item[1]))
+
+    def command(self, name: str, value: float, *, source: str = "command") -> str | None:
+        """
+        Take a live command (``belt_speed``/``normal_load``) or parameter change; return why it is refused, else None.
+
+        A valid one is queued at the frontier. A refused one changes nothing: a
+        ``COMMAND_REJECTED`` event (``command`` = ``"<name>: <reason>"``, ``value`` as sent) is
+        queued at the frontier instead.
+        """
+        reason = self._check(name, value)
+        if reason is None:
+            self.schedule(Action(self._frontier, name, value, source))
+        else:
+            self._emit(EventKind.COMMAND_REJECTED, self._frontier, self.state.phase,
+                       command=f"{name}: {reason}", value=value)
+        return reason
+
+    def reject(self, name: str, value: float, reason: str) -> None:
+        """Record that a command the driver could not even read (malformed payload) was refused."""
+        self._emit(EventKind.COMMAND_REJECTED, self._frontier, self.state.phase,
+                   command=f"{name}: {reason}", value=value)
+
+    def reset(self) -> None:
+        """Queue a reset at the frontier: back to ``z0``, ``z_dot0`` and the parameter values, next segment."""
+        self.schedule(Action(self._frontier, RESET, None, "command"))
+
+    def advance_to(self, t_ns: int) -> Output:
+        """
+        Run up to simulated time ``t_ns`` (clipped to ``end_ns``) and return what is stamped up to it.
+
+        Computes whole blocks (what lies beyond ``t_ns`` is kept for the next call), applies the
+        actions due on the way and returns the rows and events not returned before.
+        """
+        target = int(t_ns) if self.end_ns is None else min(int(t_ns), self.end_ns)
+        if target > self._frontier or self._due(self._frontier):
+            goal = max(target, self._frontier)
+            if goal > self._frontier:
+                goal = -(-goal // self.block_ns) * self.block_ns
+                if self.end_ns is not None:
+                    goal = min(goal, self.end_ns)
+            self._compute(goal)
+        self.t_ns = max(self.t_ns, min(target, self._frontier))
+        return self._release(self.t_ns)
+
+    def flush(self) -> Output:
+        """Return everything computed so far (the run then stands at its frontier: e.g. on pause)."""
+        return self.advance_to(self._frontier)
+
+    # -- actions --------------------------------------------------------------------------
+
+    def _check(self, name: str, value: Any) -> str | None:
+        """Return why ``name = value`` cannot be applied now, or None."""
+        if name == RESET:
+            return None
+        try:
+            if name in COMMANDED:
+                check_value(COMMANDED[name], value)
+                self.params.replace(**{COMMANDED[name]: float(value)})
+            elif name in RUN_PARAMETERS:
+                check_parameter(name, value)
+                if name in MODEL_FIELDS:
+                    self.params.replace(**{name: value})
+            else:
+                return f"unknown command {name!r} (expected one of {', '.join([RESET, *RUN_PARAMETERS])})"
+        except (TypeError, ValueError) as err:
+            return str(err)
+        return None
+
+    def _due(self, t: int) -> bool:
+        return bool(self._schedule) and self._schedule[0][0] <= t
+
+    def _apply(self, action: Action, t: int) -> None:
+        """Apply one action at instant ``t`` (the state is at ``t``) and emit its events."""
+        reason = self._check(action.name, action.value)
+        if reason is not None:  # a scheduled change that no longer fits (e.g. mu_k above a new mu_s)
+            self._emit(EventKind.COMMAND_REJECTED, t, self.state.phase, command=f"{action.name}: {reason}",
+                       value=math.nan if action.value is None else action.value)
+            return
+        name, before = action.name, self.state.phase
+        if name == RESET:
+            self.segment += 1
+            self.params = self.params.replace(V=self.values["belt_speed"], n=self.values["normal_load"])
+            self.state = hybrid.initial_state(self.values["z0"], self.values["z_dot0"], self.params,
+                                              tau0=self.state.tau)
+            self._rebase(t, first_k=0)
+            if self.halted:
+                self.halted, self.status, self.message = False, hybrid.STATUS_OK, ""
+            self._emit(EventKind.RESET, t, before)
+            return
+        value = float(action.value)
+        if name in ("z0", "z_dot0"):
+            self.values[name] = value
+            return
+        if name == "sample_rate":
+            self.values[name] = value
+            self._rebase(t, first_k=self._first_k(t))
+            return
+        if name in COMMANDED:
+            if action.source == "parameter":
+                self.values[name] = value
+            self.params = self.params.replace(**{COMMANDED[name]: value})
+            kind = EventKind.COMMAND_APPLIED
+        else:
+            self.values[name] = value
+            self.params = self.params.replace(**{name: value})
+            kind = EventKind.PARAMETERS_CHANGED
+        self.state, reclassified = hybrid.reclassify(self.state, self.params)
+        self._emit(kind, t, before, command=name, value=value)
+        for event in reclassified:
+            self._events.append(event_record(event, stamp_ns=t, segment=self.segment, params=self.params))
+        if name == "omega":
+            self._rebase(t, first_k=self._first_k(t))
+
+    def _first_k(self, t: int) -> int:
+        """Return 0 when the grid still owes a sample at ``t`` (it is then taken on the new grid), else 1."""
+        return 0 if self.timeline.stamp_of(self.timeline.next_k) == t else 1
+
+    def _rebase(self, t: int, *, first_k: int) -> None:
+        self.timeline.rebase(base_ns=t, base_tau=self.state.tau, omega=self.params.omega,
+                             sample_rate=self.values["sample_rate"], first_k=first_k)
+
+    def _emit(self, kind: EventKind, t: int, phase_before: int, *, command: str = "", value: float = 0.0) -> None:
+        s = self.state
+        self._events.append(instant_record(
+            kind, stamp_ns=t, segment=self.segment, tau=s.tau, z=s.z, z_dot=s.z_dot,
+            contact_force=contact_force(s.z, s.z_dot, self.params), phase_before=phase_before,
+            phase_after=s.phase, params=self.params, command=command, value=value))
+
+    # -- computing ------------------------------------------------------------------------
+
+    def _instant(self, t: int) -> None:
+        """At instant ``t`` (the state is there): the actions due, then the sample stamped ``t`` if any."""
+        while self._due(t):
+            _, _, action = self._schedule.pop(0)
+            self._apply(action, t)
+        stamps, _ = self.timeline.take_until(t)
+        if len(stamps) and int(stamps[-1]) == t:
+            s = self.state
+            self._samples.append((np.array([t], dtype=np.int64), np.array([[s.tau, s.z, s.z_dot, float(s.phase)]]),
+                                  self.segment, self.params))
+
+    def _compute(self, goal: int) -> None:
+        """Extend the frontier to ``goal`` piece by piece (block grid and action times)."""
+        self._instant(self._frontier)
+        while self._frontier < goal and not self.halted:
+            a = self._frontier
+            b = min((a // self.block_ns + 1) * self.block_ns, goal)
+            if self._schedule and a < self._schedule[0][0] < b:
+                b = self._schedule[0][0]
+            reached = self._piece(a, b)
+            self._frontier = reached
+            if reached == b:
+                self._instant(b)
+
+    def _piece(self, a: int, b: int) -> int:
+        """Integrate from ``a`` to ``b`` [ns] with the samples stamped in (a, b); return the time reached."""
+        stamps, taus = self.timeline.take_until(b - 1)
+        tau_end = max(float(self.timeline.tau_at(b)), float(taus[-1]) if len(taus) else -math.inf)
+        try:
+            result = hybrid.advance(self.state, _dtau_reaching(self.state.tau, tau_end), self.params,
+                                    sample_taus=taus)
+        except Exception as err:  # an integrator bug must not take the driver (node, recording) down
+            self.timeline.next_k -= len(stamps)
+            self._halt(INTEGRATOR_ERROR, f"{type(err).__name__}: {err}; reset to go on", a)
+            return a
+        for event in result.events:
+            stamp = min(max(self.timeline.ns_at(event.tau), a), b)
+            self._events.append(event_record(event, stamp_ns=stamp, segment=self.segment, params=self.params))
+        kept = min(len(result.samples), len(stamps))
+        if kept:
+            self._samples.append((stamps[:kept], result.samples[:kept], self.segment, self.params))
+        self.state = result.state
+        self.status = result.status
+        if result.status == hybrid.STATUS_OK and kept == len(stamps):
+            self.message = ""
+            return b
+        self.timeline.next_k -= len(stamps) - kept
+        offset = (self.state.tau - self.timeline.base_tau) / self.timeline.omega * NS_PER_S
+        reached = min(max(self.timeline.base_ns + math.floor(offset), a), b)
+        message = result.message or f"integrator returned {kept} samples for {len(stamps)} requested"
+        if reached <= a:
+            self._halt(result.status, f"{message}; no progress at t={a / NS_PER_S:.9f} s: reset to go on", a)
+            return a
+        self.message = message
+        self._emit(EventKind.STATUS, reached, self.state.phase, command=message)
+        return reached
+
+    def _halt(self, status: str, message: str, t: int) -> None:
+        self.halted, self.status, self.message = True, status, message
+        self._emit(EventKind.STATUS, t, self.state.phase, command=message)
+
+    def _release(self, t: int) -> Output:
+        """Hand out the rows and events stamped up to ``t``."""
+        out = Output()
+        n_events = 0
+        while n_events < len(self._events) and self._events[n_events].stamp_ns <= t:
+            n_events += 1
+        out.events = self._events[:n_events]
+        del self._events[:n_events]
+        groups: list[tuple[list[np.ndarray], list[np.ndarray], int, Params]] = []
+        while self._samples:
+            stamps, samples, segment, params = self._samples[0]
+            count = int(np.searchsorted(stamps, t, side="right"))
+            if count == 0:
+                break
+            partial = count < len(stamps)
+            if partial:
+                self._samples[0] = (stamps[count:], samples[count:], segment, params)
+                stamps, samples = stamps[:count], samples[:count]
+            else:
+                self._samples.pop(0)
+            if groups and groups[-1][2] == segment and groups[-1][3] is params:
+                groups[-1][0].append(stamps)
+                groups[-1][1].append(samples)
+            else:
+                groups.append(([stamps], [samples], segment, params))
+            if partial:
+                break
+        rows = [state_rows(np.concatenate(s), np.concatenate(k), segment=seg, params=p) for k, s, seg, p in groups]
+        if rows:
+            out.states = rows[0] if len(rows) == 1 else np.concatenate(rows)
+        return out
+
+
+def _dtau_reaching(tau0: float, tau_end: float) -> float:
+    """Return the smallest ``dtau >= 0`` with ``tau0 + dtau >= tau_end`` in floating point."""
+    dtau = max(0.0, tau_end - tau0)
+    while tau0 + dtau < tau_end:
+        dtau = math.nextafter(dtau, math.inf)
+    return dtau
