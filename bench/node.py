@@ -8,9 +8,12 @@ recording costs) and then a run at a set factor below it,
 which counts as sustained when it keeps up (lag under 0.1 s, nothing dropped from the bag);
 (3) the command-to-effect latency (publish -> COMMAND_APPLIED event, publish -> first state
 with the new belt speed) at real time; (4) the resident memory of the node over 30 minutes of
-simulated time at the sustained factor. Prints a table, and as its last line a JSON object.
+simulated time at the sustained factor; (5) next to the node's, the headless speed:
+``run_scenario`` on ``config/scenarios/paper_regimes.yaml`` at sample_rate 200 (no ROS, no DDS,
+the same bag), in simulated seconds per wall second (``headless_real_time_factor``, best of 3).
+Prints a table, and as its last line a JSON object.
 
-    .venv/bin/python bench/node.py [--quick]
+    .venv/bin/python bench/node.py [--quick] [--headless-only]
 """
 
 from __future__ import annotations
@@ -279,9 +282,26 @@ def keeps_up(run: dict[str, float]) -> bool:
             and run["lag_max_s"] < 0.1 and run["achieved_overall"] >= 0.98 * run["factor"])
 
 
+def bench_headless(folder: Path, repeats: int = 3) -> dict[str, float]:
+    """Run ``run_scenario`` on the paper-regimes scenario at sample_rate 200 as a subprocess; best of ``repeats``."""
+    scenario = REPO / "config" / "scenarios" / "paper_regimes.yaml"
+    script = Path(sys.executable).parent / "run_scenario"
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "bistable_sim.cli.run_scenario"]
+    factors, walls = [], []
+    for k in range(repeats):
+        done = subprocess.run([*command, str(scenario), "--out", str(folder / f"headless_{k}"), "--sample-rate",
+                               str(SAMPLE_RATE), "--json"], capture_output=True, text=True, timeout=600, check=True)
+        summary = json.loads(done.stdout)
+        factors.append(summary["real_time_factor"])
+        walls.append(summary["wall_s"])
+    return {"headless_real_time_factor": max(factors), "headless_real_time_factor_runs": factors,
+            "headless_wall_s_best": min(walls), "headless_simulated_s": summary["simulated_s"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter windows and 2 minutes of simulated time")
+    parser.add_argument("--headless-only", action="store_true", help="only the headless run_scenario figure")
     options = parser.parse_args(argv)
     window_s = 4 if options.quick else 10
     sim_seconds = 120.0 if options.quick else 1800.0
@@ -289,6 +309,14 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp:
         folder = Path(tmp)
         t0 = time.monotonic()
+        results.update(bench_headless(folder))
+        print(f"headless (run_scenario paper_regimes, sample_rate 200): {results['headless_real_time_factor']:.1f} "
+              f"simulated s per wall s (best of 3: {', '.join(f'{f:.1f}' for f in results['headless_real_time_factor_runs'])})",
+              flush=True)
+        if options.headless_only:
+            results["bench_wall_s"] = time.monotonic() - t0
+            print(json.dumps(results, sort_keys=True))
+            return 0
         results.update(bench_real_time(folder, window_s))
         print(f"real time, sample_rate 500: achieved factor {results['real_time_achieved_rtf']:.4f}, tick lateness "
               f"p50 {results['real_time_tick_lateness_p50_ms']:.2f} ms, p99 "

@@ -35,7 +35,7 @@ def test_demo_classifies_the_regimes(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     rows = json.loads(proc.stdout)
     assert [(r["V"], r["measured"]) for r in rows] == [
-        (0.5, "equilibrium"), (0.1, "stick_slip"), (0.33, "stick_slip"), (0.5, "stick_slip"),
+        (0.5, "equilibrium"), (0.1, "stick_slip_orbit"), (0.33, "stick_slip_orbit"), (0.5, "stick_slip_orbit"),
     ]
     assert [r["regime"] for r in rows] == ["sink/sink", "source/source", "source/sink", "sink/sink"]
     assert all(r["predicted"] == r["measured"] for r in rows)

@@ -20,6 +20,7 @@ from scipy.integrate import solve_ivp
 
 from bistable_sim.analysis.paper import Case, equilibria_table
 from bistable_sim.core import basins, hybrid, orbits
+from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase, contact_force, slip_acceleration
@@ -163,10 +164,10 @@ def attractor_label(params: Params, attractor: dict[str, Any]) -> str:
     """
     named = label_equilibria(find_equilibria(params))
     spirals = {k: e for k, e in named.items() if k != "saddle"}
-    if attractor["attractor"] == "stick_slip_orbit":
+    if attractor["attractor"] == Attractor.STICK_SLIP_ORBIT:
         inside = [k for k, e in spirals.items() if attractor["z_min"] < e.z < attractor["z_max"]]
         return f"stick-slip orbit ({inside[0] if inside else 'no spiral inside'})"
-    if attractor["attractor"] == "equilibrium":
+    if attractor["attractor"] == Attractor.EQUILIBRIUM:
         name = min(spirals, key=lambda k: abs(spirals[k].z - attractor["z_min"]))
         return f"sink ({name})"
     return str(attractor["attractor"])
@@ -180,7 +181,7 @@ def identify(params: Params, start: tuple[float, float]) -> str:
     identified`` when it reports ``not_converged`` (the summary counts these).
     """
     attractor = orbits.find_attractor(params, start[0], start[1])
-    if attractor["attractor"] == "not_converged":
+    if attractor["attractor"] == Attractor.NOT_CONVERGED:
         return "not identified"
     return attractor_label(params, attractor)
 
@@ -217,7 +218,7 @@ def phase_portrait(case: Case, params: Params, *, tau_end: float = 200.0) -> dic
     """
     attractor = orbits.find_attractor(params)
     orbit = None
-    if attractor["attractor"] == "stick_slip_orbit":
+    if attractor["attractor"] == Attractor.STICK_SLIP_ORBIT:
         orbit = {**stick_slip_orbit_path(params, attractor), "period": attractor["period"]}
     cycle_data = slip_cycles(params)
     polygons = []

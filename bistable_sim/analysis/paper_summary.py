@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from bistable_sim.analysis.paper import CASES, FIG3_ZETAS, PAPER_STATEMENTS
+from bistable_sim.core.attractors import Attractor
 
 # Numbers the paper prints, each with where it prints them; compared with ours below.
 PAPER_NUMBERS: dict[str, tuple[float, str]] = {
@@ -201,7 +202,7 @@ def _rows_global(results: dict[str, Any]) -> list[Row]:
                 continue
             eqs = _eq(results, case.key)
             dominant = eqs.get("right", eqs.get("single"))
-            around = orbit["attractor"] == "stick_slip_orbit" and orbit["z_min"] < dominant["z"] < orbit["z_max"]
+            around = orbit["attractor"] == Attractor.STICK_SLIP_ORBIT and orbit["z_min"] < dominant["z"] < orbit["z_max"]
             ok = ok and around
             parts.append(f"{case.key} (V = {case.V:g}, n = {case.n:g}): {orbit['attractor']} around z = "
                          f"{dominant['z']:.3f}" + ("" if around else " (NOT around the dominant spiral)"))

@@ -150,7 +150,7 @@ def write_report(analysis: BagAnalysis, folder: str | os.PathLike[str], *, dpi: 
 
 def summary_text(analysis: BagAnalysis) -> str:
     """Return the plain-text summary table that ``analyze_bag`` prints (one row per segment)."""
-    header = (f"{'seg':>3} {'t_start [s]':>12} {'t_end [s]':>12} {'V':>7} {'n':>7} {'attractor':<14} "
+    header = (f"{'seg':>3} {'t_start [s]':>12} {'t_end [s]':>12} {'V':>7} {'n':>7} {'attractor':<16} "
               f"{'period':>14} {'predicted':>14} {'rel.diff':>9} {'stick':>7} {'z_min':>9} {'z_max':>9} "
               f"{'R_min':>8}  model")
     lines = [f"bag: {analysis.path}", f"{len(analysis.states)} states, {len(analysis.events)} events, "
@@ -164,7 +164,7 @@ def summary_text(analysis: BagAnalysis) -> str:
             model += " (DISAGREES)"
         lines.append(
             f"{s.index:>3} {s.t_start_ns * 1e-9:>12.4f} {s.t_end_ns * 1e-9:>12.4f} {s.params.V:>7.4g} "
-            f"{s.params.n:>7.4g} {st.attractor:<14} {_fmt(st.period, 10):>14} "
+            f"{s.params.n:>7.4g} {st.attractor:<16} {_fmt(st.period, 10):>14} "
             f"{_fmt(period.get('predicted'), 10):>14} {_fmt(period.get('relative_difference'), 2):>9} "
             f"{_fmt(st.stick_fraction, 4):>7} {_fmt(st.z_min, 5):>9} {_fmt(st.z_max, 5):>9} "
             f"{_fmt(st.min_contact_force, 4):>8}  {model}"

@@ -26,26 +26,18 @@ from bistable_sim.analysis.series import (
     states_from_records,
 )
 from bistable_sim.analysis.steady import (
-    EQUILIBRIUM,
     NOT_CONVERGED,
-    SLIP_CYCLE,
-    STICK_SLIP,
     ConvergenceOptions,
     SteadyState,
     classify_segment,
 )
 from bistable_sim.bag import reader
 from bistable_sim.bag.schemas import SLIDER_STATE, STICK_SLIP_EVENT
+from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.params import Params
 
 Progress = Callable[[int, int], None]
 
-# Names ``core.orbits.find_attractor`` may give an attractor -> the names used here.
-_ATTRACTOR_NAMES = {
-    "stick_slip": STICK_SLIP, "stick-slip": STICK_SLIP, "stick_slip_orbit": STICK_SLIP,
-    "slip_cycle": SLIP_CYCLE, "slip_limit_cycle": SLIP_CYCLE, "limit_cycle": SLIP_CYCLE,
-    "equilibrium": EQUILIBRIUM, "sink": EQUILIBRIUM, "spiral_sink": EQUILIBRIUM, "node_sink": EQUILIBRIUM,
-}
 
 
 @dataclass(frozen=True)
@@ -58,11 +50,14 @@ class SegmentAnalysis:
     comparison: dict[str, dict[str, float | None]] = field(default_factory=dict)
 
     @property
-    def predicted_attractor(self) -> str | None:
-        """Return the predicted attractor in this module's names (None if unknown or not computed)."""
+    def predicted_attractor(self) -> Attractor | None:
+        """Return the predicted attractor (None if not computed or not one of ``core.attractors.Attractor``)."""
         if self.prediction is None:
             return None
-        return _ATTRACTOR_NAMES.get(str(self.prediction.attractor.get("attractor")))
+        try:
+            return Attractor(str(self.prediction.attractor.get("attractor")))
+        except ValueError:
+            return None
 
     @property
     def attractor_agrees(self) -> bool | None:

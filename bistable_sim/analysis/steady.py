@@ -3,7 +3,7 @@ Steady state of one segment: discard the transient, classify the motion, measure
 
 Classification, tried in this order on the samples and events of one segment:
 
-- **stick-slip orbit**: the slider keeps sticking to the belt up to the end of the segment and
+- **stick-slip orbit** (``stick_slip_orbit``): the slider keeps sticking to the belt up to the end of the segment and
   the times between stick entries (events whose ``phase_after`` is stick, located exactly by
   the integrator) repeat: the last ``n_cycles`` periods, each the sum of ``q`` successive
   intervals (``q = 1..max_multiplicity``, the smallest that passes), have a relative spread
@@ -16,7 +16,7 @@ Classification, tried in this order on the samples and events of one segment:
   ``|z_k - z_{k-1}|`` of successive extrema is below ``amplitude_tol`` (or, without extrema,
   z spans less than ``amplitude_tol`` over the last half of the window and ``|z_dot|`` is that
   small); the steady part starts where the amplitude fell below it for good.
-  **slip-only limit cycle**: the last ``n_cycles`` section periods and section values of z
+  **slip-only limit cycle** (``slip_limit_cycle``): the last ``n_cycles`` section periods and section values of z
   (maxima) have relative spreads below ``section_rtol``.
 - **not converged**, with the reason (too few cycles, period not settled, growing or still
   decaying oscillation above the threshold).
@@ -39,12 +39,14 @@ from bistable_sim.analysis.series import (
     StateSeries,
     json_ready,
 )
+from bistable_sim.core.attractors import Attractor
 
-EQUILIBRIUM = "equilibrium"
-STICK_SLIP = "stick_slip"
-SLIP_CYCLE = "slip_cycle"
-NOT_CONVERGED = "not_converged"
-ATTRACTORS = (EQUILIBRIUM, STICK_SLIP, SLIP_CYCLE, NOT_CONVERGED)
+# The shared vocabulary (``core.attractors``): these names are the JSON values of ``analyze_bag``.
+EQUILIBRIUM = Attractor.EQUILIBRIUM
+STICK_SLIP = Attractor.STICK_SLIP_ORBIT
+SLIP_CYCLE = Attractor.SLIP_LIMIT_CYCLE
+NOT_CONVERGED = Attractor.NOT_CONVERGED
+ATTRACTORS = tuple(Attractor)
 
 _BOUNDARY_KINDS = (int(EventKind.COMMAND_APPLIED), int(EventKind.RESET), int(EventKind.STATUS),
                    int(EventKind.COMMAND_REJECTED), int(EventKind.PARAMETERS_CHANGED))
@@ -95,7 +97,7 @@ class SteadyState:
     overshoot starts and detachments in the segment and in its steady part.
     """
 
-    attractor: str
+    attractor: Attractor
     reason: str
     tau_steady: float | None = None
     t_steady_ns: int | None = None

@@ -32,6 +32,7 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from bistable_sim.core import bifurcation, equilibria, hybrid, rk
+from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.hybrid import EventKind, State
 from bistable_sim.core.model import Phase, contact_force, stick_contact_force
 from bistable_sim.core.params import Params
@@ -209,7 +210,7 @@ def stick_slip_orbit(z_guess: float, params: Params) -> dict[str, Any]:
         or ext["z_dot_max"] > params.V + _OVERSHOOT_TOL
     )
     return {
-        "attractor": "stick_slip_orbit",
+        "attractor": Attractor.STICK_SLIP_ORBIT,
         "period": period,
         **{k: ext[k] for k in ("z_min", "z_max", "z_dot_min", "z_dot_max")},
         "stick_fraction": stick_time / period,
@@ -551,7 +552,7 @@ def default_start(params: Params) -> tuple[float, float]:
 
 def _equilibrium_result(eq: equilibria.Equilibrium) -> dict[str, Any]:
     return {
-        "attractor": "equilibrium",
+        "attractor": Attractor.EQUILIBRIUM,
         "period": None,
         "z_min": eq.z,
         "z_max": eq.z,
@@ -569,7 +570,7 @@ def _equilibrium_result(eq: equilibria.Equilibrium) -> dict[str, Any]:
 def _rest_result(z: float, params: Params) -> dict[str, Any]:
     """Return the orbit dict of a slider held at rest by static friction (belt stopped, ``V = 0``)."""
     return {
-        "attractor": "equilibrium",
+        "attractor": Attractor.EQUILIBRIUM,
         "period": None,
         "z_min": z,
         "z_max": z,
@@ -585,7 +586,7 @@ def _rest_result(z: float, params: Params) -> dict[str, Any]:
 
 
 def _not_converged(message: str) -> dict[str, Any]:
-    return {key: None for key in ORBIT_KEYS} | {"attractor": "not_converged", "message": message}
+    return {key: None for key in ORBIT_KEYS} | {"attractor": Attractor.NOT_CONVERGED, "message": message}
 
 
 def find_attractor(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:

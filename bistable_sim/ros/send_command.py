@@ -2,14 +2,16 @@
 Send a command to a running bistable_sim node (there is no ``ros2 topic pub`` without a ROS distribution).
 
 ``send_command belt-speed 0.33`` and ``send_command normal-load 1.5`` publish on
-``cmd/belt_speed``/``cmd/normal_load`` and wait until the node reports the command applied
-(its COMMAND_APPLIED event); ``reset``, ``pause`` and ``resume`` call the node's services.
-Exit code 0 on success, 1 with ``error: ...`` on a timeout or a refusal.
+``cmd/belt_speed``/``cmd/normal_load`` and wait until the node answers: COMMAND_APPLIED (the
+command took effect) or COMMAND_REJECTED (refused, with the reason, e.g. NaN or out of range);
+``reset``, ``pause`` and ``resume`` call the node's services. Exit code 0 on success, 1 with
+``error: ...`` on a refusal, a timeout or a bad ``--timeout``.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -29,7 +31,11 @@ TOPICS = {"belt-speed": "belt_speed", "normal-load": "normal_load"}
 
 
 class CommandError(Exception):
-    """The command could not be delivered or was not confirmed in time."""
+    """The command could not be delivered, was refused by the node, or was not confirmed in time."""
+
+
+def _same_value(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
 
 
 class CommandClient:
@@ -55,22 +61,28 @@ class CommandClient:
             self.executor.spin_once(timeout_sec=0.05)
 
     def send(self, name: str, value: float) -> StickSlipEvent:
-        """Publish a command and return the node's COMMAND_APPLIED event for it."""
+        """Publish a command and return the node's COMMAND_APPLIED event for it (``CommandError`` if rejected)."""
         topic = f"{self.prefix}cmd/{name}"
-        applied: list[StickSlipEvent] = []
+        answers: list[StickSlipEvent] = []
 
         def on_event(event: StickSlipEvent) -> None:
             if event.kind == StickSlipEvent.KIND_COMMAND_APPLIED and event.command == name and (
-                    event.value == value):
-                applied.append(event)
+                    _same_value(event.value, value)):
+                answers.append(event)
+            elif event.kind == StickSlipEvent.KIND_COMMAND_REJECTED and event.command.startswith(f"{name}: ") and (
+                    _same_value(event.value, value)):
+                answers.append(event)
 
         events = self.node.create_subscription(StickSlipEvent, f"{self.prefix}events", on_event, QOS)
         publisher = self.node.create_publisher(Float64, topic, QOS)
         self.spin_until(lambda: publisher.get_subscription_count() > 0 and events.get_publisher_count() > 0,
                         f"the sim node on {topic} (is it running, in namespace {self.prefix!r}?)")
         publisher.publish(Float64(data=value))
-        self.spin_until(lambda: bool(applied), f"the node to apply {name} = {value!r} (rejected? see its log)")
-        return applied[0]
+        self.spin_until(lambda: bool(answers), f"the node's answer to {name} = {value!r}")
+        answer = answers[0]
+        if answer.kind == StickSlipEvent.KIND_COMMAND_REJECTED:
+            raise CommandError(f"the node rejected {name} = {value!r}: {answer.command.removeprefix(name + ': ')}")
+        return answer
 
     def call(self, srv_type: type, name: str, request: object) -> object:
         """Call a service of the sim node and return its response."""
@@ -90,24 +102,42 @@ class CommandClient:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="send_command", description=__doc__.strip().splitlines()[0])
     parser.add_argument("--node-namespace", default="/", help="namespace of the sim node (default /)")
-    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each step: the node, then its answer (default 10)")
+    parser.add_argument("--timeout", type=float, default=10.0,
+                        help="seconds to wait for each step: the node, then its answer (finite, > 0; default 10)")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, help_text in (("belt-speed", "set the dimensionless belt speed V"),
                             ("normal-load", "set the dimensionless normal load n")):
         cmd = sub.add_parser(name, help=help_text)
-        cmd.add_argument("value", type=float, help="the new value (dimensionless)")
+        cmd.add_argument("value", type=float, help="the new value (dimensionless; the node checks its range)")
     sub.add_parser("reset", help="reset the simulation to its initial state (new segment)")
     sub.add_parser("pause", help="pause the simulation")
     sub.add_parser("resume", help="resume the simulation")
     return parser
 
 
+def _value_after_dashes(args: list[str]) -> list[str]:
+    """
+    Put ``--`` before a command's value that starts with ``-`` (``-inf``, ``-1e3``).
+
+    argparse takes ``-inf`` for an option; the value is the node's to judge (it answers
+    COMMAND_REJECTED), so it must reach it.
+    """
+    for i, arg in enumerate(args[:-1]):
+        if arg in TOPICS and args[i + 1].startswith("-") and args[i + 1] != "--":
+            try:
+                float(args[i + 1])
+            except ValueError:
+                return args
+            return [*args[: i + 1], "--", *args[i + 1:]]
+    return args
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Send one command; return 0 on success, 1 on failure."""
     full = list(sys.argv if argv is None else ["send_command", *argv])
-    options = _parser().parse_args(remove_ros_args(args=full)[1:])
-    if not options.timeout > 0:
-        print(f"error: --timeout must be positive, got {options.timeout!r}", file=sys.stderr)
+    options = _parser().parse_args(_value_after_dashes(remove_ros_args(args=full)[1:]))
+    if not (math.isfinite(options.timeout) and options.timeout > 0):
+        print(f"error: --timeout must be finite and > 0 (seconds), got {options.timeout!r}", file=sys.stderr)
         return 1
     client = CommandClient(options.node_namespace, options.timeout, args=full)
     try:

@@ -38,7 +38,7 @@ from bistable_sim.sim.parameters import COMMANDED, MODEL_FIELDS, PARAM_SPECS, ch
 from bistable_sim.sim.records import EventRecord, event_record, instant_record, state_rows
 from bistable_sim.sim.timeline import NS_PER_S, Timeline
 
-BLOCK_NS = 10_000_000
+BLOCK_NS = 50_000_000
 RESET = "reset"
 # Parameters the run itself uses; the others (pacing, recording, ...) belong to whoever drives it.
 RUN_PARAMETERS = (*MODEL_FIELDS, *COMMANDED, "sample_rate", "z0", "z_dot0")

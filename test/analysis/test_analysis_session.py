@@ -118,7 +118,7 @@ def test_report_and_summary(paper_analysis, tmp_path):
     for name in ("phase_segment_0.png", "phase_segment_2.png", "time_series.png", "forces.png"):
         assert (tmp_path / "report" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"({name})" in text
-    assert text.count("| stick_slip | stick_slip_orbit |") == 3
+    assert text.count("| stick_slip_orbit | stick_slip_orbit |") == 3
     assert "Poincare section" in text and "period_rtol" in text
     # Equilibria tables: the saddle's two real eigenvalues, a spiral's complex pair.
     saddle = next(line for line in text.splitlines() if line.startswith("| saddle |"))
@@ -142,7 +142,7 @@ def test_report_figures_have_labelled_axes_and_legends(paper_analysis):
     (ax,) = portrait.axes
     assert ax.get_xlabel() and ax.get_ylabel()
     labels = _legend_labels(ax)
-    assert {"measured: stick_slip", "predicted attractor", "unstable cycle (left)", "unstable cycle (right)",
+    assert {"measured: stick_slip_orbit", "predicted attractor", "unstable cycle (left)", "unstable cycle (right)",
             "belt speed V = 0.5"} <= set(labels)
     assert sum(label.startswith(("left:", "saddle:", "right:")) for label in labels) == 3
     series = plots.time_series(paper_analysis).axes

@@ -52,7 +52,7 @@ def test_json_output(bag, capsys):
     data = json.loads(capsys.readouterr().out)
     segs = data["segments"]
     assert [s["belt_speed"] for s in segs] == [0.1, 0.33]
-    assert all(s["attractor"] == "stick_slip" for s in segs)
+    assert all(s["attractor"] == "stick_slip_orbit" and s["predicted_attractor"] == "stick_slip_orbit" for s in segs)
     assert all(abs(s["period"] - s["predicted"]["period"]) <= 1e-9 * s["period"] for s in segs)
 
 

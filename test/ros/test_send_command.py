@@ -87,10 +87,19 @@ def test_normal_load_is_confirmed_by_the_node(sim, capsys):
     sim["spin_until"](lambda: sim["seen"]["states"][-1].normal_load == 1.5, 10.0, "n = 1.5 in state")
 
 
-def test_rejected_value_fails_with_an_error(sim, capsys):
-    assert main(["--node-namespace", NAMESPACE, "--timeout", "5", "belt-speed", "nan"]) == 1
+@pytest.mark.parametrize(("argv", "reason"), [
+    (["belt-speed", "nan"], "belt_speed = nan: V must be finite and in [0, 50], got nan"),
+    (["belt-speed", "-inf"], "belt_speed = -inf: V must be finite and in [0, 50], got -inf"),
+    (["normal-load", "-1e3"], "normal_load = -1000.0: n must be finite and in [0, 1000], got -1000.0"),
+])
+def test_a_rejected_value_is_the_nodes_answer_not_a_timeout(sim, capsys, argv, reason):
+    # A long timeout: the answer (COMMAND_REJECTED) ends the wait, the timeout is never reached.
+    assert main(["--node-namespace", NAMESPACE, "--timeout", "60", *argv]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("error: timed out") and "rejected?" in err
+    assert err == f"error: the node rejected {reason}\n"
+    value = float(argv[1])
+    sim["spin_until"](lambda: any(e.kind == StickSlipEvent.KIND_COMMAND_REJECTED and repr(e.value) == repr(value)
+                                  for e in sim["seen"]["events"]), 10.0, "the COMMAND_REJECTED event")
 
 
 def test_pause_stops_states_and_resume_restarts_them(sim, capsys):
@@ -126,6 +135,8 @@ def test_no_node_is_a_timeout_error(capsys):
     assert "error: timed out after 1 s waiting for the service /nobody_here/reset" in capsys.readouterr().err
 
 
-def test_bad_timeout_is_a_usage_error(capsys):
-    assert main(["--timeout", "-1", "reset"]) == 1
-    assert "error: --timeout must be positive" in capsys.readouterr().err
+@pytest.mark.parametrize("timeout", ["-1", "0", "inf", "nan"])
+def test_bad_timeout_is_a_one_line_error(capsys, timeout):
+    assert main(["--timeout", timeout, "belt-speed", "0.2"]) == 1
+    err = capsys.readouterr().err
+    assert err == f"error: --timeout must be finite and > 0 (seconds), got {float(timeout)!r}\n"
