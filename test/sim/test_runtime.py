@@ -94,13 +94,14 @@ def test_a_live_command_takes_effect_at_the_frontier_and_a_bad_one_is_an_event()
 
 def test_flush_hands_out_the_lookahead_and_then_commands_apply_at_once():
     sim = Simulation({"sample_rate": 200.0})
-    sim.advance_to(15_000_001)
+    sim.advance_to(BLOCK_NS + 15_000_001)
     out = sim.flush()
-    assert sim.t_ns == sim.frontier_ns == 20_000_000 and out.states["stamp_ns"][-1] == 20_000_000
+    assert sim.t_ns == sim.frontier_ns == 2 * BLOCK_NS and out.states["stamp_ns"][-1] == 2 * BLOCK_NS
+    assert out.states["stamp_ns"][0] == BLOCK_NS + 20_000_000
     sim.reset()
     out = sim.flush()
     assert [e.kind for e in out.events] == [EventKind.RESET]
-    assert out.states["segment"].tolist() == [1] and out.states["stamp_ns"].tolist() == [20_000_000]
+    assert out.states["segment"].tolist() == [1] and out.states["stamp_ns"].tolist() == [2 * BLOCK_NS]
 
 
 def test_bad_values_are_refused_where_they_enter():
