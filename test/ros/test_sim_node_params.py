@@ -125,7 +125,12 @@ def test_omega_change_keeps_tau_continuous_and_rescales_it(harness):
     h = harness()
     before = h.more_states(20)
     assert h.set(omega=20.0)[0].successful
-    after = h.more_states(40)[5:]
+    h.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_PARAMETERS_CHANGED for e in h.events), 5.0,
+                 "the PARAMETERS_CHANGED event")
+    change = next(e for e in h.events if e.kind == StickSlipEvent.KIND_PARAMETERS_CHANGED)
+    assert (change.command, change.value) == ("omega", 20.0)
+    h.more_states(40)
+    after = [s for s in h.states if stamp(s) > stamp(change)]
     tau = np.array([s.tau for s in before])
     np.testing.assert_allclose(np.diff(tau), 10.0 / 200.0, rtol=1e-9)
     np.testing.assert_allclose(np.diff([s.tau for s in after]), 20.0 / 200.0, rtol=1e-9)
@@ -139,8 +144,12 @@ def test_sample_rate_change_changes_the_grid(harness):
     h = harness()
     h.more_states(10)
     assert h.set(sample_rate=50.0)[0].successful
-    after = h.more_states(20)[2:]
-    assert np.all(np.diff([stamp(s) for s in after]) == 20_000_000)
+    h.more_states(20)
+    # the change lands at one instant (the run's next block boundary): 5 ms steps up to it, 20 ms after
+    steps = np.diff([stamp(s) for s in h.states])
+    first = int(np.flatnonzero(steps == 20_000_000)[0])
+    assert np.all(steps[:first - 1] == 5_000_000) and 0 < steps[first - 1] <= 20_000_000
+    assert np.all(steps[first:] == 20_000_000)
 
 
 def test_clock_drives_a_use_sim_time_node_and_can_be_switched_off(harness):
