@@ -9,7 +9,7 @@ publish (``sim.records``): analysis of a headless bag is analysis of what the no
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ from bistable_sim import __version__
 from bistable_sim.bag.cdr import STATE_DTYPE
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
 from bistable_sim.bag.schemas import SLIDER_STATE, STICK_SLIP_EVENT
+from bistable_sim.sim.parameters import PARAM_SPECS
 from bistable_sim.sim.records import EventRecord, ordered_payloads
 from bistable_sim.sim.runtime import Output, Simulation
 from bistable_sim.sim.timeline import NS_PER_S
@@ -69,6 +70,25 @@ def run_to_bag(sim: Simulation, folder: str | os.PathLike[str], *, end_ns: int |
         recorder.add_topic(EVENT_TOPIC, STICK_SLIP_EVENT, qos_profile=EVENT_QOS_YAML)
         for out in _chunks(sim, end_ns, progress):
             write_output(recorder, out)
+    return recorder.status()
+
+
+def write_bag(folder: str | os.PathLike[str], states: np.ndarray, events: Sequence[EventRecord | Mapping[str, Any]],
+              values: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """
+    Write given records as the node's bag (``/state``, ``/events``, the run's parameter values in ``custom_data``).
+
+    For records a run produced and then altered (samples left out, values damaged): ``states``
+    ``STATE_DTYPE`` rows, ``events`` ``EventRecord`` values or dicts of their fields; ``values``
+    the parameter values (missing ones are the defaults). Returns the recorder's status.
+    """
+    merged = {name: spec.default for name, spec in PARAM_SPECS.items()}
+    merged.update(values or {})
+    records = [e if isinstance(e, EventRecord) else EventRecord(**e) for e in events]
+    with BagRecorder(Path(folder), custom_data=params_custom_data(merged, __version__)) as recorder:
+        recorder.add_topic(STATE_TOPIC, SLIDER_STATE, qos_profile=STATE_QOS_YAML)
+        recorder.add_topic(EVENT_TOPIC, STICK_SLIP_EVENT, qos_profile=EVENT_QOS_YAML)
+        write_output(recorder, Output(states=states, events=records))
     return recorder.status()
 
 
