@@ -265,6 +265,13 @@ class Simulation:
 
     def _instant(self, t: int) -> None:
         """At instant ``t`` (the state is there): the actions due, then the sample stamped ``t`` if any."""
+        if self._due(t) and t > self.t_ns and self._samples and int(self._samples[-1][0][-1]) == t:
+            # Live actions arrive after the sample at the frontier was taken; not handed out yet,
+            # it is taken again after them, as at every instant.
+            stamps, samples, segment, params = self._samples.pop()
+            if len(stamps) > 1:
+                self._samples.append((stamps[:-1], samples[:-1], segment, params))
+            self.timeline.next_k -= 1
         while self._due(t):
             _, _, action = self._schedule.pop(0)
             self._apply(action, t)

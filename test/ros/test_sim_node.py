@@ -194,8 +194,9 @@ def test_belt_speed_command_is_applied_as_an_event_and_seen_in_state(scenario):
     event = next(e for e in probe.events if e.kind == EventKind.COMMAND_APPLIED)
     assert event.value == 0.33 and event.belt_speed == 0.33
     probe.spin_until(lambda: probe.states[-1][1].belt_speed == 0.33, 10.0, "a state with V = 0.33")
-    before = [m for _, m in probe.states if stamp_ns(m) <= stamp_ns(event)]
-    after = [m for _, m in probe.states if stamp_ns(m) > stamp_ns(event)]
+    # a sample at the command's instant shows it (the run applies actions first, then samples)
+    before = [m for _, m in probe.states if stamp_ns(m) < stamp_ns(event)]
+    after = [m for _, m in probe.states if stamp_ns(m) >= stamp_ns(event)]
     assert all(m.belt_speed == 0.1 for m in before) and all(m.belt_speed == 0.33 for m in after)
 
 

@@ -88,8 +88,20 @@ def test_a_live_command_takes_effect_at_the_frontier_and_a_bad_one_is_an_event()
     rejected = [e for e in out.events if e.kind == EventKind.COMMAND_REJECTED]
     assert rejected[0].command == "normal_load: n must be finite and in [0, 1000], got nan"
     assert math.isnan(rejected[0].value) and rejected[1].value == -math.inf
-    after = out.states[out.states["stamp_ns"] > frontier]
+    after = out.states[out.states["stamp_ns"] >= frontier]
     assert np.all(after["belt_speed"] == 0.5) and np.all(after["normal_load"] == 1.0)
+    assert np.all(np.diff(out.states["stamp_ns"]) == 10_000_000), "the sample at the frontier is taken once"
+
+
+def test_a_live_reset_gives_one_sample_at_its_instant():
+    sim = Simulation({"sample_rate": 100.0})
+    first = sim.advance_to(BLOCK_NS + 1)
+    sim.reset()
+    out = sim.advance_to(3 * BLOCK_NS)
+    rows = np.concatenate([first.states, out.states])
+    assert np.all(np.diff(rows["stamp_ns"]) == 10_000_000)
+    at = rows[rows["stamp_ns"] == 2 * BLOCK_NS][0]
+    assert (at["segment"], at["z"], at["z_dot"]) == (1, 3.2, 0.0)
 
 
 def test_flush_hands_out_the_lookahead_and_then_commands_apply_at_once():
