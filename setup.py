@@ -33,6 +33,7 @@ setup(
             "recover_bag = bistable_sim.cli.console:recover_bag",
             "reproduce_paper = bistable_sim.cli.console:reproduce_paper",
             "run_scenario = bistable_sim.cli.console:run_scenario",
+            "bistable_atlas = bistable_sim.cli.console:bistable_atlas",
         ],
     },
 )
