@@ -305,7 +305,8 @@ def replay(states: np.ndarray, events: list, params) -> tuple[np.ndarray, list]:
     commands = [e for e in events if e.kind == EventKind.COMMAND_APPLIED]
     for command in [*commands, None]:
         end = taus[-1] if command is None else command.tau
-        upto = int(np.searchsorted(taus, end, side="right"))
+        # a sample at a command's instant shows the command: it is taken after it
+        upto = int(np.searchsorted(taus, end, side="right" if command is None else "left"))
         result = hybrid.advance(state, end - state.tau, params, sample_taus=taus[done:upto])
         assert result.status == hybrid.STATUS_OK, result.message
         rows.extend(map(tuple, result.samples))
@@ -317,6 +318,9 @@ def replay(states: np.ndarray, events: list, params) -> tuple[np.ndarray, list]:
             params = params.replace(**{field: command.value})
             state, reclassified = hybrid.reclassify(state, params)
             found.extend(reclassified)
+            if done < len(taus) and taus[done] == command.tau:
+                rows.append((state.tau, state.z, state.z_dot, float(state.phase)))
+                done += 1
     return np.array(rows), found
 
 
@@ -336,7 +340,9 @@ def test_sigint_closes_the_bag_with_all_messages_and_replay_agrees(scenario):
     received = np.array([stamp_ns(m) for _, m in probe.states])
     np.testing.assert_array_equal(received, states["stamp_ns"][-expected:])
     np.testing.assert_array_equal([m.z for _, m in probe.states], states["z"][-expected:])
-    assert [e.tau for e in probe.events] == [e.tau for e in bag["events"] if stamp_ns(e) >= first][-len(probe.events):]
+    # the events the probe got are the bag's last ones (its event subscription may match before or
+    # after its state subscription: no cut at the first state's stamp)
+    assert [e.tau for e in probe.events] == [e.tau for e in bag["events"]][-len(probe.events):]
     # Every command received, the rejected ones too (nan compares by its text; commands received
     # between the same two ticks share a log time, so their order in the bag is not kept).
     assert sorted((t, repr(v)) for t, v in bag["commands"]) == sorted((t, repr(v)) for t, v in probe.sent)
