@@ -16,6 +16,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from bistable_sim.core.attractors import Attractor
 from bistable_sim.paper.cases import CASES, FIG3_ZETAS, PAPER_NUMBERS, PAPER_STATEMENTS, TEXT_PRECISION
 
 Row = dict[str, Any]
@@ -187,7 +188,7 @@ def _rows_global(results: dict[str, Any]) -> list[Row]:
                 continue
             eqs = _eq(results, case.key)
             dominant = eqs.get("right", eqs.get("single"))
-            around = orbit["attractor"] == "stick_slip_orbit" and orbit["z_min"] < dominant["z"] < orbit["z_max"]
+            around = orbit["attractor"] == Attractor.STICK_SLIP_ORBIT and orbit["z_min"] < dominant["z"] < orbit["z_max"]
             ok = ok and around
             parts.append(f"{case.key} (V = {case.V:g}, n = {case.n:g}): {orbit['attractor']} around z = "
                          f"{dominant['z']:.3f}" + ("" if around else " (NOT around the dominant spiral)"))
