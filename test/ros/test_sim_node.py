@@ -176,7 +176,7 @@ def test_state_arrives_at_the_configured_rate_on_an_exact_grid(scenario):
     taus = np.array([m.tau for _, m in window])
     np.testing.assert_allclose(taus, 10.0 * stamps * 1e-9, rtol=0, atol=1e-9)
     # How closely simulated time follows the wall clock is a figure of bench/node.py, not a test:
-    # it depends on the machine's load. The pacing arithmetic is tested in test_sim_node_timing.py.
+    # it depends on the machine's load. The pacing arithmetic is tested in test/ros/test_pacing.py.
     first = window[0][1]
     assert first.header.frame_id == "belt"
     assert math.isclose(first.x, 0.05 * first.z) and math.isclose(first.x_dot, 0.05 * 10.0 * first.z_dot)
