@@ -22,7 +22,8 @@ import pytest
 # core always exists, so this list is never empty.
 ISOLATED = [
     name
-    for name in ("bistable_sim.core", "bistable_sim.bag", "bistable_sim.analysis", "bistable_sim.paper")
+    for name in ("bistable_sim.core", "bistable_sim.sim", "bistable_sim.bag", "bistable_sim.analysis",
+                 "bistable_sim.paper", "bistable_sim.atlas")
     if name == "bistable_sim.core" or importlib.util.find_spec(name) is not None
 ]
 
@@ -75,10 +76,12 @@ CLOCK_CALLS = {"perf_counter", "perf_counter_ns", "monotonic", "monotonic_ns", "
 
 
 def core_sources() -> list[Path]:
-    return sorted(Path(importlib.util.find_spec("bistable_sim.core").origin).parent.glob("*.py"))
+    """Return the sources of ``core`` and ``sim`` (a run is cut on simulated time only, never the wall clock)."""
+    return sorted(path for package in ("bistable_sim.core", "bistable_sim.sim")
+                  for path in Path(importlib.util.find_spec(package).origin).parent.glob("*.py"))
 
 
-@pytest.mark.parametrize("path", core_sources(), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", core_sources(), ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_core_never_reads_a_clock(path: Path) -> None:
     tree = ast.parse(path.read_text(), filename=str(path))
     for node in ast.walk(tree):
