@@ -259,7 +259,7 @@ def label_equilibria(equilibria: list[Equilibrium]) -> dict[str, Equilibrium]:
 
 
 # The bifurcation and stick-phase functions live in their own modules (which import this one);
-# they are also reachable here, as docs/CONTRACTS.md lists them under core.equilibria.
+# they are also reachable here, where callers written against the first layout import them.
 _REEXPORTS: Mapping[str, str] = MappingProxyType({
     "find_hopf": "bistable_sim.core.bifurcation",
     "find_folds": "bistable_sim.core.bifurcation",
