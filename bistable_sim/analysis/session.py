@@ -171,14 +171,7 @@ def params_from_metadata(custom_data: dict[str, str]) -> tuple[Params, dict[str,
         raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} is not valid JSON: {err}") from err
     if not isinstance(values, dict):
         raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} must be a JSON object, got {type(values).__name__}")
-    found: dict[str, Any] = {}
-    for name in (f.name for f in fields(Params)):
-        given = [key for key in (name, _NODE_NAMES.get(name)) if key is not None and key in values]
-        if len({json.dumps(values[key]) for key in given}) > 1:
-            raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} gives {name} twice: "
-                                + ", ".join(f"{key}={values[key]!r}" for key in given))
-        if given:
-            found[name] = values[given[0]]
+    found = _params_from_values(values, f"custom_data {reader.PARAMS_KEY!r}")
     missing = [f.name for f in fields(Params) if f.name not in found]
     if missing:
         raise AnalysisError(f"custom_data {reader.PARAMS_KEY!r} lacks the parameters {', '.join(missing)}")
