@@ -34,6 +34,17 @@ _LABELS = {
 }
 
 
+
+def _frame(ax: Any, xs: np.ndarray, ys: np.ndarray, x: str, y: str | None) -> None:
+    """Set the axes' limits and labels for a map over ``x`` (and ``y``; a strip when ``y`` is None)."""
+    ax.set_xlim(xs.min(), xs.max())
+    if y is not None:
+        ax.set_ylim(ys.min(), ys.max())
+        ax.set_ylabel(_LABELS[y])
+    else:
+        ax.set_yticks([])
+    ax.set_xlabel(_LABELS[x])
+
 def _slice(ds: Any, names: Sequence[str], at: Sequence[str]) -> tuple[Any, dict[str, float]]:
     chosen: dict[str, float] = {}
     for text in at:
@@ -151,13 +162,7 @@ def plot_atlas(path: Path, out: Path, *, at: Sequence[str] = (), start: str = "r
         handles.append(Patch(facecolor="white", edgecolor="gray", label="not computed yet"))
     mark_handles, _ = ax.get_legend_handles_labels()
     ax.legend(handles=handles + mark_handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7.5, frameon=False)
-    ax.set_xlim(xs.min(), xs.max())
-    if y is not None:
-        ax.set_ylim(ys.min(), ys.max())
-        ax.set_ylabel(_LABELS[y])
-    else:
-        ax.set_yticks([])
-    ax.set_xlabel(_LABELS[x])
+    _frame(ax, xs, ys, x, y)
     ax.set_title(f"Regimes\n{where}", fontsize=9)
     fig.tight_layout()
     written.append(out / FIGURES[0])
@@ -177,13 +182,7 @@ def plot_atlas(path: Path, out: Path, *, at: Sequence[str] = (), start: str = "r
         _draw_overlays(ax, marks)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=7.5)
-        ax.set_xlim(xs.min(), xs.max())
-        if y is not None:
-            ax.set_ylim(ys.min(), ys.max())
-            ax.set_ylabel(_LABELS[y])
-        else:
-            ax.set_yticks([])
-        ax.set_xlabel(_LABELS[x])
+        _frame(ax, xs, ys, x, y)
         ax.set_title(f"{label.capitalize()} from the start '{start}'\n{where}", fontsize=9)
         fig.tight_layout()
         written.append(out / filename)
