@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -72,7 +73,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"equilibria of 4096 points: {eq['us_per_point_vectorised']:.1f} us/point vectorised, "
           f"{eq['us_per_point_core_loop']:.1f} us/point looping core ({eq['speedup']:.1f}x)")
     sub = [Axis("V", tuple(V_AXIS[::STRIDE].tolist())), Axis("n", tuple(N_AXIS[::STRIDE].tolist()))]
-    runs = [time_run(sub, w, [2]) for w in (1, 2)]
+    load_before = os.getloadavg()[0]
+    # One point per block: the points' costs differ by 10x, small tasks keep both workers busy.
+    runs = [time_run(sub, w, [1]) for w in (1, 2)]
+    load_after = os.getloadavg()[0]
     print(f"{'workers':>8} {'points':>7} {'seconds':>8} {'points/s':>9} {'cluster start s':>16}")
     for r in runs:
         print(f"{r['workers']:>8} {r['points']:>7} {r['seconds']:>8.2f} {r['points_per_second']:>9.3f} "
@@ -80,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     scaling = runs[1]["points_per_second"] / runs[0]["points_per_second"]
     result = {
         "grid": "V=0.05:2.0:256 n=0.2:4.0:256, alpha=3, zeta=0.01",
-        "subsample": f"every {STRIDE}th V and n ({len(sub[0].values)} x {len(sub[1].values)} points)",
+        "subsample": f"V and n of every {STRIDE}th grid line ({len(sub[0].values)} x {len(sub[1].values)} points)",
+        "load_average_before_after": [load_before, load_after],
         "engine": block.ENGINE,
         "points_per_second_1_worker": runs[0]["points_per_second"],
         "points_per_second_2_workers": runs[1]["points_per_second"],
@@ -93,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
         full = time_run([Axis("V", tuple(V_AXIS.tolist())), Axis("n", tuple(N_AXIS.tolist()))], 2, [16])
         result["seconds_256x256"] = full["seconds"]
         result["seconds_256x256_basis"] = "measured: the whole map on 2 workers"
+    print(f"1-minute load average {load_before:.2f} before, {load_after:.2f} after (2 cores: above 2, other "
+          "processes compete with the workers)")
     print(f"scaling with 2 workers: {scaling:.2f}x; 256 x 256 map: {result['seconds_256x256']:.0f} s "
           f"({result['seconds_256x256_basis']})")
     print(json.dumps(result))
