@@ -5,7 +5,9 @@ The map of the issue is 256 x 256 points, V in [0.05, 2.0] x n in [0.2, 4.0], at
 zeta = 0.01. It is measured on its stride-``STRIDE`` subsample (every ``STRIDE``-th V and n of
 that grid, so the mix of cheap and costly points is the map's), once on a LocalCluster of 1
 worker process and once of 2; the rate counts the compute phase only (cluster start-up and store
-creation excluded; both are printed). ``seconds_256x256`` is 65,536 points at the 2-worker rate
+creation excluded; both are printed), and the workers' CPU time per point (equal for 1 and 2 workers
+when the work divides cleanly: then a scaling below 2 means the cores were not free; the load
+average is printed). ``seconds_256x256`` is 65,536 points at the 2-worker rate
 unless ``--full`` computes the whole map (then it is that run's measured time). Also timed: the
 equilibria of a 4,096-point block, vectorised (``atlas.equilibria``) vs a loop over
 ``core.equilibria.find_equilibria``. The last line is a JSON object.
@@ -44,11 +46,14 @@ def time_run(axes: list[Axis], workers: int, chunk: list[int]) -> dict:
         started = time.perf_counter() - start
         try:
             store.create_store(out, spec, attractors=True)
+            cpu_before = sum(client.run(time.process_time).values())
             summary = engine.run_blocks(spec, out, client=client)
+            cpu = sum(client.run(time.process_time).values()) - cpu_before
         finally:
             engine.close(client)
     return {"workers": workers, "points": summary.points_computed, "seconds": summary.seconds,
-            "points_per_second": summary.points_per_second, "cluster_start_s": started}
+            "points_per_second": summary.points_per_second, "cluster_start_s": started,
+            "worker_cpu_s_per_point": cpu / summary.points_computed}
 
 
 def time_equilibria(k: int = 4096) -> dict:
@@ -77,19 +82,23 @@ def main(argv: list[str] | None = None) -> int:
     # One point per block: the points' costs differ by 10x, small tasks keep both workers busy.
     runs = [time_run(sub, w, [1]) for w in (1, 2)]
     load_after = os.getloadavg()[0]
-    print(f"{'workers':>8} {'points':>7} {'seconds':>8} {'points/s':>9} {'cluster start s':>16}")
+    print(f"{'workers':>8} {'points':>7} {'seconds':>8} {'points/s':>9} {'worker CPU s/point':>19} "
+          f"{'cluster start s':>16}")
     for r in runs:
         print(f"{r['workers']:>8} {r['points']:>7} {r['seconds']:>8.2f} {r['points_per_second']:>9.3f} "
-              f"{r['cluster_start_s']:>16.2f}")
+              f"{r['worker_cpu_s_per_point']:>19.3f} {r['cluster_start_s']:>16.2f}")
     scaling = runs[1]["points_per_second"] / runs[0]["points_per_second"]
     result = {
         "grid": "V=0.05:2.0:256 n=0.2:4.0:256, alpha=3, zeta=0.01",
-        "subsample": f"V and n of every {STRIDE}th grid line ({len(sub[0].values)} x {len(sub[1].values)} points)",
+        "subsample": f"V and n of every {STRIDE}-th grid line ({len(sub[0].values)} x {len(sub[1].values)} points)",
         "load_average_before_after": [load_before, load_after],
         "engine": block.ENGINE,
         "points_per_second_1_worker": runs[0]["points_per_second"],
         "points_per_second_2_workers": runs[1]["points_per_second"],
         "scaling_2_workers": scaling,
+        "worker_cpu_s_per_point_1_2": [runs[0]["worker_cpu_s_per_point"], runs[1]["worker_cpu_s_per_point"]],
+        # what 2 workers would give on 2 free cores: twice the points per worker CPU second
+        "cpu_bound_scaling_2_workers": 2.0 * runs[0]["worker_cpu_s_per_point"] / runs[1]["worker_cpu_s_per_point"],
         "seconds_256x256": 256 * 256 / runs[1]["points_per_second"],
         "seconds_256x256_basis": "extrapolated from the 2-worker rate on the subsample",
         "equilibria": eq,
