@@ -5,19 +5,21 @@ A 2-D slice is drawn: the atlas's grid axes minus those fixed with ``--at NAME=V
 grid value). ``V`` goes on the horizontal axis when it is one of the two. Overlaid where they fall
 on the slice: the Hopf points of the spirals (``core.bifurcation.find_hopf``, what ``bistable_model
 hopf`` prints) as a function of the other axis, and the folds in ``n``, ``alpha`` or ``V``
-(``core.bifurcation.find_folds``, ``bistable_model fold``): the paper's one-parameter cuts (Figs. 2,
-3) are lines of this plane, and these marks are where the cuts change.
+(``core.bifurcation.find_folds``, ``bistable_model fold``), and the paper's one-parameter cuts
+(Figs. 2, 3, 10: ``paper_cuts``) as dashed lines where they lie on the slice.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bistable_sim.analysis import paper
 from bistable_sim.atlas import store as atlas_store
 from bistable_sim.atlas.block import STARTS
 from bistable_sim.atlas.errors import AtlasError
@@ -84,6 +86,41 @@ def overlay_points(
     return marks
 
 
+def paper_cuts(base: Params, x: str, y: str | None, ranges: dict[str, tuple[float, float]]) -> list[tuple[str, float, str]]:
+    """
+    Return the paper's one-parameter cuts that lie on the (x, y) slice: ``(axis, value of the other, label)``.
+
+    The cuts (``analysis.paper``): versus ``V`` at the paper's parameters (Figs. 2a, 3, 10), versus
+    ``n`` and versus ``alpha`` at ``V = 0.5`` (Figs. 2b, 2c). A cut lies on the slice when it varies
+    one of its axes, the other axis's range holds its value, and every other parameter of the slice
+    equals the cut's.
+    """
+    if y is None:
+        return []
+    fold = paper.PAPER_PARAMS.replace(V=paper.FOLD_V)
+    cuts = (("V", paper.PAPER_PARAMS, "Figs. 2a, 3, 10"), ("n", fold, "Fig. 2b"), ("alpha", fold, "Fig. 2c"))
+    found = []
+    for axis, params, label in cuts:
+        if axis not in (x, y):
+            continue
+        other = y if axis == x else x
+        value = getattr(params, other)
+        lo, hi = ranges[other]
+        same = all(
+            math.isclose(getattr(base, name), getattr(params, name), rel_tol=1e-12, abs_tol=1e-12)
+            for name in ("zeta", "alpha", "n", "V", "mu_s", "mu_k", "d") if name not in (x, y)
+        )
+        if same and lo <= value <= hi:
+            found.append((axis, value, f"paper's cut ({label})"))
+    return found
+
+
+def _draw_cuts(ax: Any, cuts: list[tuple[str, float, str]], x: str) -> None:
+    for (axis, value, label), style in zip(cuts, ("--", "-.", ":"), strict=False):
+        draw = ax.axhline if axis == x else ax.axvline
+        draw(value, color="black", linestyle=style, linewidth=1.0, label=label)
+
+
 _MARKERS = {"Hopf (right spiral)": ("o", "black"), "Hopf (left spiral)": ("s", "dimgray"),
             "Hopf (single spiral)": ("D", "black")}
 
@@ -144,7 +181,10 @@ def plot_atlas(path: Path, out: Path, *, at: Sequence[str] = (), start: str = "r
     xs, ys, data = _mesh(ds, x, y, np.ma.masked_invalid(regime))
     ax.pcolormesh(xs, ys, np.ma.masked_invalid(data), cmap=cmap, norm=norm, shading="nearest")
     marks = overlay_points(base, x, y, ds[x].values, ds[y].values if y else np.array([0.0]))
+    ranges = {n: (float(ds[n].values.min()), float(ds[n].values.max())) for n in free}
+    cuts = paper_cuts(base, x, y, ranges)
     _draw_overlays(ax, marks)
+    _draw_cuts(ax, cuts, x)
     present = sorted({int(v) for v in regime[np.isfinite(regime)].ravel()})
     handles = [Patch(color=colours[c], label=Regime.from_code(c).description) for c in present]
     if np.isnan(regime).any():
@@ -175,6 +215,7 @@ def plot_atlas(path: Path, out: Path, *, at: Sequence[str] = (), start: str = "r
                              vmax=float(finite.max()) if finite.size else None)
         fig.colorbar(mesh, ax=ax, label=f"{label}; blank: equilibrium or not computed")
         _draw_overlays(ax, marks)
+        _draw_cuts(ax, cuts, x)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=7.5)
         ax.set_xlim(xs.min(), xs.max())

@@ -225,3 +225,15 @@ def test_malformed_scheduler_address(tmp_path, capsys):
     assert main(["run", "--grid", "V=0.1:1:3", "--scheduler", "udp://x", "--out", str(out)]) == 1
     assert "must be tcp://HOST:PORT" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_paper_cuts_lie_on_matching_slices():
+    from bistable_sim.atlas.plot import paper_cuts
+
+    ranges = {"V": (0.05, 1.0), "n": (0.3, 3.5), "alpha": (1.5, 4.0)}
+    cuts = paper_cuts(Params(), "V", "n", ranges)
+    assert [(axis, value) for axis, value, _ in cuts] == [("V", 1.0), ("n", 0.5)]
+    assert paper_cuts(Params(alpha=2.5), "V", "n", ranges) == []  # the paper's alpha is 3
+    assert paper_cuts(Params(), "V", "n", {"V": (0.6, 1.0), "n": (1.5, 3.5)}) == []  # n = 1, V = 0.5 off the slice
+    assert [c[0] for c in paper_cuts(Params(V=0.5), "alpha", "n", ranges)] == ["n", "alpha"]
+    assert paper_cuts(Params(), "V", None, ranges) == []
