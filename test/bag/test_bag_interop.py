@@ -21,15 +21,16 @@ import yaml
 from mcap.writer import Writer
 
 from bistable_sim import __version__
-from bistable_sim.analysis.synthetic import Step, simulate_recording
 from bistable_sim.bag import cdr, conformance, reader, schemas
 from bistable_sim.bag.recorder import BagRecorder
 from bistable_sim.cli.analyze_bag import main
 from bistable_sim.core.params import Params
+from bistable_sim.sim.headless import run as run_headless
+from bistable_sim.sim.runtime import Action, Simulation
 
 CONVERT = Path(sys.executable).with_name("rosbags-convert")
 PARAMS = Params(V=0.1)
-PLAN = [Step(40.0), Step(30.0, "belt_speed", 0.33)]
+PLAN = [Action(40 * 10**9, "belt_speed", 0.33)]
 NODE_EXTRA = {"sample_rate": 200.0, "z0": 3.2, "z_dot0": 0.0}
 
 
@@ -63,7 +64,8 @@ def event_payloads(store, events: list[dict]) -> list[bytes]:
 
 def node_messages(store, namespace: str = "") -> list[tuple[str, str, int, bytes]]:
     """(topic, type, log time, payload) of a node's run, merged in log-time order, with /clock and diagnostics."""
-    states, events = simulate_recording(PARAMS, PLAN, sample_rate=200.0, z0=3.2)
+    states, records = run_headless(Simulation({"belt_speed": PARAMS.V, **NODE_EXTRA}, actions=PLAN, end_ns=70 * 10**9))
+    events = [e.as_dict() for e in records]
     ns = namespace.rstrip("/")
     out = [(f"{ns}/parameters", schemas.RUN_PARAMETERS, 0, run_parameters_payload(store, PARAMS))]
     out += [(f"{ns}/state", schemas.SLIDER_STATE, int(s), p)
@@ -154,7 +156,7 @@ def test_conversions_read_the_same_states_and_events_by_both_paths(own, conversi
 def test_conversions_give_the_segments_of_the_own_bag(own, conversions, capsys):
     reference = analysis_json(own, capsys)
     assert reference["params_source"] == "topic" and reference["warnings"] == []
-    assert [s["attractor"] for s in reference["segments"]] == ["stick_slip", "stick_slip"]
+    assert [s["attractor"] for s in reference["segments"]] == ["stick_slip_orbit", "stick_slip_orbit"]
     for name, path in conversions.items():
         got = analysis_json(path, capsys)
         assert got["params_source"] == "topic", name
@@ -259,7 +261,7 @@ def test_parameters_from_metadata_then_from_the_flag(store, tmp_path, capsys):
                                               "--param NAME=VALUE")
     got = analysis_json(bare, capsys, *flags)
     assert got["params_source"] == "--param" and got["params"] == PARAMS.as_dict()
-    assert [s["attractor"] for s in got["segments"]] == ["stick_slip", "stick_slip"]
+    assert [s["attractor"] for s in got["segments"]] == ["stick_slip_orbit", "stick_slip_orbit"]
     for bad, says in (("zeta=-1", "zeta must be"), ("V=abc", "VALUE must be a number, got 'abc'"),
                       ("speed=1", "NAME one of zeta, alpha")):
         assert main([str(bare), "--param", bad]) == 2
@@ -273,7 +275,7 @@ def test_states_overrule_parameters_that_disagree(store, tmp_path, capsys):
                 for t, ty, log, p in node_messages(store)]
     got = analysis_json(record(tmp_path / "wrong_v", messages), capsys)
     assert got["warnings"] == ["the run parameters (topic) say V = 0.5, the states say 0.1: using the states' value"]
-    assert got["segments"][0]["belt_speed"] == 0.1 and got["segments"][0]["attractor"] == "stick_slip"
+    assert got["segments"][0]["belt_speed"] == 0.1 and got["segments"][0]["attractor"] == "stick_slip_orbit"
 
 
 def test_namespaces_choose_the_node_and_ignore_unrelated_topics(store, tmp_path, capsys):

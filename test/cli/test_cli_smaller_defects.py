@@ -8,17 +8,17 @@ from pathlib import Path
 import pytest
 
 from bistable_sim.analysis import report as report_module
-from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
 from bistable_sim.cli import analyze_bag, recover_bag, reproduce_paper
 from bistable_sim.cli import model as model_cli
-from bistable_sim.core.params import Params
+from bistable_sim.sim.headless import run_to_bag
+from bistable_sim.sim.runtime import Simulation
 
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
-    params = Params(V=0.1)
-    states, events = simulate_recording(params, [Step(30.0)], z0=0.1)
-    return write_recording(tmp_path_factory.mktemp("cli") / "run", states, events, params)
+    folder = tmp_path_factory.mktemp("cli") / "run"
+    run_to_bag(Simulation({"belt_speed": 0.1, "z0": 0.1}, end_ns=30_000_000_000), folder)
+    return folder
 
 
 def _one_line(capsys) -> str:
