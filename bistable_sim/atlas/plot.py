@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from bistable_sim.analysis import paper
 from bistable_sim.atlas import store as atlas_store
 from bistable_sim.atlas.block import STARTS
 from bistable_sim.atlas.errors import AtlasError
@@ -27,6 +26,7 @@ from bistable_sim.atlas.grid import parse_fixed
 from bistable_sim.atlas.regimes import Regime
 from bistable_sim.core import bifurcation
 from bistable_sim.core.params import Params
+from bistable_sim.paper import cases as paper
 
 OVERLAY_SAMPLES = 48
 FIGURES = ("regime_map.png", "period_map.png", "stick_fraction_map.png")
@@ -101,7 +101,7 @@ def paper_cuts(base: Params, x: str, y: str | None, ranges: dict[str, tuple[floa
     """
     Return the paper's one-parameter cuts that lie on the (x, y) slice: ``(axis, value of the other, label)``.
 
-    The cuts (``analysis.paper``): versus ``V`` at the paper's parameters (Figs. 2a, 3, 10), versus
+    The cuts (``paper.cases``): versus ``V`` at the paper's parameters (Figs. 2a, 3, 10), versus
     ``n`` and versus ``alpha`` at ``V = 0.5`` (Figs. 2b, 2c). A cut lies on the slice when it varies
     one of its axes, the other axis's range holds its value, and every other parameter of the slice
     equals the cut's.
