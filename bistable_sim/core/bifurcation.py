@@ -31,7 +31,6 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from bistable_sim.core.equilibria import (
     Equilibrium,
@@ -44,6 +43,7 @@ from bistable_sim.core.equilibria import (
 )
 from bistable_sim.core.model import friction_coefficient, slip_acceleration, spring_factor
 from bistable_sim.core.params import Params
+from bistable_sim.core.roots import brentq
 
 FOLD_PARAMS = ("n", "alpha", "V")
 # Default search ranges of find_folds (low, high).

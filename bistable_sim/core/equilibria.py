@@ -28,10 +28,10 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from bistable_sim.core.model import contact_force, friction_coefficient, spring_factor
 from bistable_sim.core.params import Params
+from bistable_sim.core.roots import brentq
 
 EQUILIBRIUM_KINDS = (
     "saddle",

@@ -52,6 +52,7 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+import sys
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -943,11 +944,11 @@ def advance(
     _check_tolerances(rtol, atol)
     at = _sample_times(sample_taus)
     samples = np.empty((at.shape[0], 4))
-    run = _run_kernel(
+    final, events, n_samples, _rows, _segs, status, message = _run_kernel(
         params, state, state.tau + dtau, at=at, samples=samples, ns=0, si=0,
         record=False, dense=False, max_events=max_events, stop_mask=0, rtol=rtol, atol=atol,
     )
-    return StepResult(run.state, run.events, samples[: run.n_samples], run.status, run.message)
+    return StepResult(final, events, samples[:n_samples], status, message)
 
 
 def step(state: State, dtau: float, params: Params) -> tuple[State, list[Event]]:
@@ -1043,6 +1044,8 @@ def simulate(
     at = _EMPTY
     if t_eval is not None:
         at = np.ascontiguousarray(t_eval, dtype=float).ravel()
+        if not at.flags.writeable:
+            at = at.copy()
         if at.size and (np.any(np.diff(at) < 0) or at[0] < state0.tau or at[-1] > tau_end):
             raise ValueError("t_eval must be ascending and within [state0.tau, tau_end]")
         if not np.all(np.isfinite(at)):
@@ -1056,24 +1059,16 @@ def simulate(
         ns = 1
     mask = 0
     for kind in stop_on:
-        mask |= 1 << int(kind)
-    run = _run_kernel(
+        mask |= 1 << kind
+    _final, events, n_samples, kernel_rows, segs, status, message = _run_kernel(
         params, state0, tau_end, at=at, samples=samples, ns=ns, si=ns,
         record=t_eval is None, dense=dense, max_events=max_events, stop_mask=mask, rtol=rtol, atol=atol,
     )
-    rows = samples[: run.n_samples] if t_eval is not None else run.rows
-    sol = None
-    if dense and run.segments.shape[0]:
-        sol = DenseSolution(_segments(run.segments))
-    return Trajectory(
-        rows[:, 0].copy(),
-        rows[:, 1].copy(),
-        rows[:, 2].copy(),
-        rows[:, 3].astype(np.int64),
-        run.events,
-        run.status,
-        run.message,
-        sol,
+    rows = samples[:n_samples] if t_eval is not None else kernel_rows
+    sol = DenseSolution(_segments(segs)) if dense and segs.shape[0] else None
+    return _frozen(
+        Trajectory, tau=rows[:, 0], z=rows[:, 1], z_dot=rows[:, 2], phase=rows[:, 3].astype(np.int64),
+        events=events, status=status, message=message, sol=sol,
     )
 
 
@@ -1091,6 +1086,8 @@ def _sample_times(sample_taus: Sequence[float] | np.ndarray | None) -> np.ndarra
     if sample_taus is None:
         return _EMPTY
     at = np.ascontiguousarray(sample_taus, dtype=float).ravel()
+    if not at.flags.writeable:  # a read-only array is another type to the compiled kernel
+        at = at.copy()
     if at.size and (not np.all(np.isfinite(at)) or np.any(at[1:] < at[:-1])):
         raise ValueError("sample_taus must be finite and ascending")
     return at
@@ -1111,41 +1108,52 @@ def _window_arrays(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ws, we, wn
 
 
-@dataclass(frozen=True)
-class _KernelRun:
-    state: State
-    events: list[Event]
-    n_samples: int
-    rows: np.ndarray
-    segments: np.ndarray
-    status: str
-    message: str
+@functools.lru_cache(maxsize=256)
+def _kernel_constants(params: Params) -> tuple:
+    """Return ``(zeta, alpha, n, V, mu_s, mu_k, d, ws, we, wn)``: what ``kernel.run`` needs of ``params``."""
+    p = params
+    return (p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d, *_window_arrays(params))
 
 
 def _load_kernel():
-    from bistable_sim.core import kernel
-
+    kernel = sys.modules.get("bistable_sim.core.kernel")
+    if kernel is None:
+        from bistable_sim.core import kernel
     return kernel
+
+
+def _frozen(cls: type, **values: object) -> object:
+    """Return an instance of the frozen dataclass ``cls`` with these field values (no ``__init__`` checks)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
 
 
 def _run_kernel(
     params: Params, state: State, tau_end: float, *, at: np.ndarray, samples: np.ndarray, ns: int, si: int,
     record: bool, dense: bool, max_events: int, stop_mask: int, rtol: float, atol: float,
-) -> _KernelRun:
-    """Run ``core.kernel.run`` from ``state`` (reclassified first, in the kernel) and wrap its output."""
+) -> tuple[State, list[Event], int, np.ndarray, np.ndarray, str, str]:
+    """
+    Run ``core.kernel.run`` from ``state`` (reclassified first, in the kernel) and wrap its output.
+
+    Returns ``(state, events, n_samples, rows, segments, status, message)``.
+    """
     kernel = _load_kernel()
     h = state.step_hint if state.step_hint > 0.0 else _FIRST_STEP
-    ws, we, wn = _window_arrays(params)
-    p = params
+    zeta, alpha, n, V, mu_s, mu_k, d, ws, we, wn = _kernel_constants(params)
     t, z, v, phase, h, code, ns, _si, ev, rows, segs, _stopped = kernel.run(
         float(state.tau), float(state.z), float(state.z_dot), int(state.phase), float(h), float(tau_end),
-        float(rtol), float(atol), p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d,
+        float(rtol), float(atol), zeta, alpha, n, V, mu_s, mu_k, d,
         ws, we, wn, at, si, samples, ns, record, dense, int(max_events), 0, stop_mask, True,
     )
     phases, kinds = _PHASES, _KINDS
-    events = []
-    for kind, te, ze, ve, R, before, after in ev.tolist():
-        events.append(Event(kinds[int(kind)], te, ze, ve, R, phases[int(before)], phases[int(after)]))
+    events = [
+        _frozen(
+            Event, kind=kinds[int(kind)], tau=te, z=ze, z_dot=ve, contact_force=R,
+            phase_before=phases[int(before)], phase_after=phases[int(after)],
+        )
+        for kind, te, ze, ve, R, before, after in ev.tolist()
+    ]
     final_phase = phases[phase]
     status, message = STATUS_OK, ""
     if code == kernel.STATUS_EVENT_LIMIT:
@@ -1160,7 +1168,8 @@ def _run_kernel(
     elif code == kernel.STATUS_STEP_FAILURE:
         status = STATUS_STEP_FAILURE
         message = f"step size underflow at tau={t!r} in phase {final_phase.name}"
-    return _KernelRun(State(t, z, v, final_phase, h), events, ns, rows, segs, status, message)
+    final = _frozen(State, tau=t, z=z, z_dot=v, phase=final_phase, step_hint=h)
+    return final, events, ns, rows, segs, status, message
 
 
 def _segments(segs: np.ndarray) -> list[tuple[float, float, object, Phase]]:

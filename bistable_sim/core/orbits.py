@@ -29,12 +29,19 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from bistable_sim.core import bifurcation, equilibria, hybrid, rk
 from bistable_sim.core.hybrid import EventKind, State
 from bistable_sim.core.model import Phase, contact_force, stick_contact_force
 from bistable_sim.core.params import Params
+from bistable_sim.core.roots import brentq
+
+
+def _minimize_scalar(*args: Any, **kwargs: Any) -> Any:
+    """``scipy.optimize.minimize_scalar``, imported on first use (scipy.optimize takes ~0.3 s to import)."""
+    from scipy.optimize import minimize_scalar
+
+    return minimize_scalar(*args, **kwargs)
 
 ORBIT_KEYS = (
     "attractor",
@@ -143,7 +150,7 @@ def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, fl
             za, zb = z0, z0 + V * (t1 - t0)
             z_lo, z_hi = min(z_lo, za, zb), max(z_hi, za, zb)
             v_lo, v_hi = min(v_lo, V), max(v_hi, V)
-            res = minimize_scalar(
+            res = _minimize_scalar(
                 lambda z: stick_contact_force(z, params),
                 bounds=(min(za, zb), max(za, zb)),
                 method="bounded",
@@ -172,7 +179,7 @@ def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, fl
                 v_lo, v_hi = min(v_lo, v), max(v_hi, v)
         i_min = int(np.argmin([contact_force(z, v, params) for z, v in pts]))
         lo, hi = ts[max(0, i_min - 1)], ts[min(8, i_min + 1)]
-        res = minimize_scalar(
+        res = _minimize_scalar(
             lambda t, seg=seg: contact_force(*seg(t), params),
             bounds=(lo, hi),
             method="bounded",

@@ -24,7 +24,6 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from bistable_sim.core.equilibria import scan_grid
 from bistable_sim.core.model import (
@@ -34,6 +33,14 @@ from bistable_sim.core.model import (
     stick_holds,
 )
 from bistable_sim.core.params import Params
+from bistable_sim.core.roots import brentq
+
+
+def _minimize_scalar(*args: Any, **kwargs: Any) -> Any:
+    """``scipy.optimize.minimize_scalar``, imported on first use (scipy.optimize takes ~0.3 s to import)."""
+    from scipy.optimize import minimize_scalar
+
+    return minimize_scalar(*args, **kwargs)
 
 _XTOL = 1.0e-14
 _RTOL = 4.0 * np.finfo(float).eps
@@ -63,7 +70,7 @@ def _zeros(f: Callable[[float], float], low: float, high: float) -> list[float]:
         if not (b < a and b < c) or values[i - 1] * values[i + 1] <= 0.0 or values[i] * values[i + 1] <= 0.0:
             continue
         sign = 1.0 if values[i] > 0.0 else -1.0
-        res = minimize_scalar(
+        res = _minimize_scalar(
             lambda z, sign=sign: sign * f(z),
             bounds=(float(grid[i - 1]), float(grid[i + 1])),
             method="bounded",
@@ -157,7 +164,7 @@ def max_overshoot_force(
     a, b = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, count - 1)])
     if a == b:
         return a, float(values[i])
-    res = minimize_scalar(
+    res = _minimize_scalar(
         lambda z: -net_force_overshoot(z, params), bounds=(a, b), method="bounded", options={"xatol": 1e-12}
     )
     z_best, v_best = float(res.x), -float(res.fun)
