@@ -1,7 +1,9 @@
 """
 Benchmark: one period of the stick-slip orbit at V = 0.1 (n = 1, alpha = 3, zeta = 0.01) by three methods.
 
-1. ``core.hybrid`` (event-driven, exact stick, pure-Python DOP853);
+1. ``core.hybrid`` (event-driven, exact stick, DOP853): the compiled kernel (``hybrid.next_event``,
+   warmed up before timing) and, for comparison, the pure-Python engine it replaced
+   (``hybrid.simulate_reference``, same numbers);
 2. ``scipy.integrate.solve_ivp`` with terminal event functions (``direction`` set), one call per
    phase (what a Python user would write), methods RK45, DOP853 and LSODA (Radau and BDF were
    tried: at their cheapest passing settings 4x and 10x slower than LSODA on this non-stiff
@@ -60,8 +62,15 @@ def best_time(fn: Callable[[], float], *, budget: float = 0.6, repeats: int = 5)
 
 
 def period_hybrid(z_star: float, p: Params, rtol: float) -> float:
+    """Return the period by the compiled engine: the time of the next stick onset (``hybrid.next_event``)."""
     start = State(0.0, z_star, p.V, Phase.STICK)
-    tr = hybrid.simulate(start, 100.0, p, stop_on=(EventKind.STICK_ONSET,), rtol=rtol, atol=rtol)
+    return hybrid.next_event(start, p, (EventKind.STICK_ONSET,), tau_max=100.0, rtol=rtol, atol=rtol).tau
+
+
+def period_reference(z_star: float, p: Params, rtol: float) -> float:
+    """Return the period by the pure-Python engine (``hybrid.simulate_reference``: the previous one)."""
+    start = State(0.0, z_star, p.V, Phase.STICK)
+    tr = hybrid.simulate_reference(start, 100.0, p, stop_on=(EventKind.STICK_ONSET,), rtol=rtol, atol=rtol)
     return tr.events[-1].tau
 
 
@@ -124,6 +133,7 @@ def period_switch_model(z_star: float, p: Params, h: float) -> float:
 
 def main() -> int:
     p = PARAMS
+    hybrid.warm_up()  # the compile (or cache load) is not part of a period
     t_setup = time.perf_counter()
     orbit = orbits.stick_slip_orbit(2.8, p)
     z_star = orbit["stick_onset_z"]
@@ -138,6 +148,9 @@ def main() -> int:
         return abs(value - reference) / reference
 
     rows = []
+    for rtol in (1e-8, 3e-9, 1e-9):
+        sec, value = best_time(lambda rtol=rtol: period_reference(z_star, p, rtol), budget=0.3)
+        rows.append(("pure-Python engine", f"rtol={rtol:g}", rtol, sec, rel(value)))
     for rtol in (1e-8, 3e-9, 1e-9, 3e-10, 1e-10, 1e-11, 1e-12):
         sec, value = best_time(lambda rtol=rtol: period_hybrid(z_star, p, rtol))
         rows.append(("core.hybrid", f"rtol={rtol:g}", rtol, sec, rel(value)))
@@ -161,6 +174,7 @@ def main() -> int:
         return sorted(ok, key=lambda r: r[3])[:k]
 
     ours = cheapest("core.hybrid")[0]
+    py = cheapest("pure-Python")[0]
     contenders = cheapest("solve_ivp", 3)
     # The machine is shared: time the chosen settings again in alternation, best of each; the
     # sweep's timings are noisy, so solve_ivp's three cheapest settings all get this chance.
@@ -205,6 +219,8 @@ def main() -> int:
         "switch_model": None if fixed is None else {
             "h": fixed[0], "seconds_per_period": fixed[1], "rel_error": fixed[2]},
         "speedup_vs_solve_ivp": speedup,
+        "pure_python": {"rtol": py[2], "seconds_per_period": py[3], "rel_error": py[4]},
+        "speedup_vs_pure_python": py[3] / ours[3],
         "speedup_vs_switch_model": None if fixed is None else fixed[1] / ours[3],
     }
     print(json.dumps(figures))

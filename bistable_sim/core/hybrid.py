@@ -1072,7 +1072,48 @@ def simulate(
     )
 
 
+def next_event(
+    state: State,
+    params: Params,
+    kinds: Collection[EventKind],
+    *,
+    tau_max: float,
+    max_events: int = 100000,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+) -> Event | None:
+    """
+    Return the first event of one of ``kinds`` within ``tau_max`` after ``state``, or None.
+
+    A Poincare section without the trajectory: the last event of
+    ``simulate(state, state.tau + tau_max, params, stop_on=kinds)`` when the run stopped there
+    (None when it did not, or the integrator stopped first).
+    """
+    if not (math.isfinite(tau_max) and tau_max >= 0.0):
+        raise ValueError(f"tau_max must be finite and >= 0, got {tau_max!r}")
+    _check_tolerances(rtol, atol)
+    mask = 0
+    for kind in kinds:
+        mask |= 1 << kind
+    kernel = _load_kernel()
+    h = state.step_hint if state.step_hint > 0.0 else _FIRST_STEP
+    zeta, alpha, n, V, mu_s, mu_k, d, ws, we, wn = _kernel_constants(params)
+    out = kernel.run(
+        float(state.tau), float(state.z), float(state.z_dot), int(state.phase), float(h),
+        float(state.tau + tau_max), float(rtol), float(atol), zeta, alpha, n, V, mu_s, mu_k, d,
+        ws, we, wn, _EMPTY, 0, _NO_SAMPLES, 0, False, False, int(max_events), 0, mask, True,
+    )
+    if not out[11]:
+        return None
+    kind, te, ze, ve, R, before, after = out[8][-1].tolist()
+    return _frozen(
+        Event, kind=_KINDS[int(kind)], tau=te, z=ze, z_dot=ve, contact_force=R,
+        phase_before=_PHASES[int(before)], phase_after=_PHASES[int(after)],
+    )
+
+
 _EMPTY = np.empty(0)
+_NO_SAMPLES = np.empty((0, 4))
 _PHASES = tuple(Phase)
 _KINDS = tuple(EventKind)
 

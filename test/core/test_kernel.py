@@ -151,3 +151,16 @@ def test_periods_agree_with_the_oracle():
         a = hybrid.simulate(st, 100.0, p, stop_on=(EventKind.STICK_ONSET,), rtol=rtol, atol=rtol).events[-1].tau
         b = hybrid.simulate_reference(st, 100.0, p, stop_on=(EventKind.STICK_ONSET,), rtol=rtol, atol=rtol)
         assert math.isclose(a, b.events[-1].tau, rel_tol=1e-11)
+
+
+def test_next_event_is_the_last_event_of_a_stopped_simulation():
+    p = Params(V=0.5)
+    s0 = hybrid.initial_state(-3.5, 0.25, p)
+    kinds = (EventKind.STICK_ONSET,)
+    tr = hybrid.simulate(s0, 50.0, p, stop_on=kinds)
+    assert hybrid.next_event(s0, p, kinds, tau_max=50.0) == tr.events[-1]
+    assert tr.events[-1].kind is EventKind.STICK_ONSET
+    assert hybrid.next_event(s0, p, kinds, tau_max=1e-3) is None
+    assert hybrid.next_event(s0, p, (EventKind.DETACHMENT,), tau_max=50.0) is None
+    with pytest.raises(ValueError, match="tau_max"):
+        hybrid.next_event(s0, p, kinds, tau_max=math.nan)
