@@ -11,8 +11,10 @@ from bistable_sim.analysis.gaps import find_gaps, grid_interval_ns
 from bistable_sim.analysis.series import events_from_records, states_from_records
 from bistable_sim.analysis.session import analyze_bag, analyze_series
 from bistable_sim.analysis.steady import NOT_CONVERGED, STICK_SLIP, hermite_extrema
-from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
 from bistable_sim.core.params import Params
+from bistable_sim.sim.headless import run as run_headless
+from bistable_sim.sim.headless import write_bag
+from bistable_sim.sim.runtime import Simulation
 
 PARAMS = Params(V=0.1)
 RATE = 200.0
@@ -20,7 +22,9 @@ RATE = 200.0
 
 @pytest.fixture(scope="module")
 def run():
-    states, events = simulate_recording(PARAMS, [Step(200.0)], sample_rate=RATE, z0=0.1)
+    states, records = run_headless(Simulation({"belt_speed": PARAMS.V, "sample_rate": RATE, "z0": 0.1},
+                                              end_ns=200_000_000_000))
+    events = [e.as_dict() for e in records]
     intact = analyze_series(states_from_records(states), events_from_records(events), PARAMS,
                             with_model=False, sample_interval_ns=1e9 / RATE)[0].steady
     assert intact.attractor == STICK_SLIP and intact.gaps.complete
@@ -102,7 +106,8 @@ def test_grid_interval_and_edges():
 def test_gaps_in_json_and_text(run, tmp_path):
     states, events, intact = run
     kept_states, kept_events = _drop(states, events, [(50.0, 52.0)], [])
-    bag = write_recording(tmp_path / "gappy", kept_states, kept_events, PARAMS, node_params={"sample_rate": RATE})
+    bag = tmp_path / "gappy"
+    write_bag(bag, kept_states, kept_events, {"belt_speed": PARAMS.V, "sample_rate": RATE})
     analysis = analyze_bag(bag, with_model=False)
     seg = json.loads(json.dumps(analysis.as_dict(), allow_nan=False))["segments"][0]
     assert seg["gaps"]["gaps"] == 1 and seg["gaps"]["missing_samples"] == 400 and not seg["gaps"]["complete"]
@@ -110,7 +115,8 @@ def test_gaps_in_json_and_text(run, tmp_path):
     assert seg["attractor"] == STICK_SLIP and seg["period"] == pytest.approx(intact.period, rel=1e-9)
     from bistable_sim.analysis.report import summary_text
     assert "1 gap in the samples (400 missing" in summary_text(analysis)
-    intact_bag = write_recording(tmp_path / "intact", states, events, PARAMS, node_params={"sample_rate": RATE})
+    intact_bag = tmp_path / "intact"
+    write_bag(intact_bag, states, events, {"belt_speed": PARAMS.V, "sample_rate": RATE})
     seg = analyze_bag(intact_bag, with_model=False).as_dict()["segments"][0]
     assert seg["gaps"]["complete"] and seg["gaps"]["interval_ns"] == 5_000_000
 
@@ -138,7 +144,8 @@ def test_non_finite_records_are_left_out_and_reported(run, tmp_path, capsys, dam
         states["z_dot"][6000] = np.inf
     else:
         events[3]["z"] = float("nan")
-    bag = write_recording(tmp_path / damage, states, events, PARAMS, node_params={"sample_rate": RATE})
+    bag = tmp_path / damage
+    write_bag(bag, states, events, {"belt_speed": PARAMS.V, "sample_rate": RATE})
     assert main([str(bag), "--json"]) == 0
     out, err = capsys.readouterr()
     assert err == ""
