@@ -258,6 +258,75 @@ def bench_latency(folder: Path, commands: int) -> dict[str, float]:
     }
 
 
+def bench_flat_out_recording(folder: Path, sim_seconds: float, kill_after_sim_s: float) -> dict[str, object]:
+    """
+    Issue 15: real_time_factor 0 with recording. The node runs as fast as the recorder keeps up.
+
+    Figures: the achieved factor, messages dropped (must be 0), states published vs states in
+    the bag, RSS over the run; then a second run killed with SIGKILL under the same load and
+    recovered with recover_bag: the simulated time it holds against the newest ``/clock`` the
+    probe had received before the kill (a lower bound of the node's time at the kill).
+    """
+    from rosgraph_msgs.msg import Clock
+
+    from bistable_sim.bag import reader
+    from bistable_sim.bag.recover import recover_bag
+
+    run = Run(folder, "flat_out", sample_rate=SAMPLE_RATE, real_time_factor=0.0, record=True)
+    windows: list[dict[str, str]] = []
+    series: list[tuple[float, float]] = []
+    try:
+        while True:
+            windows += run.windows(1, 60.0)
+            sim_s = float(windows[-1]["sim_time_s"])
+            series.append((round(sim_s, 1), round(rss_kib(run.proc.pid) / 1024.0, 2)))
+            if sim_s >= sim_seconds and len(windows) >= 3:
+                break
+    finally:
+        last = run.stop()
+    published = int(last["states_published"])
+    in_bag = bag_state_count(folder / "flat_out")
+    rss = [mib for _, mib in series[1:]] or [series[0][1]]
+    result: dict[str, object] = {
+        "flat_out_achieved_factor": overall_factor(windows),
+        "flat_out_sim_time_s": float(last["sim_time_s"]),
+        "flat_out_dropped": int(last["recording_messages_dropped"]),
+        "flat_out_recording_errors": int(last["recording_errors"]),
+        "flat_out_states_published": published,
+        "flat_out_states_in_bag": in_bag,
+        "flat_out_messages_written": int(last["recording_messages_written"]),
+        "flat_out_rss_min_mib": min(rss),
+        "flat_out_rss_max_mib": max(rss),
+        "flat_out_rss_series_sim_s_mib": series,
+    }
+
+    killed = Run(folder, "flat_out_killed", sample_rate=SAMPLE_RATE, real_time_factor=0.0, record=True)
+    clock: list[int] = []
+    killed.probe.node.create_subscription(
+        Clock, "/clock", lambda m: clock.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec), QOS)
+    try:
+        killed.probe.spin_until(lambda: bool(clock) and clock[-1] >= kill_after_sim_s * 1e9, 300.0,
+                                f"{kill_after_sim_s} s of simulated time")
+        for _ in range(20):  # the newest clock before the kill
+            killed.probe.executor.spin_once(timeout_sec=0.0)
+        seen_ns = max(clock)
+        killed.proc.send_signal(signal.SIGKILL)
+        killed.proc.wait(timeout=60)
+    finally:
+        killed.probe.close()
+    recovered = recover_bag(folder / "flat_out_killed", folder / "flat_out_killed_recovered")
+    states = reader.read_states(recovered.dst)
+    last_state_ns = int(states["stamp_ns"][-1]) if states.size else 0
+    result.update({
+        "kill_clock_seen_s": seen_ns / 1e9,
+        "kill_recovered_states": int(states.size),
+        "kill_recovered_last_state_s": last_state_ns / 1e9,
+        "kill_lost_sim_s_vs_clock_seen": max(0.0, (seen_ns - last_state_ns) / 1e9),
+        "kill_recovered_contiguous": bool(states.size == 0 or np.all(np.diff(states["stamp_ns"]) > 0)),
+    })
+    return result
+
+
 def bag_state_count(bag: Path) -> int:
     """Return the number of SliderState messages that ``metadata.yaml`` of a closed bag counts."""
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -279,10 +348,29 @@ def keeps_up(run: dict[str, float]) -> bool:
             and run["lag_max_s"] < 0.1 and run["achieved_overall"] >= 0.98 * run["factor"])
 
 
+def print_flat_out(flat: dict[str, object]) -> None:
+    """Print the flat-out recording figures as one line each."""
+    print(f"real_time_factor 0 with recording: achieved {flat['flat_out_achieved_factor']:.1f}x over "
+          f"{flat['flat_out_sim_time_s']:.0f} s simulated, {flat['flat_out_dropped']} dropped, "
+          f"{flat['flat_out_states_in_bag']} of {flat['flat_out_states_published']} published states in the bag, "
+          f"RSS {flat['flat_out_rss_min_mib']:.1f}-{flat['flat_out_rss_max_mib']:.1f} MiB", flush=True)
+    print(f"SIGKILL at >= {flat['kill_clock_seen_s']:.3f} s simulated (newest /clock seen): recovered "
+          f"{flat['kill_recovered_states']} states up to {flat['kill_recovered_last_state_s']:.3f} s, "
+          f"lost {flat['kill_lost_sim_s_vs_clock_seen']:.3f} s", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter windows and 2 minutes of simulated time")
+    parser.add_argument("--flat-out-only", action="store_true",
+                        help="only the issue-15 run: real_time_factor 0 with recording, then SIGKILL and recover_bag")
     options = parser.parse_args(argv)
+    if options.flat_out_only:
+        with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp:
+            flat = bench_flat_out_recording(Path(tmp), 600.0 if options.quick else 3600.0, 120.0)
+        print_flat_out(flat)
+        print(json.dumps(flat, sort_keys=True))
+        return 0
     window_s = 4 if options.quick else 10
     sim_seconds = 120.0 if options.quick else 1800.0
     results: dict[str, object] = {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
@@ -318,6 +406,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
               f"{results['command_to_event_max_ms']:.1f}), to state p50 {results['command_to_state_p50_ms']:.1f} ms "
               f"(max {results['command_to_state_max_ms']:.1f})", flush=True)
+        flat = bench_flat_out_recording(folder, 600.0 if options.quick else 3600.0, 120.0)
+        results.update(flat)
+        print_flat_out(flat)
         results["bench_wall_s"] = time.monotonic() - t0
     print(json.dumps(results, sort_keys=True))
     return 0
