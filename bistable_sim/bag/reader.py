@@ -15,6 +15,7 @@ import json
 import os
 import sqlite3
 import struct
+import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -154,7 +155,7 @@ def _summary(path: Path, bag: Path | None = None) -> tuple[Summary, dict[str, di
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     except BagError:
         raise
-    except (McapError, OSError, ValueError, struct.error) as err:
+    except (McapError, OSError, ValueError, OverflowError, struct.error) as err:
         raise BagError(f"{path} is not a readable MCAP file ({err}); " + hint) from err
     return summary, metadata
 
@@ -446,6 +447,10 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
     )
 
 
+_MAX_CHUNK_BYTES = 1 << 30
+"""The largest uncompressed chunk believed (rosbag2 and our recorder write KiB to a few MiB)."""
+
+
 def _decompress_into(compression: str, data: memoryview, dest: memoryview, zstd: Any) -> int:
     """Decompress one chunk's records into ``dest``; return the number of bytes written."""
     if compression == "zstd":
@@ -476,16 +481,24 @@ def _read_chunk(
 
     The records are decompressed into ``space(uncompressed size)``, the view returned first.
     """
+    end = index.chunk_start_offset + index.chunk_length + index.message_index_length
+    if end > os.fstat(f.fileno()).st_size or index.uncompressed_size > _MAX_CHUNK_BYTES:
+        # A damaged chunk index must not make us allocate what the file cannot hold.
+        raise BagError(f"the chunk index at offset {index.chunk_start_offset} is implausible (length "
+                       f"{index.chunk_length}, {index.uncompressed_size} bytes uncompressed): the file is damaged")
     f.seek(index.chunk_start_offset)
     blob = memoryview(f.read(index.chunk_length + index.message_index_length))
     if len(blob) < index.chunk_length or blob[0] != 0x06:
         raise BagError(f"no chunk record at offset {index.chunk_start_offset}: the file is damaged")
     # Chunk body: start, end, uncompressed size (u64), crc (u32), compression (string), records (u64 + bytes).
-    _, _, size, _, name_len = struct.unpack_from("<QQQII", blob, 9)
+    _, _, size, crc, name_len = struct.unpack_from("<QQQII", blob, 9)
     pos = 9 + 32
     compression = bytes(blob[pos : pos + name_len]).decode()
     pos += name_len
     (data_len,) = struct.unpack_from("<Q", blob, pos)
+    if size > _MAX_CHUNK_BYTES:
+        raise BagError(f"the chunk at offset {index.chunk_start_offset} claims {size} bytes uncompressed: "
+                       "the file is damaged")
     dest = space(size)
     try:
         written = _decompress_into(compression, blob[pos + 8 : pos + 8 + data_len], dest, zstd)
@@ -498,6 +511,9 @@ def _read_chunk(
             f"the chunk at offset {index.chunk_start_offset} holds {written} bytes of records,"
             f" its header says {size}: the file is damaged"
         )
+    if crc and zlib.crc32(dest[:size]) != crc:
+        # Decompressed garbage must never pass for data (a flipped byte gave z = 1.9e54).
+        raise BagError(f"the chunk at offset {index.chunk_start_offset} fails its CRC check: the file is damaged")
     return dest, blob
 
 
@@ -764,7 +780,7 @@ def _mcap_raw(bag: Bag, topics: list[str]) -> Iterator[tuple[str, int, bytes]]:
             with file.open("rb") as f:
                 for _schema, channel, message in SeekingReader(f).iter_messages(topics=topics):
                     yield channel.topic, message.log_time, message.data
-        except (McapError, OSError, ValueError, struct.error) as err:
+        except (McapError, OSError, ValueError, OverflowError, struct.error) as err:
             raise BagError(f"{file} cannot be read ({err})") from err
 
 
