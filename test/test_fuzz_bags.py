@@ -20,25 +20,27 @@ import numpy as np
 import pytest
 import yaml
 
-from bistable_sim.analysis.synthetic import Step, simulate_recording, write_recording
 from bistable_sim.cli import analyze_bag, recover_bag
-from bistable_sim.core.params import Params
+from bistable_sim.core.attractors import Attractor
+from bistable_sim.sim.headless import run_to_bag
+from bistable_sim.sim.runtime import Action, Simulation
 
 SEED = 20261215
 CASES = 240
-NOT_CONVERGED = "not_converged"
+NOT_CONVERGED = str(Attractor.NOT_CONVERGED)
+S = 1_000_000_000
 
 
 @pytest.fixture(scope="module")
 def intact(tmp_path_factory):
-    params = Params(V=0.1)
-    states, events = simulate_recording(params, [Step(20.0), Step(20.0, "belt_speed", 0.33)], z0=0.1)
-    bag = write_recording(tmp_path_factory.mktemp("fuzz") / "run", states, events, params,
-                          node_params={"sample_rate": 200.0})
+    sim = Simulation({"belt_speed": 0.1, "z0": 0.1, "sample_rate": 200.0},
+                     actions=[Action(t_ns=20 * S, name="belt_speed", value=0.33)], end_ns=40 * S)
+    bag = tmp_path_factory.mktemp("fuzz") / "run"
+    run_to_bag(sim, bag)
     code, out, err = _call(analyze_bag.main, [str(bag), "--json", "--no-model"])
     assert code == 0 and err == "", err
     segments = json.loads(out)["segments"]
-    assert [s["attractor"] for s in segments] == ["stick_slip", "stick_slip"]
+    assert [s["attractor"] for s in segments] == [str(Attractor.STICK_SLIP_ORBIT)] * 2
     return bag, segments
 
 

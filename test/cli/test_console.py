@@ -13,7 +13,8 @@ from bistable_sim.bag import cdr, schemas
 from bistable_sim.bag.recorder import BagRecorder
 
 BIN = Path(sys.executable).parent
-SCRIPTS = ["sim_node", "send_command", "bistable_model", "analyze_bag", "recover_bag", "reproduce_paper", "bistable_atlas"]
+SCRIPTS = ["sim_node", "send_command", "bistable_model", "analyze_bag", "recover_bag", "reproduce_paper", "bistable_atlas",
+           "run_scenario"]
 
 
 def _run(args: list[str], stdout: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
