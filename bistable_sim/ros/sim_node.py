@@ -51,6 +51,8 @@ from bistable_sim.bag import schemas
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
 from bistable_sim.core import hybrid
+from bistable_sim.core.hybrid import EventKind
+from bistable_sim.core.model import contact_force
 from bistable_sim.ros.pacing import NS_PER_S, Pacer
 from bistable_sim.ros.parameters import (
     COMMANDED,
@@ -59,7 +61,7 @@ from bistable_sim.ros.parameters import (
     descriptor,
     model_params,
 )
-from bistable_sim.sim.records import ordered_payloads
+from bistable_sim.sim.records import instant_record, ordered_payloads
 from bistable_sim.sim.runtime import INTEGRATOR_ERROR, RUN_PARAMETERS, Output, Simulation
 from bistable_sim.sim.scenario import Scenario, ScenarioError, load_scenario
 
@@ -81,6 +83,14 @@ EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=
 DEFAULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = DEFAULT_QOS
+# Requests queued per service: a burst of calls from clients is answered, not dropped (rclpy's
+# default keeps 10).
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# The longest one wait for the recorder's room blocks the executor [s]; then the tick ends and
+# the next one tries again (commands and services are served in between).
+RECORDER_WAIT_S = 0.05
+# Command payloads that are not valid Float64 are kept (optionally) as raw bytes of this type.
+MALFORMED_TYPE = "std_msgs/msg/UInt8MultiArray"
 
 
 def ros_time(stamp_ns: int) -> Time:
@@ -122,8 +132,12 @@ class SimNode(Node):
                                            COMMAND_QOS, raw=True)
             for name in COMMANDED
         }
-        self.create_service(Trigger, "reset", self._on_reset)
-        self.create_service(SetBool, "pause", self._on_pause)
+        self.create_service(Trigger, "reset", self._on_reset, qos_profile=SERVICE_QOS)
+        self.create_service(SetBool, "pause", self._on_pause, qos_profile=SERVICE_QOS)
+        self._malformed_topics: set[str] = set()
+        self._malformed_commands = 0
+        self._backpressure_waits = 0
+        self._recording_failure_reported = False
 
         self._paused = False
         self.done = False
@@ -287,7 +301,9 @@ class SimNode(Node):
         if self.scenario is not None:
             custom["bistable_sim.scenario"] = Path(self.scenario.path).name
         try:
-            recorder = BagRecorder(folder, custom_data=custom)
+            recorder = BagRecorder(folder, custom_data=custom,
+                                   max_queued_bytes=round(self._values["recording_queue_mib"] * 2**20),
+                                   max_unflushed_ns=round(self._values["recording_queue_s"] * NS_PER_S))
             for topic, msgtype, qos in self._recorded_topics():
                 recorder.add_topic(topic, msgtype, qos_profile=_qos_yaml(qos))
         except (BagError, OSError) as err:
@@ -295,6 +311,8 @@ class SimNode(Node):
             self._recorder_final = {"path": str(folder), "errors": 1, "last_error": str(err)}
             return
         self._recorder = recorder
+        self._malformed_topics = set()
+        self._recording_failure_reported = False
         self.get_logger().info(f"recording to {folder}")
         print(f"bistable_sim: recording to {folder}", flush=True)
 
@@ -311,6 +329,26 @@ class SimNode(Node):
     def _record(self, topic: str, data: bytes, log_time_ns: int) -> None:
         if self._recorder is not None:
             self._recorder.write(topic, data, log_time_ns)
+
+    def _record_malformed(self, topic: str, data: bytes) -> None:
+        """Keep a malformed command payload on ``<topic>/malformed`` as ``std_msgs/UInt8MultiArray`` (if enabled)."""
+        if self._recorder is None or not self._values["record_malformed"]:
+            return
+        raw_topic = f"{topic}/malformed"
+        store = schemas.shared_typestore()
+        try:
+            if raw_topic not in self._malformed_topics:
+                self._recorder.add_topic(raw_topic, MALFORMED_TYPE, qos_profile=_qos_yaml(COMMAND_QOS))
+                self._malformed_topics.add(raw_topic)
+            array = store.types[MALFORMED_TYPE]
+            layout = store.types["std_msgs/msg/MultiArrayLayout"]
+            payload = store.serialize_cdr(array(layout=layout(dim=[], data_offset=0),
+                                                data=np.frombuffer(bytes(data), dtype=np.uint8)), MALFORMED_TYPE)
+        except (BagError, ValueError, TypeError) as err:
+            self.get_logger().warning(f"cannot keep a malformed payload on {raw_topic}: {err}",
+                                      throttle_duration_sec=5.0)
+            return
+        self._recorder.write(raw_topic, bytes(payload), self.sim.t_ns)
 
     def _start_clock(self) -> None:
         if self._clock_pub is None:
@@ -355,8 +393,7 @@ class SimNode(Node):
         target = self._pacer.target(start, was)
         if target <= was:
             return
-        out = self.sim.advance_to(target)
-        self._publish_output(out)
+        newest, events = self._advance_with_backpressure(target, start)
         if self.sim.status != hybrid.STATUS_OK and self.sim.message:
             self.get_logger().warning(f"integrator: {self.sim.message}", throttle_duration_sec=5.0)
         if self._clock_pub is not None and self.sim.t_ns > was:
@@ -364,24 +401,60 @@ class SimNode(Node):
         end = time.monotonic_ns()
         lateness = self._pacer.record_tick(
             start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
-            newest_sample_ns=int(out.states["stamp_ns"][-1]) if len(out.states) else None,
-            events=len(out.events))
+            newest_sample_ns=newest, events=events)
         self._lateness.append(lateness)
         if self.sim.finished and self._values["exit_at_end"]:
             self.done = True
             self.get_logger().info(f"scenario finished at t = {self.sim.t_ns / NS_PER_S:.9f} s: stopping")
 
+    def _advance_with_backpressure(self, target: int, start_wall_ns: int) -> tuple[int | None, int]:
+        """
+        Advance the run towards ``target`` and publish; return the newest sample's stamp and the event count.
+
+        Without recording: in one piece. With recording: in pieces of half the recorder's time
+        bound (``recording_queue_s``), each only once the recorder has room, within the tick's
+        budget; so the run never outruns the recorder's bounded queue and nothing is dropped
+        (the backpressure). When the recorder has no room after ``RECORDER_WAIT_S`` the tick
+        ends where the run stands (counted in ``recording_backpressure_waits``).
+        """
+        if self._recorder is None:
+            out = self.sim.advance_to(target)
+            self._publish_output(out)
+            return (int(out.states["stamp_ns"][-1]) if len(out.states) else None), len(out.events)
+        piece = max(1, round(self._values["recording_queue_s"] * NS_PER_S) // 2)
+        deadline = start_wall_ns + round(TICK_BUDGET_S * NS_PER_S)
+        newest, events = None, 0
+        while self.sim.t_ns < target and not self.sim.halted:
+            recorder = self._recorder
+            if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
+                self._backpressure_waits += 1
+                break
+            before = self.sim.t_ns
+            out = self.sim.advance_to(min(target, before + piece))
+            self._publish_output(out)
+            if len(out.states):
+                newest = int(out.states["stamp_ns"][-1])
+            events += len(out.events)
+            if self.sim.t_ns <= before or time.monotonic_ns() >= deadline:
+                break
+        return newest, events
+
     # -- commands and services --------------------------------------------------------------
 
     def _on_command(self, name: str, data: bytes) -> None:
         topic = self._command_subs[name].topic_name
-        self._record(topic, data, self.sim.t_ns)
         try:
+            # Valid means readable by both rclpy and rosbags (what reads the bag afterwards).
             value = deserialize_message(data, Float64).data
+            schemas.shared_typestore().deserialize_cdr(bytes(data), schemas.FLOAT64)
         except Exception as err:  # a malformed payload is as much bad input as a bad value
-            reason = f"malformed payload ({type(err).__name__}: {err})"
+            reason = f"malformed payload of {len(data)} bytes ({type(err).__name__}: {' '.join(str(err).split())})"
+            self._malformed_commands += 1
+            self._record_malformed(topic, data)
             self.sim.reject(name, float("nan"), reason)
         else:
+            # Only valid messages are recorded under std_msgs/Float64.
+            self._record(topic, data, self.sim.t_ns)
             reason = self.sim.command(name, value)
         if reason is None:
             self.get_logger().info(f"command {name} = {value!r}: applies at t = "
@@ -448,6 +521,9 @@ class SimNode(Node):
             problems.append(f"recording: {rec.get('last_error', '')}")
         if rec.get("messages_dropped"):
             problems.append(f"recording dropped {rec['messages_dropped']} messages")
+        recording_failed = bool(rec.get("write_failed") or rec.get("messages_dropped"))
+        if recording_failed and not self._recording_failure_reported:
+            self._report_recording_failure(rec)
         values = {
             "real_time_factor_target": f"{rtf:g}",
             "real_time_factor_achieved": f"{achieved:.4f}",
@@ -479,9 +555,13 @@ class SimNode(Node):
             "recording_messages_queued": str(rec.get("messages_queued", 0)),
             "recording_messages_dropped": str(rec.get("messages_dropped", 0)),
             "recording_errors": str(rec.get("errors", 0)),
+            "recording_bytes_queued": str(rec.get("bytes_queued", 0)),
+            "recording_write_failed": str(bool(rec.get("write_failed"))).lower(),
+            "recording_backpressure_waits": str(self._backpressure_waits),
+            "malformed_commands": str(self._malformed_commands),
         }
         diag = DiagnosticStatus(
-            level=(DiagnosticStatus.ERROR if sim.halted
+            level=(DiagnosticStatus.ERROR if sim.halted or recording_failed
                    else DiagnosticStatus.WARN if problems else DiagnosticStatus.OK),
             name=DIAGNOSTIC_NAME,
             message="; ".join(problems) if problems else "running" if not self._paused else "paused",
@@ -492,6 +572,25 @@ class SimNode(Node):
         self._publish_message(self._diag_pub, msg, sim.t_ns)
         if problems and not self._paused:
             self.get_logger().warning("; ".join(problems), throttle_duration_sec=10.0)
+
+    def _report_recording_failure(self, rec: dict[str, Any]) -> None:
+        """
+        Make a recording failure (the file cannot be written: messages dropped) an event, once per bag.
+
+        A ``KIND_STATUS`` event with ``command`` "recording failed: <why>" and ``value`` the messages
+        dropped so far goes out on ``events`` and to the recorder (into the bag if the device
+        takes it again); the diagnostics turn ERROR and the log says it.
+        """
+        self._recording_failure_reported = True
+        s, p = self.sim.state, self.sim.params
+        record = instant_record(
+            EventKind.STATUS, stamp_ns=self.sim.t_ns, segment=self.sim.segment, tau=s.tau, z=s.z, z_dot=s.z_dot,
+            contact_force=contact_force(s.z, s.z_dot, p), phase_before=s.phase, phase_after=s.phase, params=p,
+            command=f"recording failed: {rec.get('last_error', '')}"[:200],
+            value=float(rec.get("messages_dropped", 0)))
+        self._publish_output(Output(events=[record]))
+        self.get_logger().error(f"recording failed: {rec.get('last_error', '')}; "
+                                f"{rec.get('messages_dropped', 0)} messages dropped so far")
 
     def recording_status(self) -> dict[str, Any]:
         """Return the recorder's status (or the last one's final status, or {} when never recording)."""

@@ -30,14 +30,23 @@ EVENT_TOPIC = "/events"
 STATE_QOS_YAML = qos_profile_yaml(depth=200)
 EVENT_QOS_YAML = qos_profile_yaml(depth=1000)
 CHUNK_NS = NS_PER_S
+ROOM_CHECK = 256
 
 Progress = Callable[[int, int], None]
 
 
 def write_output(recorder: BagRecorder, out: Output, *, state_topic: str = STATE_TOPIC,
                  event_topic: str = EVENT_TOPIC) -> None:
-    """Write one ``Output`` to ``recorder``, logged at the header stamps, in the node's order (``ordered_payloads``)."""
-    for is_event, payload, stamp in ordered_payloads(out.states, out.events):
+    """
+    Write one ``Output`` to ``recorder``, logged at the header stamps, in the node's order (``ordered_payloads``).
+
+    With backpressure: every ``ROOM_CHECK`` messages it waits until the recorder's queue is
+    within its bounds, so a long run never outgrows the queue and nothing is dropped.
+    """
+    for i, (is_event, payload, stamp) in enumerate(ordered_payloads(out.states, out.events)):
+        if i % ROOM_CHECK == 0:
+            while not recorder.wait_for_room(1.0):
+                pass  # the writer thread is working; wait_for_room returns at once if it failed
         recorder.write(event_topic if is_event else state_topic, payload, stamp)
 
 
@@ -57,15 +66,18 @@ def run(sim: Simulation, *, end_ns: int | None = None, progress: Progress | None
 
 
 def run_to_bag(sim: Simulation, folder: str | os.PathLike[str], *, end_ns: int | None = None,
-               progress: Progress | None = None, extra_custom_data: dict[str, str] | None = None) -> dict[str, Any]:
+               progress: Progress | None = None, extra_custom_data: dict[str, str] | None = None,
+               recorder_options: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """
     Run ``sim`` to ``end_ns`` (default its own) recording to a new bag in ``folder``; return the recorder's status.
 
     ``custom_data`` holds the run's parameter values (``bistable_sim.params``), as the node's bags do.
+    ``recorder_options`` are passed to ``BagRecorder`` (e.g. its queue bounds); the run waits
+    for the recorder, so nothing is dropped whatever they are.
     """
     custom = params_custom_data(sim.values, __version__)
     custom.update(extra_custom_data or {})
-    with BagRecorder(Path(folder), custom_data=custom) as recorder:
+    with BagRecorder(Path(folder), custom_data=custom, **dict(recorder_options or {})) as recorder:
         recorder.add_topic(STATE_TOPIC, SLIDER_STATE, qos_profile=STATE_QOS_YAML)
         recorder.add_topic(EVENT_TOPIC, STICK_SLIP_EVENT, qos_profile=EVENT_QOS_YAML)
         for out in _chunks(sim, end_ns, progress):

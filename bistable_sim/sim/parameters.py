@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.paths import check_name
 from bistable_sim.core.params import PARAM_RANGES, Params
 
 # ROS parameter -> Params field, for the two the paper varies by command.
@@ -66,6 +68,12 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     "scenario": ParamSpec("", "scenario YAML file scripting the run (config/scenarios/); empty: none",
                           read_only=True),
     "exit_at_end": ParamSpec(False, "stop the node when the scenario's duration is reached"),
+    "recording_queue_mib": ParamSpec(64.0, "recorder queue bound in MiB: the run waits for the recorder beyond it",
+                                     1.0, 4096.0),
+    "recording_queue_s": ParamSpec(0.1, "recorder bound in simulated seconds not yet in the file (what a SIGKILL "
+                                   "may lose): the run waits for the recorder beyond it", 0.001, 3600.0),
+    "record_malformed": ParamSpec(True, "record command payloads that are not valid Float64 on <topic>/malformed "
+                                  "(std_msgs/UInt8MultiArray) instead of dropping them"),
 }
 
 
@@ -83,6 +91,11 @@ def check_parameter(name: str, value: Any) -> Any:
     if isinstance(spec.default, str):
         if not isinstance(value, str):
             raise ValueError(f"{name} must be a string, got {value!r}")
+        if name == "bag_name" and value:
+            try:
+                check_name(value)
+            except BagError as err:
+                raise ValueError(str(err)) from None
         return value
     if isinstance(value, bool) or not isinstance(value, float):
         hint = f" (write {float(value)!r})" if isinstance(value, int) and not isinstance(value, bool) else ""
