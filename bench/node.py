@@ -287,8 +287,15 @@ def bench_flat_out_recording(folder: Path, sim_seconds: float, kill_after_sim_s:
                 break
     finally:
         last = run.stop()
+    from bistable_sim.bag import reader as bag_reader
+
+    bag_states = bag_reader.read_states(folder / "flat_out")
+    in_bag = int(bag_states.size)
+    stamps = bag_states["stamp_ns"]
+    # Every sample of the grid from 0 to the last one recorded (the node ran on after its last
+    # diagnostics until SIGINT, so that window's states_published is a lower bound).
+    grid_expected = int(stamps[-1] // round(1e9 / SAMPLE_RATE)) + 1 if in_bag else 0
     published = int(last["states_published"])
-    in_bag = bag_state_count(folder / "flat_out")
     rss = [mib for _, mib in series[1:]] or [series[0][1]]
     result: dict[str, object] = {
         "flat_out_achieved_factor": overall_factor(windows),
@@ -297,6 +304,8 @@ def bench_flat_out_recording(folder: Path, sim_seconds: float, kill_after_sim_s:
         "flat_out_recording_errors": int(last["recording_errors"]),
         "flat_out_states_published": published,
         "flat_out_states_in_bag": in_bag,
+        "flat_out_states_on_the_grid_to_the_last": grid_expected,
+        "flat_out_bag_contiguous": bool(in_bag and np.all(np.diff(stamps) == round(1e9 / SAMPLE_RATE))),
         "flat_out_messages_written": int(last["recording_messages_written"]),
         "flat_out_rss_min_mib": min(rss),
         "flat_out_rss_max_mib": max(rss),
@@ -355,7 +364,9 @@ def print_flat_out(flat: dict[str, object]) -> None:
     """Print the flat-out recording figures as one line each."""
     print(f"real_time_factor 0 with recording: achieved {flat['flat_out_achieved_factor']:.1f}x over "
           f"{flat['flat_out_sim_time_s']:.0f} s simulated, {flat['flat_out_dropped']} dropped, "
-          f"{flat['flat_out_states_in_bag']} of {flat['flat_out_states_published']} published states in the bag, "
+          f"{flat['flat_out_states_in_bag']} states in the bag, of {flat['flat_out_states_on_the_grid_to_the_last']} "
+          f"on the grid up to its last (contiguous: {flat['flat_out_bag_contiguous']}; >= "
+          f"{flat['flat_out_states_published']} published at the last diagnostics), "
           f"RSS {flat['flat_out_rss_min_mib']:.1f}-{flat['flat_out_rss_max_mib']:.1f} MiB", flush=True)
     print(f"SIGKILL at >= {flat['kill_clock_seen_s']:.3f} s simulated (newest /clock seen): recovered "
           f"{flat['kill_recovered_states']} states up to {flat['kill_recovered_last_state_s']:.3f} s, "
