@@ -20,6 +20,9 @@ bistable_sim:
     publish_clock: true    # publish /clock for nodes on use_sim_time
     record: true           # record a rosbag2 MCAP bag
     bag_dir: bags          # bags go to bag_dir/bistable_sim_YYYYmmdd_HHMMSS
-    bag_name: ""           # or a fixed bag folder name
+    bag_name: ""           # or a fixed bag folder name (one path component: no '/', not '.' or '..')
     scenario: ""           # a scenario file (config/scenarios/*.yaml) scripting the run, or none
     exit_at_end: false     # stop the node when the scenario's duration is reached
+    recording_queue_mib: 64.0  # recorder queue bound [MiB]: the run waits for the recorder beyond it
+    recording_queue_s: 0.1     # simulated seconds not yet in the file (what a SIGKILL may lose), at most
+    record_malformed: true     # keep command payloads that are not valid Float64 on <topic>/malformed
