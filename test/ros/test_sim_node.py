@@ -286,6 +286,8 @@ def test_reset_starts_segment_1_from_the_initial_state(scenario):
     probe.spin_until(lambda: probe.states[-1][1].segment == 1, 10.0, "a state of segment 1")
     first = next(m for _, m in probe.states if m.segment == 1)
     assert (first.z, first.z_dot, first.belt_speed, first.normal_load) == (3.2, 0.0, 0.1, 1.0)
+    # states and events are two topics: the event may arrive after the state
+    probe.spin_until(lambda: any(e.kind == EventKind.RESET for e in probe.events), 10.0, "the RESET event")
     reset = next(e for e in probe.events if e.kind == EventKind.RESET)
     assert reset.segment == 1 and stamp_ns(reset) == stamp_ns(first) and reset.tau == first.tau
     probe.send("belt_speed", 0.5)
