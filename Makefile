@@ -57,6 +57,7 @@ demo: setup
 bench: setup
 	$(PY) bench/model.py
 	$(PY) bench/integrator.py
+	$(PY) bench/basins.py
 	$(PY) bench/bag.py
 	$(PY) bench/node.py
 	$(PY) bench/atlas.py

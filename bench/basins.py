@@ -6,9 +6,10 @@ classifies every start of the grid z in [-4.5, 5.5], z_dot in [-1.6, 0.5] (the p
 window, the one of the previous measurement); the previous engine (``basins.classify_start`` on
 the pure-Python integrator, the method the map used before the kernel) classifies a random
 sample of 1,000 of the same starts. ``agreement`` is the fraction of sampled starts with the same
-label (must be 1.0); ``speedup_vs_reference`` compares time per start, wall clock against wall
-clock (the reference on as many processes as cores, as the previous map ran, its attractors
-located once up front and its workers started before the clock). The compile (or cache load)
+label (must be 1.0); ``speedup_vs_reference`` compares CPU time per start (all threads of the
+map, all worker processes of the reference: the machine is shared, and CPU time is what a loaded
+machine does not inflate much), the reference's attractors located once up front and its workers
+started before the clock. The compile (or cache load)
 is done before the clock starts and reported apart. The last line printed is a JSON
 object. ``--size`` and ``--sample`` shrink the run for a quick look.
 """
@@ -32,9 +33,11 @@ Z_RANGE = (-4.5, 5.5)
 Z_DOT_RANGE = (-1.6, 0.5)
 
 
-def _reference_labels(args: tuple[basins.BasinContext, np.ndarray]) -> list[int]:
+def _reference_labels(args: tuple[basins.BasinContext, np.ndarray]) -> tuple[list[int], float]:
     ctx, starts = args
-    return [basins.classify_start(ctx, float(z), float(v), reference=True) for z, v in starts]
+    t0 = time.process_time()
+    labels = [basins.classify_start(ctx, float(z), float(v), reference=True) for z, v in starts]
+    return labels, time.process_time() - t0
 
 
 def _ready(_: int) -> int:
@@ -57,9 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     z = np.linspace(*Z_RANGE, args.size)
     z_dot = np.linspace(*Z_DOT_RANGE, args.size)
     basins.basin_map(p, z[:2], z_dot[:2])  # the per-parameter set-up (orbit, sinks, cycles) is not timed twice
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     labels = basins.basin_map(p, z, z_dot)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     n = labels.size
     shares = {int(k): float(np.mean(labels == k)) for k in np.unique(labels)}
     print(f"{args.size}x{args.size} map: {seconds:.2f} s wall, {n / seconds:,.0f} starts/s; shares {shares}")
@@ -75,13 +78,14 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         parts = pool.map(_reference_labels, [(ctx, c) for c in chunks], chunksize=1)
         ref_seconds = time.perf_counter() - t0
-    reference = np.array([label for part in parts for label in part])
+    reference = np.array([label for part, _ in parts for label in part])
+    ref_cpu = sum(c for _, c in parts)
     got = labels[rows, cols]
     agreement = float(np.mean(reference == got))
-    per_start_ref = ref_seconds / len(starts)
-    per_start = seconds / n
-    print(f"previous engine on {len(starts)} sampled starts ({cores} processes): {ref_seconds:.2f} s wall,"
-          f" {per_start_ref * 1e6:.0f} us per start vs {per_start * 1e6:.1f} us: x{per_start_ref / per_start:.0f};"
+    per_start_ref = ref_cpu / len(starts)
+    per_start = cpu / n
+    print(f"previous engine on {len(starts)} sampled starts ({cores} processes): {ref_seconds:.2f} s wall;"
+          f" CPU per start {per_start_ref * 1e6:.0f} us vs {per_start * 1e6:.1f} us: x{per_start_ref / per_start:.0f};"
           f" agreement {agreement:.4f}")
     if agreement < 1.0:
         bad = np.flatnonzero(reference != got)
@@ -95,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         "warm_up_seconds": warm,
         "reference_sample": len(starts),
         "reference_seconds": ref_seconds,
+        "cpu_seconds": cpu,
+        "reference_cpu_seconds": ref_cpu,
         "speedup_vs_reference": per_start_ref / per_start,
         "agreement": agreement,
         "shares": {str(k): v for k, v in shares.items()},
