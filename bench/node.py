@@ -10,7 +10,10 @@ which counts as sustained when it keeps up (lag under 0.1 s, nothing dropped fro
 with the new belt speed) at real time; (4) the resident memory of the node over 30 minutes of
 simulated time at the sustained factor; (5) next to the node's, the headless speed:
 ``run_scenario`` on ``config/scenarios/paper_regimes.yaml`` at sample_rate 200 (no ROS, no DDS,
-the same bag), in simulated seconds per wall second (``headless_real_time_factor``, best of 3).
+the same bag), in simulated seconds per wall second (``headless_real_time_factor``, best of 3);
+(6) the Foxglove live view's cost: real time at sample_rate 200 with ``foxglove_port`` set, the
+achieved factor and tick lateness without a client and with a Foxglove WebSocket client
+(subprotocol ``foxglove.sdk.v1``) subscribed to ``/state`` (``--foxglove-only`` runs just this).
 Prints a table, and as its last line a JSON object.
 
     .venv/bin/python bench/node.py [--quick] [--headless-only]
@@ -23,9 +26,11 @@ import fcntl
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -282,6 +287,69 @@ def keeps_up(run: dict[str, float]) -> bool:
             and run["lag_max_s"] < 0.1 and run["achieved_overall"] >= 0.98 * run["factor"])
 
 
+class FoxgloveStateClient(threading.Thread):
+    """A Foxglove WebSocket client in a thread: subscribes to /state and counts the message frames."""
+
+    def __init__(self, port: int) -> None:
+        super().__init__(daemon=True)
+        self.port, self.frames, self.stop, self.subscribed = port, 0, threading.Event(), threading.Event()
+
+    def run(self) -> None:
+        """Connect, subscribe to /state once it is advertised, count message frames until stopped."""
+        from websockets.sync.client import connect
+
+        with connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1"], close_timeout=1) as ws:
+            while not self.stop.is_set():
+                try:
+                    message = ws.recv(timeout=0.5)
+                except TimeoutError:
+                    continue
+                if isinstance(message, bytes):
+                    self.frames += 1
+                    continue
+                data = json.loads(message)
+                for channel in data.get("channels", []) if data.get("op") == "advertise" else []:
+                    if channel["topic"] == "/state":
+                        ws.send(json.dumps({"op": "subscribe",
+                                            "subscriptions": [{"id": 1, "channelId": channel["id"]}]}))
+                        self.subscribed.set()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def bench_foxglove(folder: Path, seconds: int) -> dict[str, float]:
+    """Real time at sample_rate 200 with the live view on: without a client, then with one subscribed to /state."""
+    results: dict[str, float] = {}
+    for client in (False, True):
+        port = free_port()
+        run = Run(folder, f"foxglove_{client}", sample_rate=SAMPLE_RATE, real_time_factor=1.0, foxglove_port=port)
+        viewer = FoxgloveStateClient(port) if client else None
+        try:
+            if viewer is not None:
+                viewer.start()
+                if not viewer.subscribed.wait(60.0):
+                    raise RuntimeError("the Foxglove client did not subscribe to /state")
+            run.windows(1, 30.0)
+            start_frames = viewer.frames if viewer else 0
+            windows = run.windows(seconds, seconds + 30.0)
+            frames = (viewer.frames - start_frames) if viewer else 0
+        finally:
+            if viewer is not None:
+                viewer.stop.set()
+            run.stop()
+        key = "with_client" if client else "no_client"
+        results[f"foxglove_{key}_achieved_rtf"] = overall_factor(windows)
+        results[f"foxglove_{key}_tick_lateness_p50_ms"] = float(np.median(figure(windows, "tick_lateness_p50_ms")))
+        results[f"foxglove_{key}_tick_lateness_p99_ms"] = float(np.max(figure(windows, "tick_lateness_p99_ms")))
+        if client:
+            results["foxglove_client_states_per_s"] = frames / seconds
+    return results
+
+
 def bench_headless(folder: Path, repeats: int = 3) -> dict[str, float]:
     """Run ``run_scenario`` on the paper-regimes scenario at sample_rate 200 as a subprocess; best of ``repeats``."""
     scenario = REPO / "config" / "scenarios" / "paper_regimes.yaml"
@@ -302,6 +370,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter windows and 2 minutes of simulated time")
     parser.add_argument("--headless-only", action="store_true", help="only the headless run_scenario figure")
+    parser.add_argument("--foxglove-only", action="store_true", help="only the Foxglove live-view figures")
     options = parser.parse_args(argv)
     window_s = 4 if options.quick else 10
     sim_seconds = 120.0 if options.quick else 1800.0
@@ -309,6 +378,12 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp:
         folder = Path(tmp)
         t0 = time.monotonic()
+        if options.foxglove_only:
+            results.update(bench_foxglove(folder, window_s))
+            print_foxglove(results)
+            results["bench_wall_s"] = time.monotonic() - t0
+            print(json.dumps(results, sort_keys=True))
+            return 0
         results.update(bench_headless(folder))
         print(f"headless (run_scenario paper_regimes, sample_rate 200): {results['headless_real_time_factor']:.1f} "
               f"simulated s per wall s (best of 3: {', '.join(f'{f:.1f}' for f in results['headless_real_time_factor_runs'])})",
@@ -346,9 +421,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
               f"{results['command_to_event_max_ms']:.1f}), to state p50 {results['command_to_state_p50_ms']:.1f} ms "
               f"(max {results['command_to_state_max_ms']:.1f})", flush=True)
+        results.update(bench_foxglove(folder, window_s))
+        print_foxglove(results)
         results["bench_wall_s"] = time.monotonic() - t0
     print(json.dumps(results, sort_keys=True))
     return 0
+
+
+def print_foxglove(results: dict[str, object]) -> None:
+    """Print the Foxglove figures: factor and lateness without and with a client."""
+    print(f"Foxglove live view, real time, sample_rate 200: factor {results['foxglove_no_client_achieved_rtf']:.4f} "
+          f"(lateness p50 {results['foxglove_no_client_tick_lateness_p50_ms']:.2f} ms, p99 "
+          f"{results['foxglove_no_client_tick_lateness_p99_ms']:.2f} ms) without a client, "
+          f"{results['foxglove_with_client_achieved_rtf']:.4f} (p50 {results['foxglove_with_client_tick_lateness_p50_ms']:.2f}"
+          f" ms, p99 {results['foxglove_with_client_tick_lateness_p99_ms']:.2f} ms) with one receiving "
+          f"{results['foxglove_client_states_per_s']:.0f} states/s", flush=True)
 
 
 if __name__ == "__main__":

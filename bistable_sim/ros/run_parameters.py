@@ -14,11 +14,13 @@ from collections.abc import Mapping
 from typing import Any
 
 from bistable_sim_msgs.msg import RunParameters
+from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 
 from bistable_sim.core.params import Params
-from bistable_sim.ros.conversions import FRAME_ID, ros_time
+from bistable_sim.sim.records import FRAME_ID
+from bistable_sim.sim.timeline import NS_PER_S
 
 TOPIC = "parameters"
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -35,7 +37,7 @@ def run_parameters_message(values: Mapping[str, Any], params: Params, *, version
     ``normal_load`` parameters after a command).
     """
     return RunParameters(
-        header=Header(stamp=ros_time(stamp_ns), frame_id=FRAME_ID), version=version, segment=segment,
+        header=Header(stamp=Time(sec=int(stamp_ns) // NS_PER_S, nanosec=int(stamp_ns) % NS_PER_S), frame_id=FRAME_ID), version=version, segment=segment,
         zeta=params.zeta, alpha=params.alpha, normal_load=params.n, belt_speed=params.V, mu_s=params.mu_s,
         mu_k=params.mu_k, d=params.d, omega=params.omega, h=params.h,
         sample_rate=float(values["sample_rate"]), z0=float(values["z0"]), z_dot0=float(values["z_dot0"]),

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from bistable_sim_msgs.msg import SliderState, StickSlipEvent
+from bistable_sim_msgs.msg import RunParameters, SliderState, StickSlipEvent
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
@@ -51,6 +51,8 @@ from bistable_sim.bag import schemas
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
 from bistable_sim.core import hybrid
+from bistable_sim.ros import run_parameters
+from bistable_sim.ros.foxglove_view import FoxgloveError, FoxgloveView, check_address
 from bistable_sim.ros.pacing import NS_PER_S, Pacer
 from bistable_sim.ros.parameters import (
     COMMANDED,
@@ -115,6 +117,7 @@ class SimNode(Node):
         self._state_pub = self.create_publisher(SliderState, "state", STATE_QOS)
         self._event_pub = self.create_publisher(StickSlipEvent, "events", EVENT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
+        self._params_pub = self.create_publisher(RunParameters, run_parameters.TOPIC, run_parameters.QOS)
         self._clock_pub = None
         self._command_subs = {
             name: self.create_subscription(Float64, f"cmd/{name}",
@@ -125,7 +128,7 @@ class SimNode(Node):
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(SetBool, "pause", self._on_pause)
 
-        self._paused = False
+        self._paused = bool(self._values["start_paused"])
         self.done = False
         self.sim = Simulation({name: self._values[name] for name in RUN_PARAMETERS},
                               actions=self.scenario.actions if self.scenario else (),
@@ -142,6 +145,7 @@ class SimNode(Node):
             self._start_clock()
         if self._values["record"]:
             self._start_recording()
+        self._view = self._start_view()
 
         self.add_pre_set_parameters_callback(self._on_pre_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -152,6 +156,7 @@ class SimNode(Node):
         warm_start = time.monotonic()
         hybrid.warm_up()
         self.get_logger().info(f"integrator kernel ready in {time.monotonic() - warm_start:.3f} s")
+        self._publish_parameters(0)
         self._publish_output(self.sim.advance_to(0))
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         now = time.monotonic_ns()
@@ -274,6 +279,7 @@ class SimNode(Node):
             (self._state_pub.topic_name, schemas.SLIDER_STATE, STATE_QOS),
             (self._event_pub.topic_name, schemas.STICK_SLIP_EVENT, EVENT_QOS),
             (self._diag_pub.topic_name, schemas.DIAGNOSTIC_ARRAY, DEFAULT_QOS),
+            (self._params_pub.topic_name, schemas.RUN_PARAMETERS, run_parameters.QOS),
         ]
         topics += [(sub.topic_name, schemas.FLOAT64, COMMAND_QOS) for sub in self._command_subs.values()]
         if self._clock_pub is not None:
@@ -311,6 +317,31 @@ class SimNode(Node):
     def _record(self, topic: str, data: bytes, log_time_ns: int) -> None:
         if self._recorder is not None:
             self._recorder.write(topic, data, log_time_ns)
+        if self._view is not None:
+            self._view.log(topic, data, log_time_ns)
+
+    # -- the Foxglove live view and the parameter topic ---------------------------------------
+
+    def _start_view(self) -> FoxgloveView | None:
+        """Start the Foxglove live view if ``foxglove_port`` is set; a failure is logged, the node runs on."""
+        port = self._values["foxglove_port"]
+        if not port:
+            return None
+        try:
+            address = check_address(self._values["foxglove_address"])
+            view = FoxgloveView([(topic, msgtype) for topic, msgtype, _ in self._recorded_topics()],
+                                port=port, address=address, name=self.get_fully_qualified_name())
+        except (FoxgloveError, ValueError) as err:
+            self.get_logger().error(f"no Foxglove live view: {err}")
+            return None
+        self.get_logger().info(f"Foxglove live view on ws://{address}:{view.port}")
+        return view
+
+    def _publish_parameters(self, stamp_ns: int) -> None:
+        """Publish (latched) and record the whole parameter set in effect at ``stamp_ns``."""
+        msg = run_parameters.run_parameters_message(self._values, self.sim.params, version=__version__,
+                                                    segment=self.sim.segment, stamp_ns=stamp_ns)
+        self._publish_message(self._params_pub, msg, stamp_ns)
 
     def _start_clock(self) -> None:
         if self._clock_pub is None:
@@ -336,6 +367,9 @@ class SimNode(Node):
                 record(state_topic, payload, stamp)
         self._published_states += len(out.states)
         self._published_events += len(out.events)
+        changes = [e.stamp_ns for e in out.events if e.kind in _PARAMETER_KINDS]
+        if changes:
+            self._publish_parameters(max(changes))
         if self.sim.halted and not self._halt_reported:
             self._halt_reported = True
             self.get_logger().error(f"integrator: {self.sim.message}")
@@ -479,6 +513,7 @@ class SimNode(Node):
             "recording_messages_queued": str(rec.get("messages_queued", 0)),
             "recording_messages_dropped": str(rec.get("messages_dropped", 0)),
             "recording_errors": str(rec.get("errors", 0)),
+            "foxglove": "off" if self._view is None else f"ws://{self._view.address}:{self._view.port}",
         }
         diag = DiagnosticStatus(
             level=(DiagnosticStatus.ERROR if sim.halted
@@ -508,6 +543,14 @@ class SimNode(Node):
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()
+        if self._view is not None:
+            self._view.close()
+            self._view = None
+
+
+# Events after which the parameters in effect changed: the parameter topic is published again.
+_PARAMETER_KINDS = frozenset({int(hybrid.EventKind.COMMAND_APPLIED), int(hybrid.EventKind.RESET),
+                              int(hybrid.EventKind.PARAMETERS_CHANGED)})
 
 
 def _qos_yaml(qos: QoSProfile) -> str:

@@ -24,7 +24,7 @@ MODEL_FIELDS = ("zeta", "alpha", "mu_s", "mu_k", "d", "omega", "h")
 class ParamSpec:
     """One ROS parameter: default, meaning, allowed interval (floats) and whether it is fixed at start."""
 
-    default: float | bool | str
+    default: float | bool | int | str
     description: str
     low: float = -math.inf
     high: float = math.inf
@@ -66,6 +66,12 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     "scenario": ParamSpec("", "scenario YAML file scripting the run (config/scenarios/); empty: none",
                           read_only=True),
     "exit_at_end": ParamSpec(False, "stop the node when the scenario's duration is reached"),
+    "start_paused": ParamSpec(False, "start paused (the pause service starts the run): lets recorders and viewers "
+                              "connect first", read_only=True),
+    "foxglove_port": ParamSpec(0, "Foxglove WebSocket live view on this TCP port; 0: off", 0, 65535,
+                               read_only=True),
+    "foxglove_address": ParamSpec("127.0.0.1", "address the Foxglove live view binds to (0.0.0.0: every "
+                                  "interface)", read_only=True),
 }
 
 
@@ -83,6 +89,10 @@ def check_parameter(name: str, value: Any) -> Any:
     if isinstance(spec.default, str):
         if not isinstance(value, str):
             raise ValueError(f"{name} must be a string, got {value!r}")
+        return value
+    if isinstance(spec.default, int):
+        if isinstance(value, bool) or not isinstance(value, int) or not spec.low <= value <= spec.high:
+            raise ValueError(f"{name} must be an integer in [{spec.low:g}, {spec.high:g}], got {value!r}")
         return value
     if isinstance(value, bool) or not isinstance(value, float):
         hint = f" (write {float(value)!r})" if isinstance(value, int) and not isinstance(value, bool) else ""
