@@ -23,3 +23,6 @@ bistable_sim:
     bag_name: ""           # or a fixed bag folder name
     scenario: ""           # a scenario file (config/scenarios/*.yaml) scripting the run, or none
     exit_at_end: false     # stop the node when the scenario's duration is reached
+    start_paused: false    # start paused; the pause service (false) starts the run
+    foxglove_port: 0       # Foxglove WebSocket live view on this port (e.g. 8765); 0 = off
+    foxglove_address: "127.0.0.1"  # address the live view binds to (0.0.0.0: every interface)
