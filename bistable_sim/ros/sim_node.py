@@ -157,7 +157,10 @@ class SimNode(Node):
         hybrid.warm_up()
         self.get_logger().info(f"integrator kernel ready in {time.monotonic() - warm_start:.3f} s")
         self._publish_parameters(0)
-        self._publish_output(self.sim.advance_to(0))
+        if not self._paused:
+            # Started paused, the first sample goes out with the first tick after the pause
+            # ends: a subscriber that joins while the node waits gets every state.
+            self._publish_output(self.sim.advance_to(0))
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         now = time.monotonic_ns()
         self._pacer.anchor(now, self.sim.t_ns)
