@@ -197,7 +197,6 @@ def test_bag_of_a_killed_node_is_recovered_and_analysed(tmp_path, listener):
                             "the reset event")
         t_reset = next(e for e in listener.events if e.kind == StickSlipEvent.KIND_RESET).header.stamp.sec
         listener.spin_until(lambda: listener.sim_time_s() >= t_reset + 15.0, 60.0, "15 s after the reset")
-        kill_ns = time.monotonic_ns()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
@@ -208,7 +207,10 @@ def test_bag_of_a_killed_node_is_recovered_and_analysed(tmp_path, listener):
     assert analyze_main([str(tmp_path / "killed")]) == 1
     result = recover_bag(tmp_path / "killed", tmp_path / "recovered")
     recovered = read_states(result.dst)
-    received_early = {stamp for seen, stamp in listener.states if seen <= kill_ns - 100_000_000}
+    # all but the last 0.1 s of simulated time before the newest state seen (the recorder's bound is in
+    # log time, so the margin is too: a wall-clock margin would depend on the machine's load)
+    newest = max(stamp for _, stamp in listener.states)
+    received_early = {stamp for _, stamp in listener.states if stamp <= newest - 100_000_000}
     assert len(recovered) >= len(received_early)
     assert received_early <= set(recovered["stamp_ns"].tolist())
     analysis = analyze_bag(result.dst)
