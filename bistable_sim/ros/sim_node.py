@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from bistable_sim_msgs.msg import SliderState, StickSlipEvent
+from bistable_sim_msgs.msg import RunParameters, SliderState, StickSlipEvent
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
@@ -53,6 +53,8 @@ from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profi
 from bistable_sim.core import hybrid
 from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import contact_force
+from bistable_sim.ros import run_parameters
+from bistable_sim.ros.foxglove_view import FoxgloveError, FoxgloveView, check_address
 from bistable_sim.ros.pacing import NS_PER_S, Pacer
 from bistable_sim.ros.parameters import (
     COMMANDED,
@@ -125,6 +127,7 @@ class SimNode(Node):
         self._state_pub = self.create_publisher(SliderState, "state", STATE_QOS)
         self._event_pub = self.create_publisher(StickSlipEvent, "events", EVENT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
+        self._params_pub = self.create_publisher(RunParameters, run_parameters.TOPIC, run_parameters.QOS)
         self._clock_pub = None
         self._command_subs = {
             name: self.create_subscription(Float64, f"cmd/{name}",
@@ -139,7 +142,7 @@ class SimNode(Node):
         self._backpressure_waits = 0
         self._recording_failure_reported = False
 
-        self._paused = False
+        self._paused = bool(self._values["start_paused"])
         self.done = False
         self.sim = Simulation({name: self._values[name] for name in RUN_PARAMETERS},
                               actions=self.scenario.actions if self.scenario else (),
@@ -156,6 +159,7 @@ class SimNode(Node):
             self._start_clock()
         if self._values["record"]:
             self._start_recording()
+        self._view = self._start_view()
 
         self.add_pre_set_parameters_callback(self._on_pre_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -166,7 +170,11 @@ class SimNode(Node):
         warm_start = time.monotonic()
         hybrid.warm_up()
         self.get_logger().info(f"integrator kernel ready in {time.monotonic() - warm_start:.3f} s")
-        self._publish_output(self.sim.advance_to(0))
+        self._publish_parameters(0)
+        if not self._paused:
+            # Started paused, the first sample goes out with the first tick after the pause
+            # ends: a subscriber that joins while the node waits gets every state.
+            self._publish_output(self.sim.advance_to(0))
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         now = time.monotonic_ns()
         self._pacer.anchor(now, self.sim.t_ns)
@@ -288,6 +296,7 @@ class SimNode(Node):
             (self._state_pub.topic_name, schemas.SLIDER_STATE, STATE_QOS),
             (self._event_pub.topic_name, schemas.STICK_SLIP_EVENT, EVENT_QOS),
             (self._diag_pub.topic_name, schemas.DIAGNOSTIC_ARRAY, DEFAULT_QOS),
+            (self._params_pub.topic_name, schemas.RUN_PARAMETERS, run_parameters.QOS),
         ]
         topics += [(sub.topic_name, schemas.FLOAT64, COMMAND_QOS) for sub in self._command_subs.values()]
         if self._clock_pub is not None:
@@ -329,6 +338,31 @@ class SimNode(Node):
     def _record(self, topic: str, data: bytes, log_time_ns: int) -> None:
         if self._recorder is not None:
             self._recorder.write(topic, data, log_time_ns)
+        if self._view is not None:
+            self._view.log(topic, data, log_time_ns)
+
+    # -- the Foxglove live view and the parameter topic ---------------------------------------
+
+    def _start_view(self) -> FoxgloveView | None:
+        """Start the Foxglove live view if ``foxglove_port`` is set; a failure is logged, the node runs on."""
+        port = self._values["foxglove_port"]
+        if not port:
+            return None
+        try:
+            address = check_address(self._values["foxglove_address"])
+            view = FoxgloveView([(topic, msgtype) for topic, msgtype, _ in self._recorded_topics()],
+                                port=port, address=address, name=self.get_fully_qualified_name())
+        except (FoxgloveError, ValueError) as err:
+            self.get_logger().error(f"no Foxglove live view: {err}")
+            return None
+        self.get_logger().info(f"Foxglove live view on ws://{address}:{view.port}")
+        return view
+
+    def _publish_parameters(self, stamp_ns: int) -> None:
+        """Publish (latched) and record the whole parameter set in effect at ``stamp_ns``."""
+        msg = run_parameters.run_parameters_message(self._values, self.sim.params, version=__version__,
+                                                    segment=self.sim.segment, stamp_ns=stamp_ns)
+        self._publish_message(self._params_pub, msg, stamp_ns)
 
     def _record_malformed(self, topic: str, data: bytes) -> None:
         """Keep a malformed command payload on ``<topic>/malformed`` as ``std_msgs/UInt8MultiArray`` (if enabled)."""
@@ -374,6 +408,9 @@ class SimNode(Node):
                 record(state_topic, payload, stamp)
         self._published_states += len(out.states)
         self._published_events += len(out.events)
+        changes = [e.stamp_ns for e in out.events if e.kind in _PARAMETER_KINDS]
+        if changes:
+            self._publish_parameters(max(changes))
         if self.sim.halted and not self._halt_reported:
             self._halt_reported = True
             self.get_logger().error(f"integrator: {self.sim.message}")
@@ -559,6 +596,7 @@ class SimNode(Node):
             "recording_write_failed": str(bool(rec.get("write_failed"))).lower(),
             "recording_backpressure_waits": str(self._backpressure_waits),
             "malformed_commands": str(self._malformed_commands),
+            "foxglove": "off" if self._view is None else f"ws://{self._view.address}:{self._view.port}",
         }
         diag = DiagnosticStatus(
             level=(DiagnosticStatus.ERROR if sim.halted or recording_failed
@@ -607,6 +645,14 @@ class SimNode(Node):
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()
+        if self._view is not None:
+            self._view.close()
+            self._view = None
+
+
+# Events after which the parameters in effect changed: the parameter topic is published again.
+_PARAMETER_KINDS = frozenset({int(hybrid.EventKind.COMMAND_APPLIED), int(hybrid.EventKind.RESET),
+                              int(hybrid.EventKind.PARAMETERS_CHANGED)})
 
 
 def _qos_yaml(qos: QoSProfile) -> str:

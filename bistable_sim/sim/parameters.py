@@ -26,7 +26,7 @@ MODEL_FIELDS = ("zeta", "alpha", "mu_s", "mu_k", "d", "omega", "h")
 class ParamSpec:
     """One ROS parameter: default, meaning, allowed interval (floats) and whether it is fixed at start."""
 
-    default: float | bool | str
+    default: float | bool | int | str
     description: str
     low: float = -math.inf
     high: float = math.inf
@@ -74,6 +74,12 @@ PARAM_SPECS: dict[str, ParamSpec] = {
                                    "may lose): the run waits for the recorder beyond it", 0.001, 3600.0),
     "record_malformed": ParamSpec(True, "record command payloads that are not valid Float64 on <topic>/malformed "
                                   "(std_msgs/UInt8MultiArray) instead of dropping them"),
+    "start_paused": ParamSpec(False, "start paused (the pause service starts the run): lets recorders and viewers "
+                              "connect first", read_only=True),
+    "foxglove_port": ParamSpec(0, "Foxglove WebSocket live view on this TCP port; 0: off", 0, 65535,
+                               read_only=True),
+    "foxglove_address": ParamSpec("127.0.0.1", "address the Foxglove live view binds to (0.0.0.0: every "
+                                  "interface)", read_only=True),
 }
 
 
@@ -96,6 +102,10 @@ def check_parameter(name: str, value: Any) -> Any:
                 check_name(value)
             except BagError as err:
                 raise ValueError(str(err)) from None
+        return value
+    if isinstance(spec.default, int):
+        if isinstance(value, bool) or not isinstance(value, int) or not spec.low <= value <= spec.high:
+            raise ValueError(f"{name} must be an integer in [{spec.low:g}, {spec.high:g}], got {value!r}")
         return value
     if isinstance(value, bool) or not isinstance(value, float):
         hint = f" (write {float(value)!r})" if isinstance(value, int) and not isinstance(value, bool) else ""
