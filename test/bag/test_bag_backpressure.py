@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from bistable_sim.bag import cdr, reader, schemas
+from bistable_sim.bag.recorder import _BATCH as BATCH
 from bistable_sim.bag.recorder import BagRecorder
 from bistable_sim.bag.recover import recover_bag
 
@@ -48,37 +49,44 @@ def test_backpressure_keeps_the_queue_bounded_and_drops_nothing(tmp_path):
 
 def test_counters_are_true_while_the_writer_is_busy(tmp_path):
     """Before: messages_written was updated only when the queue ran empty (644 of millions)."""
-    data = payloads(50_000)
+    data = payloads(10_000)
     rec = BagRecorder(tmp_path / "busy")
     rec.add_topic("/state", schemas.SLIDER_STATE)
-    stop = threading.Event()
-    counts = []
+    # Hold the writer inside its fourth batch: no sampling thread, so no dependence on scheduling.
+    inside, release = threading.Event(), threading.Event()
+    add_message = rec._writer.add_message
+    calls = 0
 
-    def watch() -> None:
-        while not stop.is_set():
-            s = rec.status()
-            counts.append((s["messages_written"], s["messages_queued"]))
-            stop.wait(0.001)
+    def held_add_message(*args, **kwargs):
+        nonlocal calls
+        calls += 1
+        if calls == 3 * BATCH + 1:
+            inside.set()
+            release.wait(120.0)
+        return add_message(*args, **kwargs)
 
-    watcher = threading.Thread(target=watch)
-    watcher.start()
-    for i, payload in enumerate(data):
-        rec.write("/state", payload, i * STEP_NS)
-    assert rec.wait_for_room(60.0)
-    stop.set()
-    watcher.join()
+    rec._writer.add_message = held_add_message
+    try:
+        for i, payload in enumerate(data):
+            rec.write("/state", payload, i * STEP_NS)
+        assert inside.wait(120.0)
+        status = rec.status()
+        # three whole batches are counted while the fourth is being written and more are queued
+        assert status["messages_written"] == 3 * BATCH
+        assert status["messages_queued"] == len(data) - 3 * BATCH - 1
+    finally:
+        release.set()
+    assert rec.wait_for_room(120.0)
     status = rec.close()
     assert status["messages_written"] == len(data) and status["messages_dropped"] == 0
-    written = [w for w, _ in counts]
-    assert written == sorted(written)
-    # While messages were still queued, the written count had already moved past the first batch.
-    assert any(w > 0 and q > 2048 for w, q in counts) or max(q for _, q in counts) <= 2048
+    np.testing.assert_array_equal(reader.read_states(tmp_path / "busy")["z"], np.arange(len(data)))
 
 
 KILLED_FAST = """
 import os, signal, sys
 import numpy as np
 from bistable_sim.bag import cdr, schemas
+from bistable_sim.bag.recorder import _BATCH as BATCH
 from bistable_sim.bag.recorder import BagRecorder
 step = 5_000_000
 n = 40_000
