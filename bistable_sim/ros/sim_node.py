@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from bistable_sim_msgs.msg import SliderState, StickSlipEvent
+from bistable_sim_msgs.msg import RunParameters, SliderState, StickSlipEvent
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
@@ -51,6 +51,10 @@ from bistable_sim.bag import schemas
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
 from bistable_sim.core import hybrid
+from bistable_sim.core.hybrid import EventKind
+from bistable_sim.core.model import contact_force
+from bistable_sim.ros import run_parameters
+from bistable_sim.ros.foxglove_view import FoxgloveError, FoxgloveView, check_address
 from bistable_sim.ros.pacing import NS_PER_S, Pacer
 from bistable_sim.ros.parameters import (
     COMMANDED,
@@ -59,7 +63,7 @@ from bistable_sim.ros.parameters import (
     descriptor,
     model_params,
 )
-from bistable_sim.sim.records import ordered_payloads
+from bistable_sim.sim.records import instant_record, ordered_payloads
 from bistable_sim.sim.runtime import INTEGRATOR_ERROR, RUN_PARAMETERS, Output, Simulation
 from bistable_sim.sim.scenario import Scenario, ScenarioError, load_scenario
 
@@ -81,6 +85,14 @@ EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=
 DEFAULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = DEFAULT_QOS
+# Requests queued per service: a burst of calls from clients is answered, not dropped (rclpy's
+# default keeps 10).
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# The longest one wait for the recorder's room blocks the executor [s]; then the tick ends and
+# the next one tries again (commands and services are served in between).
+RECORDER_WAIT_S = 0.05
+# Command payloads that are not valid Float64 are kept (optionally) as raw bytes of this type.
+MALFORMED_TYPE = "std_msgs/msg/UInt8MultiArray"
 
 
 def ros_time(stamp_ns: int) -> Time:
@@ -115,6 +127,7 @@ class SimNode(Node):
         self._state_pub = self.create_publisher(SliderState, "state", STATE_QOS)
         self._event_pub = self.create_publisher(StickSlipEvent, "events", EVENT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
+        self._params_pub = self.create_publisher(RunParameters, run_parameters.TOPIC, run_parameters.QOS)
         self._clock_pub = None
         self._command_subs = {
             name: self.create_subscription(Float64, f"cmd/{name}",
@@ -122,10 +135,14 @@ class SimNode(Node):
                                            COMMAND_QOS, raw=True)
             for name in COMMANDED
         }
-        self.create_service(Trigger, "reset", self._on_reset)
-        self.create_service(SetBool, "pause", self._on_pause)
+        self.create_service(Trigger, "reset", self._on_reset, qos_profile=SERVICE_QOS)
+        self.create_service(SetBool, "pause", self._on_pause, qos_profile=SERVICE_QOS)
+        self._malformed_topics: set[str] = set()
+        self._malformed_commands = 0
+        self._backpressure_waits = 0
+        self._recording_failure_reported = False
 
-        self._paused = False
+        self._paused = bool(self._values["start_paused"])
         self.done = False
         self.sim = Simulation({name: self._values[name] for name in RUN_PARAMETERS},
                               actions=self.scenario.actions if self.scenario else (),
@@ -142,6 +159,7 @@ class SimNode(Node):
             self._start_clock()
         if self._values["record"]:
             self._start_recording()
+        self._view = self._start_view()
 
         self.add_pre_set_parameters_callback(self._on_pre_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -152,7 +170,11 @@ class SimNode(Node):
         warm_start = time.monotonic()
         hybrid.warm_up()
         self.get_logger().info(f"integrator kernel ready in {time.monotonic() - warm_start:.3f} s")
-        self._publish_output(self.sim.advance_to(0))
+        self._publish_parameters(0)
+        if not self._paused:
+            # Started paused, the first sample goes out with the first tick after the pause
+            # ends: a subscriber that joins while the node waits gets every state.
+            self._publish_output(self.sim.advance_to(0))
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         now = time.monotonic_ns()
         self._pacer.anchor(now, self.sim.t_ns)
@@ -274,6 +296,7 @@ class SimNode(Node):
             (self._state_pub.topic_name, schemas.SLIDER_STATE, STATE_QOS),
             (self._event_pub.topic_name, schemas.STICK_SLIP_EVENT, EVENT_QOS),
             (self._diag_pub.topic_name, schemas.DIAGNOSTIC_ARRAY, DEFAULT_QOS),
+            (self._params_pub.topic_name, schemas.RUN_PARAMETERS, run_parameters.QOS),
         ]
         topics += [(sub.topic_name, schemas.FLOAT64, COMMAND_QOS) for sub in self._command_subs.values()]
         if self._clock_pub is not None:
@@ -287,7 +310,9 @@ class SimNode(Node):
         if self.scenario is not None:
             custom["bistable_sim.scenario"] = Path(self.scenario.path).name
         try:
-            recorder = BagRecorder(folder, custom_data=custom)
+            recorder = BagRecorder(folder, custom_data=custom,
+                                   max_queued_bytes=round(self._values["recording_queue_mib"] * 2**20),
+                                   max_unflushed_ns=round(self._values["recording_queue_s"] * NS_PER_S))
             for topic, msgtype, qos in self._recorded_topics():
                 recorder.add_topic(topic, msgtype, qos_profile=_qos_yaml(qos))
         except (BagError, OSError) as err:
@@ -295,6 +320,8 @@ class SimNode(Node):
             self._recorder_final = {"path": str(folder), "errors": 1, "last_error": str(err)}
             return
         self._recorder = recorder
+        self._malformed_topics = set()
+        self._recording_failure_reported = False
         self.get_logger().info(f"recording to {folder}")
         print(f"bistable_sim: recording to {folder}", flush=True)
 
@@ -311,6 +338,51 @@ class SimNode(Node):
     def _record(self, topic: str, data: bytes, log_time_ns: int) -> None:
         if self._recorder is not None:
             self._recorder.write(topic, data, log_time_ns)
+        if self._view is not None:
+            self._view.log(topic, data, log_time_ns)
+
+    # -- the Foxglove live view and the parameter topic ---------------------------------------
+
+    def _start_view(self) -> FoxgloveView | None:
+        """Start the Foxglove live view if ``foxglove_port`` is set; a failure is logged, the node runs on."""
+        port = self._values["foxglove_port"]
+        if not port:
+            return None
+        try:
+            address = check_address(self._values["foxglove_address"])
+            view = FoxgloveView([(topic, msgtype) for topic, msgtype, _ in self._recorded_topics()],
+                                port=port, address=address, name=self.get_fully_qualified_name())
+        except (FoxgloveError, ValueError) as err:
+            self.get_logger().error(f"no Foxglove live view: {err}")
+            return None
+        self.get_logger().info(f"Foxglove live view on ws://{address}:{view.port}")
+        return view
+
+    def _publish_parameters(self, stamp_ns: int) -> None:
+        """Publish (latched) and record the whole parameter set in effect at ``stamp_ns``."""
+        msg = run_parameters.run_parameters_message(self._values, self.sim.params, version=__version__,
+                                                    segment=self.sim.segment, stamp_ns=stamp_ns)
+        self._publish_message(self._params_pub, msg, stamp_ns)
+
+    def _record_malformed(self, topic: str, data: bytes) -> None:
+        """Keep a malformed command payload on ``<topic>/malformed`` as ``std_msgs/UInt8MultiArray`` (if enabled)."""
+        if self._recorder is None or not self._values["record_malformed"]:
+            return
+        raw_topic = f"{topic}/malformed"
+        store = schemas.shared_typestore()
+        try:
+            if raw_topic not in self._malformed_topics:
+                self._recorder.add_topic(raw_topic, MALFORMED_TYPE, qos_profile=_qos_yaml(COMMAND_QOS))
+                self._malformed_topics.add(raw_topic)
+            array = store.types[MALFORMED_TYPE]
+            layout = store.types["std_msgs/msg/MultiArrayLayout"]
+            payload = store.serialize_cdr(array(layout=layout(dim=[], data_offset=0),
+                                                data=np.frombuffer(bytes(data), dtype=np.uint8)), MALFORMED_TYPE)
+        except (BagError, ValueError, TypeError) as err:
+            self.get_logger().warning(f"cannot keep a malformed payload on {raw_topic}: {err}",
+                                      throttle_duration_sec=5.0)
+            return
+        self._recorder.write(raw_topic, bytes(payload), self.sim.t_ns)
 
     def _start_clock(self) -> None:
         if self._clock_pub is None:
@@ -336,6 +408,9 @@ class SimNode(Node):
                 record(state_topic, payload, stamp)
         self._published_states += len(out.states)
         self._published_events += len(out.events)
+        changes = [e.stamp_ns for e in out.events if e.kind in _PARAMETER_KINDS]
+        if changes:
+            self._publish_parameters(max(changes))
         if self.sim.halted and not self._halt_reported:
             self._halt_reported = True
             self.get_logger().error(f"integrator: {self.sim.message}")
@@ -355,8 +430,7 @@ class SimNode(Node):
         target = self._pacer.target(start, was)
         if target <= was:
             return
-        out = self.sim.advance_to(target)
-        self._publish_output(out)
+        newest, events = self._advance_with_backpressure(target, start)
         if self.sim.status != hybrid.STATUS_OK and self.sim.message:
             self.get_logger().warning(f"integrator: {self.sim.message}", throttle_duration_sec=5.0)
         if self._clock_pub is not None and self.sim.t_ns > was:
@@ -364,24 +438,60 @@ class SimNode(Node):
         end = time.monotonic_ns()
         lateness = self._pacer.record_tick(
             start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
-            newest_sample_ns=int(out.states["stamp_ns"][-1]) if len(out.states) else None,
-            events=len(out.events))
+            newest_sample_ns=newest, events=events)
         self._lateness.append(lateness)
         if self.sim.finished and self._values["exit_at_end"]:
             self.done = True
             self.get_logger().info(f"scenario finished at t = {self.sim.t_ns / NS_PER_S:.9f} s: stopping")
 
+    def _advance_with_backpressure(self, target: int, start_wall_ns: int) -> tuple[int | None, int]:
+        """
+        Advance the run towards ``target`` and publish; return the newest sample's stamp and the event count.
+
+        Without recording: in one piece. With recording: in pieces of half the recorder's time
+        bound (``recording_queue_s``), each only once the recorder has room, within the tick's
+        budget; so the run never outruns the recorder's bounded queue and nothing is dropped
+        (the backpressure). When the recorder has no room after ``RECORDER_WAIT_S`` the tick
+        ends where the run stands (counted in ``recording_backpressure_waits``).
+        """
+        if self._recorder is None:
+            out = self.sim.advance_to(target)
+            self._publish_output(out)
+            return (int(out.states["stamp_ns"][-1]) if len(out.states) else None), len(out.events)
+        piece = max(1, round(self._values["recording_queue_s"] * NS_PER_S) // 2)
+        deadline = start_wall_ns + round(TICK_BUDGET_S * NS_PER_S)
+        newest, events = None, 0
+        while self.sim.t_ns < target and not self.sim.halted:
+            recorder = self._recorder
+            if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
+                self._backpressure_waits += 1
+                break
+            before = self.sim.t_ns
+            out = self.sim.advance_to(min(target, before + piece))
+            self._publish_output(out)
+            if len(out.states):
+                newest = int(out.states["stamp_ns"][-1])
+            events += len(out.events)
+            if self.sim.t_ns <= before or time.monotonic_ns() >= deadline:
+                break
+        return newest, events
+
     # -- commands and services --------------------------------------------------------------
 
     def _on_command(self, name: str, data: bytes) -> None:
         topic = self._command_subs[name].topic_name
-        self._record(topic, data, self.sim.t_ns)
         try:
+            # Valid means readable by both rclpy and rosbags (what reads the bag afterwards).
             value = deserialize_message(data, Float64).data
+            schemas.shared_typestore().deserialize_cdr(bytes(data), schemas.FLOAT64)
         except Exception as err:  # a malformed payload is as much bad input as a bad value
-            reason = f"malformed payload ({type(err).__name__}: {err})"
+            reason = f"malformed payload of {len(data)} bytes ({type(err).__name__}: {' '.join(str(err).split())})"
+            self._malformed_commands += 1
+            self._record_malformed(topic, data)
             self.sim.reject(name, float("nan"), reason)
         else:
+            # Only valid messages are recorded under std_msgs/Float64.
+            self._record(topic, data, self.sim.t_ns)
             reason = self.sim.command(name, value)
         if reason is None:
             self.get_logger().info(f"command {name} = {value!r}: applies at t = "
@@ -448,6 +558,9 @@ class SimNode(Node):
             problems.append(f"recording: {rec.get('last_error', '')}")
         if rec.get("messages_dropped"):
             problems.append(f"recording dropped {rec['messages_dropped']} messages")
+        recording_failed = bool(rec.get("write_failed") or rec.get("messages_dropped"))
+        if recording_failed and not self._recording_failure_reported:
+            self._report_recording_failure(rec)
         values = {
             "real_time_factor_target": f"{rtf:g}",
             "real_time_factor_achieved": f"{achieved:.4f}",
@@ -479,9 +592,14 @@ class SimNode(Node):
             "recording_messages_queued": str(rec.get("messages_queued", 0)),
             "recording_messages_dropped": str(rec.get("messages_dropped", 0)),
             "recording_errors": str(rec.get("errors", 0)),
+            "recording_bytes_queued": str(rec.get("bytes_queued", 0)),
+            "recording_write_failed": str(bool(rec.get("write_failed"))).lower(),
+            "recording_backpressure_waits": str(self._backpressure_waits),
+            "malformed_commands": str(self._malformed_commands),
+            "foxglove": "off" if self._view is None else f"ws://{self._view.address}:{self._view.port}",
         }
         diag = DiagnosticStatus(
-            level=(DiagnosticStatus.ERROR if sim.halted
+            level=(DiagnosticStatus.ERROR if sim.halted or recording_failed
                    else DiagnosticStatus.WARN if problems else DiagnosticStatus.OK),
             name=DIAGNOSTIC_NAME,
             message="; ".join(problems) if problems else "running" if not self._paused else "paused",
@@ -492,6 +610,25 @@ class SimNode(Node):
         self._publish_message(self._diag_pub, msg, sim.t_ns)
         if problems and not self._paused:
             self.get_logger().warning("; ".join(problems), throttle_duration_sec=10.0)
+
+    def _report_recording_failure(self, rec: dict[str, Any]) -> None:
+        """
+        Make a recording failure (the file cannot be written: messages dropped) an event, once per bag.
+
+        A ``KIND_STATUS`` event with ``command`` "recording failed: <why>" and ``value`` the messages
+        dropped so far goes out on ``events`` and to the recorder (into the bag if the device
+        takes it again); the diagnostics turn ERROR and the log says it.
+        """
+        self._recording_failure_reported = True
+        s, p = self.sim.state, self.sim.params
+        record = instant_record(
+            EventKind.STATUS, stamp_ns=self.sim.t_ns, segment=self.sim.segment, tau=s.tau, z=s.z, z_dot=s.z_dot,
+            contact_force=contact_force(s.z, s.z_dot, p), phase_before=s.phase, phase_after=s.phase, params=p,
+            command=f"recording failed: {rec.get('last_error', '')}"[:200],
+            value=float(rec.get("messages_dropped", 0)))
+        self._publish_output(Output(events=[record]))
+        self.get_logger().error(f"recording failed: {rec.get('last_error', '')}; "
+                                f"{rec.get('messages_dropped', 0)} messages dropped so far")
 
     def recording_status(self) -> dict[str, Any]:
         """Return the recorder's status (or the last one's final status, or {} when never recording)."""
@@ -508,6 +645,14 @@ class SimNode(Node):
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()
+        if self._view is not None:
+            self._view.close()
+            self._view = None
+
+
+# Events after which the parameters in effect changed: the parameter topic is published again.
+_PARAMETER_KINDS = frozenset({int(hybrid.EventKind.COMMAND_APPLIED), int(hybrid.EventKind.RESET),
+                              int(hybrid.EventKind.PARAMETERS_CHANGED)})
 
 
 def _qos_yaml(qos: QoSProfile) -> str:

@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from bistable_sim.bag.errors import BagError
+from bistable_sim.bag.paths import check_name
 from bistable_sim.core.params import PARAM_RANGES, Params
 
 # ROS parameter -> Params field, for the two the paper varies by command.
@@ -24,7 +26,7 @@ MODEL_FIELDS = ("zeta", "alpha", "mu_s", "mu_k", "d", "omega", "h")
 class ParamSpec:
     """One ROS parameter: default, meaning, allowed interval (floats) and whether it is fixed at start."""
 
-    default: float | bool | str
+    default: float | bool | int | str
     description: str
     low: float = -math.inf
     high: float = math.inf
@@ -66,6 +68,18 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     "scenario": ParamSpec("", "scenario YAML file scripting the run (config/scenarios/); empty: none",
                           read_only=True),
     "exit_at_end": ParamSpec(False, "stop the node when the scenario's duration is reached"),
+    "recording_queue_mib": ParamSpec(64.0, "recorder queue bound in MiB: the run waits for the recorder beyond it",
+                                     1.0, 4096.0),
+    "recording_queue_s": ParamSpec(0.1, "recorder bound in simulated seconds not yet in the file (what a SIGKILL "
+                                   "may lose): the run waits for the recorder beyond it", 0.001, 3600.0),
+    "record_malformed": ParamSpec(True, "record command payloads that are not valid Float64 on <topic>/malformed "
+                                  "(std_msgs/UInt8MultiArray) instead of dropping them"),
+    "start_paused": ParamSpec(False, "start paused (the pause service starts the run): lets recorders and viewers "
+                              "connect first", read_only=True),
+    "foxglove_port": ParamSpec(0, "Foxglove WebSocket live view on this TCP port; 0: off", 0, 65535,
+                               read_only=True),
+    "foxglove_address": ParamSpec("127.0.0.1", "address the Foxglove live view binds to (0.0.0.0: every "
+                                  "interface)", read_only=True),
 }
 
 
@@ -83,6 +97,15 @@ def check_parameter(name: str, value: Any) -> Any:
     if isinstance(spec.default, str):
         if not isinstance(value, str):
             raise ValueError(f"{name} must be a string, got {value!r}")
+        if name == "bag_name" and value:
+            try:
+                check_name(value)
+            except BagError as err:
+                raise ValueError(str(err)) from None
+        return value
+    if isinstance(spec.default, int):
+        if isinstance(value, bool) or not isinstance(value, int) or not spec.low <= value <= spec.high:
+            raise ValueError(f"{name} must be an integer in [{spec.low:g}, {spec.high:g}], got {value!r}")
         return value
     if isinstance(value, bool) or not isinstance(value, float):
         hint = f" (write {float(value)!r})" if isinstance(value, int) and not isinstance(value, bool) else ""
