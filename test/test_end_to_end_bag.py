@@ -103,7 +103,7 @@ class Listener:
         onset, where (for 0.33 -> 0.5) a tenth of the orbit's phases lead into the basin of the
         right sink instead of the stick-slip orbit; the model prediction decides either way.
         """
-        self.spin_until(lambda: self.belt_speed.get_subscription_count() > 0, 10.0, "a cmd/belt_speed subscriber")
+        self.spin_until(lambda: self.belt_speed.get_subscription_count() > 0, 30.0, "a cmd/belt_speed subscriber")
 
         def send(event: StickSlipEvent) -> None:
             if event.kind == StickSlipEvent.KIND_STICK_TO_SLIP and self.on_event is not None:

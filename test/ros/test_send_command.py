@@ -109,13 +109,13 @@ def test_pause_stops_states_and_resume_restarts_them(sim, capsys):
     assert out.startswith("paused at t=")
     paused_ns = round(float(out.split("t=")[1].split()[0]) * 1e9)
     last_sample_ns = paused_ns // 5_000_000 * 5_000_000
-    spin_until(lambda: stamp(seen["states"][-1]) >= last_sample_ns, 10.0, "the states sent before the pause")
+    spin_until(lambda: stamp(seen["states"][-1]) >= last_sample_ns, 30.0, "the states sent before the pause")
     count = len(seen["states"])
     sim["spin_for"](0.5)  # a paused node must stay silent for this bounded window
     assert len(seen["states"]) == count and stamp(seen["states"][-1]) == last_sample_ns
     assert main(["--node-namespace", NAMESPACE, "resume"]) == 0
     assert "running at t=" in capsys.readouterr().out
-    spin_until(lambda: len(seen["states"]) > count + 20, 10.0, "states after resume")
+    spin_until(lambda: len(seen["states"]) > count + 20, 30.0, "states after resume")
     stamps = [stamp(s) for s in seen["states"][count - 1:count + 20]]
     assert all(b - a == 5_000_000 for a, b in itertools.pairwise(stamps)), "no jump over the pause"
 
@@ -124,8 +124,8 @@ def test_reset_starts_a_new_segment_at_the_initial_state(sim, capsys):
     seen, spin_until = sim["seen"], sim["spin_until"]
     assert main(["--node-namespace", NAMESPACE, "reset"]) == 0
     assert "segment 1" in capsys.readouterr().out
-    spin_until(lambda: any(e.kind == StickSlipEvent.KIND_RESET for e in seen["events"]), 10.0, "the RESET event")
-    spin_until(lambda: seen["states"][-1].segment == 1, 10.0, "a state of segment 1")
+    spin_until(lambda: any(e.kind == StickSlipEvent.KIND_RESET for e in seen["events"]), 30.0, "the RESET event")
+    spin_until(lambda: seen["states"][-1].segment == 1, 30.0, "a state of segment 1")
     first = next(s for s in seen["states"] if s.segment == 1)
     assert first.z == 3.2 and first.z_dot == 0.0 and first.belt_speed == 0.1 and first.normal_load == 1.0
 

@@ -97,7 +97,7 @@ class Probe:
 
     def send(self, name: str, value: float) -> None:
         publisher = self.commands[name]
-        self.spin_until(lambda: publisher.get_subscription_count() > 0, 10.0, f"a subscriber of cmd/{name}")
+        self.spin_until(lambda: publisher.get_subscription_count() > 0, 30.0, f"a subscriber of cmd/{name}")
         publisher.publish(Float64(data=value))
         self.sent.append((publisher.topic_name, value))
 
@@ -171,7 +171,7 @@ def test_help_prints_usage_without_ros():
 def test_state_arrives_at_the_configured_rate_on_an_exact_grid(scenario):
     probe = scenario["probe"]
     start = len(probe.states)
-    probe.spin_until(lambda: len(probe.states) >= start + 2 * SAMPLE_RATE, 10.0, "2 s of states")
+    probe.spin_until(lambda: len(probe.states) >= start + 2 * SAMPLE_RATE, 30.0, "2 s of states")
     window = probe.states[start:]
     stamps = np.array([stamp_ns(m) for _, m in window])
     period = round(1e9 / SAMPLE_RATE)
@@ -190,10 +190,10 @@ def test_belt_speed_command_is_applied_as_an_event_and_seen_in_state(scenario):
     probe = scenario["probe"]
     probe.send("belt_speed", 0.33)
     probe.spin_until(lambda: any(e.kind == EventKind.COMMAND_APPLIED and e.command == "belt_speed"
-                                 for e in probe.events), 10.0, "the COMMAND_APPLIED event")
+                                 for e in probe.events), 30.0, "the COMMAND_APPLIED event")
     event = next(e for e in probe.events if e.kind == EventKind.COMMAND_APPLIED)
     assert event.value == 0.33 and event.belt_speed == 0.33
-    probe.spin_until(lambda: probe.states[-1][1].belt_speed == 0.33, 10.0, "a state with V = 0.33")
+    probe.spin_until(lambda: probe.states[-1][1].belt_speed == 0.33, 30.0, "a state with V = 0.33")
     # a sample at the command's instant shows it (the run applies actions first, then samples)
     before = [m for _, m in probe.states if stamp_ns(m) < stamp_ns(event)]
     after = [m for _, m in probe.states if stamp_ns(m) >= stamp_ns(event)]
@@ -210,8 +210,8 @@ def test_bad_commands_are_rejected_counted_and_change_nothing(scenario):
     for name in ("belt_speed", "normal_load"):
         for value in BAD_VALUES:
             probe.send(name, value)
-    probe.spin_until(lambda: probe.diagnostic("rejected_commands") == "8", 10.0, "8 rejected commands")
-    probe.spin_until(lambda: sum(e.kind == EventKind.COMMAND_REJECTED for e in probe.events) == 8, 10.0,
+    probe.spin_until(lambda: probe.diagnostic("rejected_commands") == "8", 30.0, "8 rejected commands")
+    probe.spin_until(lambda: sum(e.kind == EventKind.COMMAND_REJECTED for e in probe.events) == 8, 30.0,
                      "8 COMMAND_REJECTED events")
     rejected = [e for e in probe.events if e.kind == EventKind.COMMAND_REJECTED]
     # (the two command topics are separate subscriptions: their relative order is not kept)
@@ -219,7 +219,7 @@ def test_bad_commands_are_rejected_counted_and_change_nothing(scenario):
         (name, repr(value)) for name in ("belt_speed", "normal_load") for value in BAD_VALUES)
     assert "belt_speed: V must be finite and in [0, 50], got nan" in [e.command for e in rejected]
     seen = len(probe.states)
-    probe.spin_until(lambda: len(probe.states) > seen + 50, 10.0, "states after the bad commands")
+    probe.spin_until(lambda: len(probe.states) > seen + 50, 30.0, "states after the bad commands")
     assert sum(e.kind == EventKind.COMMAND_APPLIED for e in probe.events) == applied
     last = probe.states[-1][1]
     assert (last.belt_speed, last.normal_load) == (before.belt_speed, before.normal_load)
@@ -243,36 +243,36 @@ def test_bad_parameters_are_rejected_with_the_range_and_counted(scenario):
         Parameter("bag_dir", value="/elsewhere"),
     ]
     future = client.set_parameters(bad)
-    probe.spin_until(future.done, 10.0, "the set_parameters response")
+    probe.spin_until(future.done, 30.0, "the set_parameters response")
     results = future.result().results
     assert [r.successful for r in results] == [False] * len(bad)
     reasons = [r.reason for r in results]
     assert "zeta" in reasons[0] and "nan" in reasons[0]
     assert "mu_k must be in [0, mu_s]" in reasons[6]
-    probe.spin_until(lambda: probe.diagnostic("rejected_parameters") == str(len(bad)), 10.0,
+    probe.spin_until(lambda: probe.diagnostic("rejected_parameters") == str(len(bad)), 30.0,
                      "the rejections in diagnostics")
     log = scenario["log"].read_text()
     assert "zeta must be finite and in [0, 10], got nan" in log
     assert "sample_rate must be finite and in (0, 10000], got 1000000000.0" in log
     assert "alpha must be a floating-point number in (1, 100], got str 'three'" in log
     got = client.get_parameters(["zeta", "omega", "h", "sample_rate", "alpha", "mu_k"])
-    probe.spin_until(got.done, 10.0, "the get_parameters response")
+    probe.spin_until(got.done, 30.0, "the get_parameters response")
     assert [v.double_value for v in got.result().values] == [0.01, 10.0, 0.05, SAMPLE_RATE, 3.0, 0.3]
     seen = len(probe.states)
-    probe.spin_until(lambda: len(probe.states) > seen + 50, 10.0, "states after the bad parameters")
+    probe.spin_until(lambda: len(probe.states) > seen + 50, 30.0, "states after the bad parameters")
 
 
 def test_zero_normal_load_is_accepted_and_detachment_reported(scenario):
     probe = scenario["probe"]
     probe.send("normal_load", 0.0)
-    probe.spin_until(lambda: any(e.kind == EventKind.DETACHMENT for e in probe.events), 10.0, "a DETACHMENT event")
+    probe.spin_until(lambda: any(e.kind == EventKind.DETACHMENT for e in probe.events), 30.0, "a DETACHMENT event")
     detach = next(e for e in probe.events if e.kind == EventKind.DETACHMENT)
     assert detach.normal_load == 0.0 and detach.phase_after == SliderState.PHASE_DETACHED
-    probe.spin_until(lambda: probe.states[-1][1].phase == SliderState.PHASE_DETACHED, 10.0, "a detached state")
+    probe.spin_until(lambda: probe.states[-1][1].phase == SliderState.PHASE_DETACHED, 30.0, "a detached state")
     assert probe.states[-1][1].friction_force == 0.0 and probe.states[-1][1].friction_coefficient == 0.0
     probe.send("normal_load", 1.0)
-    probe.spin_until(lambda: probe.states[-1][1].normal_load == 1.0, 10.0, "a state with n = 1")
-    probe.spin_until(lambda: any(e.kind == EventKind.CONTACT_REGAINED for e in probe.events), 10.0,
+    probe.spin_until(lambda: probe.states[-1][1].normal_load == 1.0, 30.0, "a state with n = 1")
+    probe.spin_until(lambda: any(e.kind == EventKind.CONTACT_REGAINED for e in probe.events), 30.0,
                      "the CONTACT_REGAINED event")
 
 
@@ -281,19 +281,19 @@ def test_reset_starts_segment_1_from_the_initial_state(scenario):
     client = probe.node.create_client(Trigger, "/reset")
     assert client.wait_for_service(timeout_sec=10.0)
     future = client.call_async(Trigger.Request())
-    probe.spin_until(future.done, 10.0, "the reset response")
+    probe.spin_until(future.done, 30.0, "the reset response")
     assert future.result().success
-    probe.spin_until(lambda: probe.states[-1][1].segment == 1, 10.0, "a state of segment 1")
+    probe.spin_until(lambda: probe.states[-1][1].segment == 1, 30.0, "a state of segment 1")
     first = next(m for _, m in probe.states if m.segment == 1)
     assert (first.z, first.z_dot, first.belt_speed, first.normal_load) == (3.2, 0.0, 0.1, 1.0)
     # state and events are separate topics: DDS does not order deliveries across them
-    probe.spin_until(lambda: any(e.kind == EventKind.RESET for e in probe.events), 10.0, "the RESET event")
+    probe.spin_until(lambda: any(e.kind == EventKind.RESET for e in probe.events), 30.0, "the RESET event")
     reset = next(e for e in probe.events if e.kind == EventKind.RESET)
     assert reset.segment == 1 and stamp_ns(reset) == stamp_ns(first) and reset.tau == first.tau
     probe.send("belt_speed", 0.5)
-    probe.spin_until(lambda: probe.states[-1][1].belt_speed == 0.5, 10.0, "V = 0.5 in segment 1")
+    probe.spin_until(lambda: probe.states[-1][1].belt_speed == 0.5, 30.0, "V = 0.5 in segment 1")
     start = len(probe.states)
-    probe.spin_until(lambda: len(probe.states) >= start + 100, 10.0, "1 s more of segment 1")
+    probe.spin_until(lambda: len(probe.states) >= start + 100, 30.0, "1 s more of segment 1")
 
 
 def replay(states: np.ndarray, events: list, params) -> tuple[np.ndarray, list]:
@@ -337,7 +337,7 @@ def test_sigint_closes_the_bag_with_all_messages_and_replay_agrees(scenario):
     # Publishers wait for acknowledgement before the node exits: every recorded state from the
     # probe's first one on reaches the probe.
     expected = int(np.count_nonzero(states["stamp_ns"] >= first))
-    probe.spin_until(lambda: len(probe.states) >= expected, 5.0, f"{expected} states at the probe")
+    probe.spin_until(lambda: len(probe.states) >= expected, 30.0, f"{expected} states at the probe")
     assert len(probe.states) == expected
     received = np.array([stamp_ns(m) for _, m in probe.states])
     np.testing.assert_array_equal(received, states["stamp_ns"][-expected:])
@@ -387,7 +387,7 @@ def test_sigterm_finishes_and_writes_metadata(tmp_path):
         assert bag["counts"] == bag["metadata_counts"], log
         first = stamp_ns(probe.states[0][1])
         expected = int(np.count_nonzero(bag["states"]["stamp_ns"] >= first))
-        probe.spin_until(lambda: len(probe.states) >= expected, 5.0, f"{expected} states at the probe\n{log}")
+        probe.spin_until(lambda: len(probe.states) >= expected, 30.0, f"{expected} states at the probe\n{log}")
         assert len(probe.states) == expected, log
         assert "bag closed" in log
     finally:

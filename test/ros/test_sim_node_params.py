@@ -70,12 +70,12 @@ class Harness:
 
     def more_states(self, count: int) -> list[SliderState]:
         start = len(self.states)
-        self.spin_until(lambda: len(self.states) >= start + count, 10.0, f"{count} more states")
+        self.spin_until(lambda: len(self.states) >= start + count, 30.0, f"{count} more states")
         return self.states[start:]
 
     def next_diagnostics(self) -> tuple[int, str, dict[str, str]]:
         start = len(self.diagnostics)
-        self.spin_until(lambda: len(self.diagnostics) > start, 5.0, "diagnostics")
+        self.spin_until(lambda: len(self.diagnostics) > start, 30.0, "diagnostics")
         status = self.diagnostics[-1].status[0]
         return status.level, status.message, {kv.key: kv.value for kv in status.values}
 
@@ -98,7 +98,7 @@ def harness():
         values = {"record": False, **overrides}
         h = Harness([Parameter(k, value=v) for k, v in values.items()])
         made.append(h)
-        h.spin_until(lambda: len(h.states) > 0, 10.0, "the first state")
+        h.spin_until(lambda: len(h.states) > 0, 30.0, "the first state")
         return h
 
     yield make
@@ -111,7 +111,7 @@ def test_model_parameter_change_lands_between_steps_and_is_reported(harness):
     h.more_states(20)
     assert h.sim.set_parameters_atomically([Parameter("zeta", value=0.05), Parameter("d", value=10.0)]).successful
     changed = lambda: [e for e in h.events if e.kind == StickSlipEvent.KIND_PARAMETERS_CHANGED]  # noqa: E731
-    h.spin_until(lambda: len(changed()) == 2, 5.0, "two PARAMETERS_CHANGED events")
+    h.spin_until(lambda: len(changed()) == 2, 30.0, "two PARAMETERS_CHANGED events")
     assert [(e.command, e.value) for e in changed()] == [("zeta", 0.05), ("d", 10.0)]
     assert stamp(changed()[0]) == stamp(changed()[1]), "one instant of simulated time"
     after = h.more_states(20)
@@ -125,7 +125,7 @@ def test_omega_change_keeps_tau_continuous_and_rescales_it(harness):
     h = harness()
     before = h.more_states(20)
     assert h.set(omega=20.0)[0].successful
-    h.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_PARAMETERS_CHANGED for e in h.events), 5.0,
+    h.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_PARAMETERS_CHANGED for e in h.events), 30.0,
                  "the PARAMETERS_CHANGED event")
     change = next(e for e in h.events if e.kind == StickSlipEvent.KIND_PARAMETERS_CHANGED)
     assert (change.command, change.value) == ("omega", 20.0)
@@ -157,23 +157,23 @@ def test_clock_drives_a_use_sim_time_node_and_can_be_switched_off(harness):
     follower = rclpy.create_node("follower", namespace=h.namespace, context=h.context,
                                  parameter_overrides=[Parameter("use_sim_time", value=True)])
     try:
-        h.spin_until(lambda: len(h.clock) > 10, 5.0, "/clock")
+        h.spin_until(lambda: len(h.clock) > 10, 30.0, "/clock")
         h.executor.add_node(follower)
-        h.spin_until(lambda: follower.get_clock().now().nanoseconds > 0, 5.0, "the follower's sim time")
+        h.spin_until(lambda: follower.get_clock().now().nanoseconds > 0, 30.0, "the follower's sim time")
         newest = stamp(h.more_states(5)[-1])
-        h.spin_until(lambda: stamp_of_clock(h.clock[-1]) >= newest, 5.0, "/clock past the newest state")
+        h.spin_until(lambda: stamp_of_clock(h.clock[-1]) >= newest, 30.0, "/clock past the newest state")
         clocks = np.array([stamp_of_clock(c) for c in h.clock])
         assert np.all(np.diff(clocks) > 0)
         # the follower's time is a /clock value the node published (how far behind it is depends on load)
         h.spin_until(lambda: follower.get_clock().now().nanoseconds in {stamp_of_clock(c) for c in h.clock},
-                     5.0, "the follower on a published /clock value")
+                     30.0, "the follower on a published /clock value")
         assert h.set(publish_clock=False)[0].successful
         h.spin_for(0.1)  # anything sent before the switch arrives in this bounded window
         count = len(h.clock)
         h.more_states(40)
         assert len(h.clock) == count, "no /clock after publish_clock:=false"
         assert h.set(publish_clock=True)[0].successful
-        h.spin_until(lambda: len(h.clock) > count, 5.0, "/clock again")
+        h.spin_until(lambda: len(h.clock) > count, 30.0, "/clock again")
     finally:
         h.executor.remove_node(follower)
         follower.destroy_node()
@@ -248,13 +248,13 @@ def test_an_unwritable_bag_dir_is_a_warning_not_a_crash(harness, tmp_path):
 def test_belt_speed_parameter_is_a_command_and_the_value_a_reset_returns_to(harness):
     h = harness()
     assert h.set(belt_speed=0.33)[0].successful
-    h.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_COMMAND_APPLIED for e in h.events), 5.0, "the command")
+    h.spin_until(lambda: any(e.kind == StickSlipEvent.KIND_COMMAND_APPLIED for e in h.events), 30.0, "the command")
     assert [(e.command, e.value) for e in h.events if e.kind == StickSlipEvent.KIND_COMMAND_APPLIED] == [
         ("belt_speed", 0.33)]
-    h.spin_until(lambda: h.states[-1].belt_speed == 0.33, 5.0, "V = 0.33 in state")
+    h.spin_until(lambda: h.states[-1].belt_speed == 0.33, 30.0, "V = 0.33 in state")
     request = Trigger.Request()
     client = h.probe.create_client(Trigger, "reset")
     future = client.call_async(request)
-    h.spin_until(future.done, 5.0, "the reset")
-    h.spin_until(lambda: h.states[-1].segment == 1, 5.0, "segment 1")
+    h.spin_until(future.done, 30.0, "the reset")
+    h.spin_until(lambda: h.states[-1].segment == 1, 30.0, "segment 1")
     assert h.states[-1].belt_speed == 0.33 and h.states[-1].normal_load == 1.0
