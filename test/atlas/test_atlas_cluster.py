@@ -144,6 +144,10 @@ def test_interrupted_client_resumes_without_recomputing(cluster, tmp_path, seria
         freeze(cluster)
         assert client.poll() is None, client.communicate()
         client.send_signal(signal.SIGINT)
+        # Thawed at once: the client stops writing at the interrupt, but cancelling its tasks and
+        # closing its connection talk to the workers, which must not wait on frozen processes
+        # (under load those comm timeouts added up past WAIT_S).
+        thaw(cluster)
         _stdout, stderr = client.communicate(timeout=WAIT_S)
     finally:
         thaw(cluster)
