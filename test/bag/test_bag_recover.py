@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -155,42 +153,31 @@ def test_recover_errors(original, tmp_path):
 
 
 KILLED_CHILD = """
-import sys, time
+import os, signal, sys
 import numpy as np
 from bistable_sim.bag import cdr, schemas
 from bistable_sim.bag.recorder import BagRecorder
-rate, n = 10_000, 100_000
+step, n, kill_at = 100_000, 100_000, 60_000  # 10 kHz of log time
 states = np.zeros(n, dtype=cdr.STATE_DTYPE)
 states["z"] = np.arange(n)
 payloads = cdr.encode_states(states)
-rec = BagRecorder(sys.argv[1])
+rec = BagRecorder(sys.argv[1], max_unflushed_ns=100_000_000)
 rec.add_topic("/state", schemas.SLIDER_STATE)
-t0 = time.monotonic()
-i = 0
-while i < n:
-    due = min(n, int((time.monotonic() - t0) * rate) + 1)
-    while i < due:
-        rec.write("/state", payloads[i], time.time_ns())
-        i += 1
-        if i == 6000:
-            print("recording", flush=True)
-    time.sleep(0.0005)
+for i, payload in enumerate(payloads):
+    if not rec.has_room():
+        rec.wait_for_room(60.0)
+    rec.write("/state", payload, i * step)
+    if i == kill_at:
+        os.kill(os.getpid(), signal.SIGKILL)
 """
 
 
 def test_sigkill_loses_at_most_a_fraction_of_a_second(tmp_path):
+    # The loss bound is in log time (the recorder's max_unflushed_ns), so it holds on a loaded machine.
     folder = tmp_path / "killed"
-    proc = subprocess.Popen(
-        [sys.executable, "-c", KILLED_CHILD, str(folder)], stdout=subprocess.PIPE, text=True, cwd=REPO
-    )
-    try:
-        assert proc.stdout.readline().strip() == "recording"
-        kill_ns = time.time_ns()
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.kill()
-        proc.wait(timeout=30)
-        proc.stdout.close()
+    done = subprocess.run([sys.executable, "-c", KILLED_CHILD, str(folder)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == -signal.SIGKILL, done.stderr
     assert not (folder / "metadata.yaml").exists()
     with pytest.raises(BagError, match="recover_bag"):
         reader.open_bag(folder)
@@ -198,8 +185,8 @@ def test_sigkill_loses_at_most_a_fraction_of_a_second(tmp_path):
     states = reader.read_states(result.dst)
     assert states.size >= 1000
     np.testing.assert_array_equal(states["z"], np.arange(states.size))
-    lost_s = (kill_ns - int(states["log_time_ns"][-1])) / 1e9
-    assert 0 <= lost_s < 0.5, f"lost {lost_s:.3f} s of recording"
+    lost_s = (60_000 - int(states["log_time_ns"][-1]) // 100_000) * 1e-4
+    assert 0 <= lost_s <= 0.1, f"lost {lost_s:.4f} s of recording"
 
 
 FULL_DISK_CHILD = """
