@@ -36,6 +36,7 @@ from websockets.sync.client import connect
 
 from bistable_sim.bag import cdr, conformance, reader, schemas
 from bistable_sim.cli.analyze_bag import main as analyze_main
+from bistable_sim.ros.testing import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -92,10 +93,7 @@ class ForeignRecorder:
         self.counts[topic] += 1
 
     def spin_until(self, predicate, what: str) -> None:
-        deadline = time.monotonic() + TIMEOUT_S
-        while not predicate():
-            assert time.monotonic() < deadline, f"timed out waiting for {what}"
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, predicate, TIMEOUT_S, what)
 
     def close(self) -> None:
         self.writer.close()

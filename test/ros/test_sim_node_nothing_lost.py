@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.orbits import find_attractor
 from bistable_sim.core.params import Params
 from bistable_sim.ros.sim_node import SimNode
+from bistable_sim.ros.testing import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -60,11 +60,7 @@ class Harness:
                                  **{kv.key: kv.value for kv in status.values}})
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, predicate, timeout, what)
 
     def close(self) -> dict:
         self.sim.close()
