@@ -10,8 +10,10 @@ import threading
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from bistable_sim.bag import cdr, reader, schemas
+from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recorder import _BATCH as BATCH
 from bistable_sim.bag.recorder import BagRecorder
 from bistable_sim.bag.recover import recover_bag
@@ -111,6 +113,9 @@ def test_sigkill_as_fast_as_possible_loses_at_most_the_time_bound(tmp_path):
         done = subprocess.run([sys.executable, "-c", KILLED_FAST, str(folder), str(kill_at)], cwd=REPO,
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == -signal.SIGKILL, done.stderr
+        assert not (folder / "metadata.yaml").exists()
+        with pytest.raises(BagError, match="recover_bag"):
+            reader.open_bag(folder)
         result = recover_bag(folder, tmp_path / f"rec_{kill_at}")
         z = reader.read_states(result.dst)["z"]
         np.testing.assert_array_equal(z, np.arange(z.size))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -150,43 +149,6 @@ def test_recover_errors(original, tmp_path):
         recover_bag(original, tmp_path / "taken")
     with pytest.raises(BagError, match="outside the source"):
         recover_bag(original, original / "inner")
-
-
-KILLED_CHILD = """
-import os, signal, sys
-import numpy as np
-from bistable_sim.bag import cdr, schemas
-from bistable_sim.bag.recorder import BagRecorder
-step, n, kill_at = 100_000, 100_000, 60_000  # 10 kHz of log time
-states = np.zeros(n, dtype=cdr.STATE_DTYPE)
-states["z"] = np.arange(n)
-payloads = cdr.encode_states(states)
-rec = BagRecorder(sys.argv[1], max_unflushed_ns=100_000_000)
-rec.add_topic("/state", schemas.SLIDER_STATE)
-for i, payload in enumerate(payloads):
-    if not rec.has_room():
-        rec.wait_for_room(60.0)
-    rec.write("/state", payload, i * step)
-    if i == kill_at:
-        os.kill(os.getpid(), signal.SIGKILL)
-"""
-
-
-def test_sigkill_loses_at_most_a_fraction_of_a_second(tmp_path):
-    # The loss bound is in log time (the recorder's max_unflushed_ns), so it holds on a loaded machine.
-    folder = tmp_path / "killed"
-    done = subprocess.run([sys.executable, "-c", KILLED_CHILD, str(folder)], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == -signal.SIGKILL, done.stderr
-    assert not (folder / "metadata.yaml").exists()
-    with pytest.raises(BagError, match="recover_bag"):
-        reader.open_bag(folder)
-    result = recover_bag(folder)
-    states = reader.read_states(result.dst)
-    assert states.size >= 1000
-    np.testing.assert_array_equal(states["z"], np.arange(states.size))
-    lost_s = (60_000 - int(states["log_time_ns"][-1]) // 100_000) * 1e-4
-    assert 0 <= lost_s <= 0.1, f"lost {lost_s:.4f} s of recording"
 
 
 FULL_DISK_CHILD = """
