@@ -14,15 +14,20 @@ import math
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.cli.common import finite_float, integer, number_text
-from bistable_sim.core import hybrid, orbits
 from bistable_sim.core.params import Params
 from bistable_sim.jsonable import json_ready
+
+if TYPE_CHECKING:
+    from bistable_sim.core import hybrid
+
+# The engine (core.hybrid, core.orbits, the compiled kernel) is imported by the subcommands that
+# run it, not by bistable_model's start-up: ``equilibria`` and the other local analyses start
+# without it.
 
 # Upper limits of the options that set the amount of work (beyond them a run takes minutes).
 MAX_T_END = 1.0e6
@@ -52,6 +57,8 @@ def run_orbit(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     code 0): its reason is the text output's last line, or on stderr as ``not converged: ...``
     with ``--json``.
     """
+    from bistable_sim.core import orbits
+
     details = orbits.attractor_details(params, args.z0, args.z_dot0)
     data = {k: (json_ready(details[k]) if isinstance(details[k], float) else details[k]) for k in orbits.ORBIT_KEYS}
     lines = [_header(params)] + [f"{k:>20s}  {_fmt(v)}" for k, v in data.items()]
@@ -68,6 +75,8 @@ def _cycle_json(cycle: dict[str, Any]) -> dict[str, Any]:
 
 def run_cycle(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
     """Locate the unstable slip-only cycle around the ``--around`` sink."""
+    from bistable_sim.core import orbits
+
     cycle, reason = orbits.slip_cycle_or_reason(params, args.around)
     if cycle is None:
         return {"cycle": None, "reason": reason}, f"{_header(params)}\nno cycle: {reason}"
@@ -81,6 +90,9 @@ def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str
     """Follow the slip cycle around ``--around`` versus V, from its Hopf point to where it ends."""
     if not 1 <= args.num <= MAX_BRANCH_POINTS:
         raise ValueError(f"--num must be in [1, {MAX_BRANCH_POINTS}], got {number_text(args.num)}")
+    from bistable_sim.analysis.progress import ProgressBar
+    from bistable_sim.core import orbits
+
     progress = ProgressBar(enabled=sys.stderr.isatty())
     progress.stage("cycle-branch")
     try:
@@ -164,6 +176,8 @@ def run_simulate(args: argparse.Namespace, params: Params) -> tuple[dict[str, An
         t_eval = np.arange(count + 1) * args.dt
         # The run ends at --t-end exactly, not at the last multiple of --dt before (or just after) it.
         t_eval = np.append(t_eval[t_eval < args.t_end * (1 - 1e-12)], args.t_end)
+    from bistable_sim.core import hybrid
+
     state = hybrid.initial_state(args.z0, args.z_dot0, params)
     tr = hybrid.simulate(state, args.t_end, params, t_eval=t_eval)
     if out is not None:

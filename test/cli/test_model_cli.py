@@ -250,3 +250,16 @@ def test_real_process_errors_and_closed_pipe():
         proc.wait(timeout=60)
     assert "Traceback" not in stderr
     assert proc.returncode in (0, 1)
+
+
+def test_equilibria_starts_without_the_engine():
+    # What `bistable_model equilibria` imports decides its start-up time: not the event-driven
+    # engine (core.hybrid, core.orbits), the compiled kernel (numba) or scipy.optimize.
+    code = ("import runpy, sys; sys.argv = ['bistable_model', 'equilibria', '--json']\n"
+            "try:\n    runpy.run_module('bistable_sim.cli.model', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "heavy = ('numba', 'scipy.optimize', 'bistable_sim.core.hybrid', 'bistable_sim.core.orbits', 'bistable_sim.analysis')\n"
+            "print(sorted(m for m in sys.modules if m in heavy))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert done.stdout.splitlines()[-1] == "[]"
+    assert json.loads("\n".join(done.stdout.splitlines()[:-1]))["equilibria"]
