@@ -20,18 +20,24 @@ does, with the true message counts.
 from __future__ import annotations
 
 import collections
+import functools
 import json
 import operator
 import os
+import struct
 import threading
 import time
+import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import numpy as np
 import yaml
+from mcap.opcode import Opcode
+from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
 from bistable_sim.bag.errors import BagError
@@ -116,6 +122,179 @@ def _omit_empty_groups(writer: Writer, *, schemas: bool, messages: bool) -> None
         writer._Writer__repeat_channels = False  # type: ignore[attr-defined]
     if not messages:
         writer._Writer__index_types &= ~IndexType.CHUNK  # type: ignore[attr-defined]
+
+
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+"""A Message record up to its data: opcode, record length, channel id, sequence, log and publish time."""
+
+
+@functools.cache
+def _message_dtype(size: int) -> np.dtype:
+    """Return the dtype of one Message record whose data has ``size`` bytes (packed, as the file holds it)."""
+    return np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"),
+                     ("log_time", "<u8"), ("publish_time", "<u8"), ("data", f"V{size}")])
+
+
+class _ChunkWriter(Writer):
+    """
+    mcap's ``Writer`` (mcap 1.6.0) with the chunks built here: message records appended as bytes, blocks at once.
+
+    ``add_message`` and ``add_block`` (many messages of one channel with data of one size, laid
+    out as records by numpy) append to the open chunk, which is closed, as by mcap's writer,
+    after the message that takes it past ``chunk_size``; schema and channel records go into the
+    open chunk too. Closing a chunk writes the Chunk record and one Message Index per channel
+    and adds the chunk to the summary's index and statistics, which ``finish`` writes. The file
+    is the one mcap's writer makes of the same messages (the conformance tests check it).
+    """
+
+    def __init__(self, stream: Any, *, chunk_size: int, compression: CompressionType,
+                 index_types: IndexType) -> None:
+        super().__init__(stream, chunk_size=chunk_size, compression=compression, index_types=index_types)
+        self._stream = stream
+        self._chunk_size = chunk_size
+        self._compression = compression
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._count = 0
+        self._start = 0
+        self._end = 0
+        self._index: dict[int, list[np.ndarray]] = {}
+        if compression == CompressionType.ZSTD:
+            import zstandard
+
+            # level 1: the ratio of the default level 3 on these records (44 % against 44 %) in 60 % of the time
+            self._compress = zstandard.ZstdCompressor(level=1).compress
+            self._compression_name = "zstd"
+        elif compression == CompressionType.LZ4:
+            import lz4.frame
+
+            self._compress = lz4.frame.compress
+            self._compression_name = "lz4"
+        else:
+            self._compress = bytes
+            self._compression_name = ""
+
+    def _take_builder_records(self) -> None:
+        """Move what mcap's chunk builder holds (schema, channel records) into the open chunk."""
+        data = self._Writer__chunk_builder.record_writer.end()  # type: ignore[attr-defined]
+        if data:
+            self._parts.append(data)
+            self._size += len(data)
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        """Register a schema (its record goes into the open chunk)."""
+        schema_id = super().register_schema(name, encoding, data)
+        self._take_builder_records()
+        return schema_id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict[str, str] = {}) -> int:  # noqa: B006 - mcap's own signature
+        """Register a channel (its record goes into the open chunk)."""
+        channel_id = super().register_channel(topic, message_encoding, schema_id, metadata)
+        self._take_builder_records()
+        return channel_id
+
+    def _account(self, channel_id: int, log_first: int, log_min: int, log_max: int, count: int,
+                 entries: np.ndarray) -> None:
+        stats = self._Writer__statistics  # type: ignore[attr-defined]
+        stats.message_start_time = log_min if stats.message_count == 0 else min(log_min, stats.message_start_time)
+        stats.message_end_time = max(log_max, stats.message_end_time)
+        stats.channel_message_counts[channel_id] += count
+        stats.message_count += count
+        self._start = log_min if self._count == 0 else min(self._start, log_min)
+        self._end = max(self._end, log_max)
+        self._count += count
+        self._index.setdefault(channel_id, []).append(entries)
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        """Append one message record to the open chunk."""
+        record = _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time)
+        self._account(channel_id, log_time, log_time, log_time, 1,
+                      np.array([[log_time, self._size]], dtype="<u8"))
+        self._parts.append(record)
+        self._parts.append(data)
+        self._size += len(record) + len(data)
+        if self._size > self._chunk_size:
+            self._close_chunk()
+
+    def add_block(self, channel_id: int, data: bytes | memoryview, size: int, log_times: np.ndarray,
+                  publish_times: np.ndarray, first_sequence: int) -> None:
+        """
+        Append ``len(log_times)`` messages of ``channel_id``, message ``i``'s data ``data[i*size:(i+1)*size]``.
+
+        Sequence numbers count on from ``first_sequence``; times are non-negative int64 [ns].
+        """
+        n = len(log_times)
+        records = np.empty(n, dtype=_message_dtype(size))
+        records["opcode"] = Opcode.MESSAGE
+        records["length"] = 22 + size
+        records["channel_id"] = channel_id
+        records["sequence"] = np.arange(first_sequence, first_sequence + n, dtype=np.uint32)
+        records["log_time"] = log_times
+        records["publish_time"] = publish_times
+        records["data"] = np.frombuffer(data, dtype=f"V{size}", count=n)
+        width = records.dtype.itemsize
+        i = 0
+        while i < n:
+            # as mcap's writer: the chunk closes after the message that takes it past chunk_size
+            k = n - i if self._size > self._chunk_size else min(n - i, (self._chunk_size - self._size) // width + 1)
+            part = records[i:i + k]
+            entries = np.empty((k, 2), dtype="<u8")
+            entries[:, 0] = part["log_time"]
+            entries[:, 1] = self._size + width * np.arange(k, dtype=np.uint64)
+            logs = log_times[i:i + k]
+            self._account(channel_id, int(logs[0]), int(logs.min()), int(logs.max()), k, entries)
+            self._parts.append(part.tobytes())
+            self._size += width * k
+            i += k
+            if self._size > self._chunk_size:
+                self._close_chunk()
+
+    def _close_chunk(self) -> None:
+        """Write the open chunk (if it holds a message) and its message indexes; add it to the summary."""
+        if self._count == 0:
+            return
+        data = b"".join(self._parts)
+        compressed = self._compress(data)
+        name = self._compression_name.encode()
+        head = struct.pack("<QQQI", self._start, self._end, len(data), zlib.crc32(data))
+        body_length = len(head) + 4 + len(name) + 8 + len(compressed)
+        self._Writer__flush()  # type: ignore[attr-defined]
+        stream = self._stream
+        chunk_start = stream.tell()
+        stream.write(struct.pack("<BQ", Opcode.CHUNK, body_length) + head + struct.pack("<I", len(name)) + name
+                     + struct.pack("<Q", len(compressed)))
+        stream.write(compressed)
+        index_start = chunk_start + 9 + body_length
+        offsets: dict[int, int] = {}
+        indexes = []
+        position = index_start
+        if self._Writer__index_types & IndexType.MESSAGE:  # type: ignore[attr-defined]
+            for channel_id, entries in self._index.items():
+                table = np.concatenate(entries) if len(entries) > 1 else entries[0]
+                record = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + table.nbytes, channel_id, table.nbytes)
+                offsets[channel_id] = position
+                indexes += [record, table.tobytes()]
+                position += len(record) + table.nbytes
+            stream.write(b"".join(indexes))
+        self._Writer__chunk_indices.append(ChunkIndex(  # type: ignore[attr-defined]
+            message_start_time=self._start, message_end_time=self._end, chunk_start_offset=chunk_start,
+            chunk_length=9 + body_length, message_index_offsets=offsets, message_index_length=position - index_start,
+            compression=self._compression_name, compressed_size=len(compressed), uncompressed_size=len(data)))
+        self._Writer__statistics.chunk_count += 1  # type: ignore[attr-defined]
+        self._parts, self._size, self._count, self._start, self._end = [], 0, 0, 0, 0
+        self._index = {}
+
+    def flush(self) -> None:
+        """Close the open chunk and flush the file (as ``Writer.flush``)."""
+        self._close_chunk()
+        super().flush()
+
+    def finish(self) -> None:
+        """Close the open chunk, then write the summary and footer (as ``Writer.finish``)."""
+        self._close_chunk()
+        super().finish()
 
 
 def _check_message(data: object, log_ns: object, pub_ns: object) -> str:
@@ -271,15 +450,21 @@ class BagRecorder:
         self.max_unflushed_ns = max_unflushed_ns
 
         self._stream = self.path.open("xb")
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSIONS[compression],
-                              index_types=_INDEX_TYPES)
+        self._writer = _ChunkWriter(self._stream, chunk_size=chunk_size, compression=_COMPRESSIONS[compression],
+                                    index_types=_INDEX_TYPES)
         self._writer.start(profile="ros2", library=writer_library())
         if self.custom_data:
             self._writer.add_metadata(METADATA_NAME, self.custom_data)
         self._writer.flush()
 
         self._lock = threading.Lock()
-        self._queue: collections.deque[tuple[str, bytes, int, int]] = collections.deque()
+        # (topic, data, log_ns, publish_ns) per message; (topic, data, log_ns array, size) per block
+        self._queue: collections.deque[tuple[str, Any, Any, int]] = collections.deque()
+        self._queued_messages = 0
+        # Messages queued, taken from the queue (written or dropped), and taken before the last flush.
+        self._accepted = 0
+        self._taken = 0
+        self._settled = 0
         self._wake = threading.Event()
         self._topics: dict[str, TopicRecord] = {}
         self._schemas: dict[str, int] = {}
@@ -362,10 +547,12 @@ class BagRecorder:
         written as the channel's latest, counted in ``messages_retimed``) and the publish time
         is at most the log time.
         """
-        if self._stopping or self._fatal or topic not in self._topics or len(self._queue) >= self.max_queued:
+        if self._stopping or self._fatal or topic not in self._topics or self._queued_messages >= self.max_queued:
             self._drop(topic)
             return
         with self._count_lock:
+            self._queued_messages += 1
+            self._accepted += 1
             try:
                 self._queued_bytes += len(data)
             except TypeError:
@@ -375,6 +562,44 @@ class BagRecorder:
             self._queue.append(
                 (topic, data, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns)
             )
+
+    def write_block(self, topic: str, data: bytes, size: int, log_times_ns: np.ndarray) -> None:
+        """
+        Queue ``len(log_times_ns)`` serialised messages of ``topic`` at once: message ``i`` is ``data[i*size:(i+1)*size]``.
+
+        For a run of messages of one size (``cdr.encode_buffer``'s SliderStates): the same as
+        ``write`` of each in turn, publish time = log time, written to the file as one block of
+        records. Never blocks and never raises; dropped and counted as ``write`` drops (all of
+        them when the data is not ``len(log_times_ns) * size`` bytes or a time is not an
+        integer in [0, 2**63) ns). ``data`` must not be mutated afterwards.
+        """
+        count = len(log_times_ns)
+        if count == 0:
+            return
+        if (self._stopping or self._fatal or topic not in self._topics
+                or self._queued_messages + count > self.max_queued):
+            self._drop(topic, count)
+            return
+        times = np.asarray(log_times_ns)
+        problem = ""
+        if not isinstance(data, (bytes, bytearray, memoryview)) or not isinstance(size, int) or size < 1:
+            problem = f"block data must be bytes with a positive size, got {type(data).__name__} and {size!r}"
+        elif len(data) != count * size:
+            problem = f"block data must be {count} x {size} bytes, got {len(data)}"
+        elif times.dtype.kind not in "iu" or times.ndim != 1 or times.min() < 0 or times.max() > 2**63 - 1:
+            problem = "block log times must be a 1-d array of integers in [0, 2**63) ns"
+        if problem:
+            self._reject(f"{topic}: {problem}", count)
+            return
+        times = times.astype(np.int64)
+        with self._count_lock:
+            self._queued_messages += count
+            self._accepted += count
+            self._queued_bytes += len(data)
+            newest = int(times.max())
+            if self._newest_queued_ns is None or newest > self._newest_queued_ns:
+                self._newest_queued_ns = newest
+            self._queue.append((topic, data, times, size))
 
     def _has_room(self) -> bool:
         """Tell whether the queue is within its bounds in bytes and log time (call with ``_count_lock``)."""
@@ -388,6 +613,8 @@ class BagRecorder:
                 oldest = self._queue[0][2]
             except IndexError:
                 return True
+            if isinstance(oldest, np.ndarray):
+                oldest = int(oldest[0])
         return not (isinstance(oldest, int) and self._newest_queued_ns - oldest >= self.max_unflushed_ns)
 
     def has_room(self) -> bool:
@@ -399,11 +626,26 @@ class BagRecorder:
         """
         Wait until the queue is within its bounds (``max_queued_bytes``, ``max_unflushed_ns``).
 
-        Returns True when there is room, or when waiting is pointless (the file cannot be
+        When the writer thread is not at work, the caller moves the queue into the file itself
+        (and flushes it) instead of waiting for the thread. Returns True when there is room, or
+        when waiting is pointless (the file cannot be
         written any more, or the recorder is closing: later messages are dropped and counted);
         False if ``timeout_s`` of wall time passed first.
         """
         deadline = time.monotonic() + max(0.0, timeout_s)
+        if self._lock.acquire(blocking=False):
+            # The writer thread is not at work: do its work here (no hand-over between threads,
+            # which would cost more than the writing when the producer runs flat out).
+            try:
+                if not (self._closed or self._stopping):
+                    self._drain()
+                    if self._flushed != self._written:
+                        self._flush()
+            finally:
+                self._lock.release()
+            with self._count_lock:
+                if self._has_room() or self._fatal or self._stopping:
+                    return True
         self._wake.set()
         with self._room:
             while not (self._has_room() or self._fatal or self._stopping):
@@ -413,21 +655,55 @@ class BagRecorder:
                 self._room.wait(min(remaining, _WAKE_S))
             return True
 
-    def _drop(self, topic: str) -> None:
+    def mark(self) -> int:
+        """Return a mark of the messages queued so far (for ``in_file``)."""
         with self._count_lock:
-            self._dropped += 1
+            return self._accepted
+
+    def in_file(self, mark: int) -> bool:
+        """Tell whether every message queued before ``mark()`` returned ``mark`` is in the file (or dropped, counted)."""
+        with self._count_lock:
+            return self._settled >= mark or bool(self._fatal) or self._closed
+
+    def wake(self) -> None:
+        """Have the writer thread start on the queue now rather than at its next periodic wake-up."""
+        self._wake.set()
+
+    def sync(self, timeout_s: float) -> bool:
+        """
+        Put everything queued so far into the file (chunks closed, file flushed) before returning.
+
+        Done here when the writer thread is not at work, else once it is done (at most
+        ``timeout_s`` of wall time waiting for it). Returns True when done (or pointless: the
+        file cannot be written, the recorder is closed), False on the timeout: a producer that
+        syncs before it publishes never has published what the file lacks.
+        """
+        if not self._lock.acquire(timeout=max(0.0, timeout_s)):
+            return False
+        try:
+            if not self._closed:
+                self._drain()
+                if self._flushed != self._written:
+                    self._flush()
+        finally:
+            self._lock.release()
+        return True
+
+    def _drop(self, topic: str, count: int = 1) -> None:
+        with self._count_lock:
+            self._dropped += count
             if self._stopping or self._fatal:
                 return
-            self._errors += 1
+            self._errors += count
             if topic not in self._topics:
                 self._last_error = f"write to undeclared topic {topic}"
             else:
                 self._last_error = f"queue full ({self.max_queued} messages): the writer cannot keep up"
 
-    def _reject(self, message: str) -> None:
+    def _reject(self, message: str, count: int = 1) -> None:
         with self._count_lock:
-            self._dropped += 1
-            self._errors += 1
+            self._dropped += count
+            self._errors += count
             self._last_error = message
 
     def status(self) -> dict[str, Any]:
@@ -447,7 +723,7 @@ class BagRecorder:
                 "path": str(self.path),
                 "messages_written": self._written,
                 "messages_flushed": self._flushed,
-                "messages_queued": len(self._queue),
+                "messages_queued": self._queued_messages,
                 "bytes_queued": self._queued_bytes,
                 "messages_dropped": self._dropped,
                 "messages_retimed": self._retimed,
@@ -473,11 +749,24 @@ class BagRecorder:
         taken_bytes = 0
         first_ns = None
         queue, topics, writer = self._queue, self._topics, self._writer
+        count_lock = self._count_lock
         while queue and (limit is None or taken < limit):
             try:
                 topic, data, log_ns, pub_ns = queue.popleft()
             except IndexError:
                 break
+            if isinstance(log_ns, np.ndarray):
+                block = self._drain_block(topic, data, log_ns, pub_ns)
+                taken += len(log_ns)
+                taken_bytes += len(data)
+                if block is not None:
+                    moved += len(log_ns)
+                    if first_ns is None:
+                        first_ns = block
+                continue
+            with count_lock:
+                self._queued_messages -= 1
+                self._taken += 1
             taken += 1
             if isinstance(data, (bytes, bytearray, memoryview)):
                 taken_bytes += len(data)
@@ -522,6 +811,38 @@ class BagRecorder:
             self._room.notify_all()
         return moved
 
+    def _drain_block(self, topic: str, data: bytes, log_ns: np.ndarray, size: int) -> int | None:
+        """Move one block (``write_block``) into the MCAP writer; return its first log time, None if it was not written."""
+        count = len(log_ns)
+        with self._count_lock:
+            self._queued_messages -= count
+            self._taken += count
+            if self._fatal:
+                self._dropped += count
+                return None
+        entry = self._topics[topic]
+        # As for single messages: log times never decrease within a channel (retimed), publish
+        # time at most the log time (the original log time).
+        logged = np.maximum.accumulate(np.maximum(log_ns, entry.last_log_ns))
+        retimed = int(np.count_nonzero(logged != log_ns))
+        try:
+            self._writer.add_block(entry.channel_id, data, size, logged, log_ns, entry.count)
+        except Exception as err:  # disk full and other I/O failures: a status, never the caller's crash
+            self._fail(err)
+            with self._count_lock:
+                self._dropped += count
+            return None
+        self._retimed += retimed
+        entry.count += count
+        first, last = int(logged[0]), int(logged[-1])
+        entry.last_log_ns = last
+        self._bytes += len(data)
+        if self._start_ns is None or first < self._start_ns:
+            self._start_ns = first
+        if self._end_ns is None or last > self._end_ns:
+            self._end_ns = last
+        return first
+
     def _flush_due(self) -> bool:
         """Tell whether the messages not yet in the file span ``max_unflushed_ns``/2 of log time."""
         if self.max_unflushed_ns is None or self._unflushed_from_ns is None or self._end_ns is None:
@@ -537,6 +858,7 @@ class BagRecorder:
             return
         with self._count_lock:
             self._flushed = self._written
+            self._settled = self._taken
             self._unflushed_from_ns = None
             self._room.notify_all()
 

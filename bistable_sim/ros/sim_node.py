@@ -63,7 +63,8 @@ from bistable_sim.ros.parameters import (
     descriptor,
     model_params,
 )
-from bistable_sim.sim.records import instant_record, ordered_payloads
+from bistable_sim.sim import blocks
+from bistable_sim.sim.records import EncodedOutput, encode_output, instant_record
 from bistable_sim.sim.runtime import INTEGRATOR_ERROR, RUN_PARAMETERS, Output, Simulation
 from bistable_sim.sim.scenario import Scenario, ScenarioError, load_scenario
 
@@ -153,6 +154,11 @@ class SimNode(Node):
         self._halt_reported = False
         self._published_states = 0
         self._published_events = 0
+        self._published_ns = 0
+        self._clock_ns = 0
+        # A tick's output queued in the recorder, published once the file has it: (Output, EncodedOutput).
+        self._held: tuple[Output, EncodedOutput] | None = None
+        self._held_mark = 0
         self._recorder: BagRecorder | None = None
         self._recorder_final: dict[str, Any] | None = None
         if self._values["publish_clock"]:
@@ -169,6 +175,7 @@ class SimNode(Node):
         # tick, so that no JIT compile lands inside the real-time loop.
         warm_start = time.monotonic()
         hybrid.warm_up()
+        blocks.warm_up()
         self.get_logger().info(f"integrator kernel ready in {time.monotonic() - warm_start:.3f} s")
         self._publish_parameters(0)
         if not self._paused:
@@ -394,26 +401,68 @@ class SimNode(Node):
     # -- messages out -----------------------------------------------------------------------
 
     def _publish_output(self, out: Output) -> None:
-        """Publish and record what the run produced, in stamp order (``sim.records.ordered_payloads``)."""
-        if not out:
-            return
+        """Publish and record what the run produced, in stamp order (``sim.records.encode_output``)."""
+        self._publish_held()
+        if out:
+            self._send(out, encode_output(out.states, out.events), record=True)
+
+    def _publish_held(self) -> None:
+        """Publish a tick's output held back until the file had it (``_advance_with_backpressure``), if any."""
+        if self._held is not None:
+            out, encoded = self._held
+            self._held = None
+            self._send(out, encoded, record=False)
+
+    def _send(self, out: Output, encoded: EncodedOutput, *, record: bool) -> None:
+        """
+        Publish ``encoded`` (``out`` encoded), and with ``record`` hand the same bytes to the recorder.
+
+        The states are one buffer; each payload published is a slice of it and the recorder
+        gets the same bytes as blocks (``BagRecorder.write_block``). States are published
+        through the publisher's handle (``publish_raw``, what ``Publisher.publish`` does with
+        bytes) inside one handle guard per run of states.
+        """
         state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
-        publish_state, publish_event, record = self._state_pub.publish, self._event_pub.publish, self._record
-        for is_event, payload, stamp in ordered_payloads(out.states, out.events):
-            if is_event:
-                publish_event(payload)
-                record(event_topic, payload, stamp)
-            else:
-                publish_state(payload)
-                record(state_topic, payload, stamp)
+        buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
+        recorder = self._recorder if record else None
+        view, handle = self._view, self._state_pub.handle
+        for lo, hi, payload, stamp in encoded.pieces():
+            if payload is not None:
+                self._event_pub.publish(payload)
+                if recorder is not None:
+                    recorder.write(event_topic, payload, stamp)
+                if view is not None:
+                    view.log(event_topic, payload, stamp)
+                continue
+            payloads = np.frombuffer(buffer, dtype=f"V{size}", count=hi - lo, offset=lo * size).tolist()
+            with handle:
+                collections.deque(map(handle.publish_raw, payloads), maxlen=0)
+            if recorder is not None:
+                recorder.write_block(state_topic, memoryview(buffer)[lo * size:hi * size], size, stamps[lo:hi])
+            if view is not None:
+                for payload, stamp in zip(payloads, stamps[lo:hi].tolist(), strict=True):
+                    view.log(state_topic, payload, stamp)
         self._published_states += len(out.states)
         self._published_events += len(out.events)
+        if len(out.states):
+            self._published_ns = int(stamps[-1])
         changes = [e.stamp_ns for e in out.events if e.kind in _PARAMETER_KINDS]
         if changes:
             self._publish_parameters(max(changes))
         if self.sim.halted and not self._halt_reported:
             self._halt_reported = True
             self.get_logger().error(f"integrator: {self.sim.message}")
+
+    def _record_encoded(self, encoded: EncodedOutput) -> None:
+        """Queue ``encoded`` in the recorder (before it is published: ``_advance_with_backpressure``)."""
+        recorder, size, stamps = self._recorder, encoded.size, encoded.stamps_ns
+        state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
+        for lo, hi, payload, stamp in encoded.pieces():
+            if payload is not None:
+                recorder.write(event_topic, payload, stamp)
+            else:
+                recorder.write_block(state_topic, memoryview(encoded.states)[lo * size:hi * size], size,
+                                     stamps[lo:hi])
 
     def _publish_message(self, publisher: Any, msg: Any, stamp: int) -> None:
         data = serialize_message(msg)
@@ -428,13 +477,16 @@ class SimNode(Node):
             return
         was = self.sim.t_ns
         target = self._pacer.target(start, was)
-        if target <= was:
+        if target <= was and self._held is None:
             return
         newest, events = self._advance_with_backpressure(target, start)
         if self.sim.status != hybrid.STATUS_OK and self.sim.message:
             self.get_logger().warning(f"integrator: {self.sim.message}", throttle_duration_sec=5.0)
-        if self._clock_pub is not None and self.sim.t_ns > was:
-            self._publish_message(self._clock_pub, Clock(clock=ros_time(self.sim.t_ns)), self.sim.t_ns)
+        # /clock never runs ahead of the states published (a tick's output may be held for the file)
+        clock_ns = self.sim.t_ns if self._held is None else self._published_ns
+        if self._clock_pub is not None and clock_ns > self._clock_ns:
+            self._clock_ns = clock_ns
+            self._publish_message(self._clock_pub, Clock(clock=ros_time(clock_ns)), clock_ns)
         end = time.monotonic_ns()
         lateness = self._pacer.record_tick(
             start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
@@ -448,32 +500,48 @@ class SimNode(Node):
         """
         Advance the run towards ``target`` and publish; return the newest sample's stamp and the event count.
 
-        Without recording: in one piece. With recording: in pieces of half the recorder's time
-        bound (``recording_queue_s``), each only once the recorder has room, within the tick's
-        budget; so the run never outruns the recorder's bounded queue and nothing is dropped
-        (the backpressure). When the recorder has no room after ``RECORDER_WAIT_S`` the tick
-        ends where the run stands (counted in ``recording_backpressure_waits``).
+        Without recording: in one piece. With recording, nothing is published that the file
+        could lose beyond ``recording_queue_s`` of simulated time (what a SIGKILL may lose), and
+        the run never outruns the recorder's bounded queue (the backpressure; nothing dropped).
+        A tick shorter than half that bound publishes, then queues its messages for the
+        recorder's thread. A longer one (faster than real time) queues its messages and holds
+        them: they are published by the next tick, once the file has them (the recorder's
+        thread writes them meanwhile, ``BagRecorder.in_file``; if it has not, the next tick
+        has them written, ``BagRecorder.sync``). When the recorder has no room, or the file
+        not the held messages, after ``RECORDER_WAIT_S`` the tick ends there (counted in
+        ``recording_backpressure_waits``) and the run stands.
         """
-        if self._recorder is None:
+        recorder = self._recorder
+        if recorder is None:
             out = self.sim.advance_to(target)
             self._publish_output(out)
             return (int(out.states["stamp_ns"][-1]) if len(out.states) else None), len(out.events)
-        piece = max(1, round(self._values["recording_queue_s"] * NS_PER_S) // 2)
-        deadline = start_wall_ns + round(TICK_BUDGET_S * NS_PER_S)
         newest, events = None, 0
-        while self.sim.t_ns < target and not self.sim.halted:
-            recorder = self._recorder
-            if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
+        if self._held is not None:
+            held, mark = self._held[0], self._held_mark
+            if not recorder.in_file(mark) and not recorder.sync(RECORDER_WAIT_S):
                 self._backpressure_waits += 1
-                break
-            before = self.sim.t_ns
-            out = self.sim.advance_to(min(target, before + piece))
+                return None, 0
+            self._publish_held()
+            newest = int(held.states["stamp_ns"][-1]) if len(held.states) else None
+            events = len(held.events)
+        if target <= self.sim.t_ns:
+            return newest, events
+        if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
+            self._backpressure_waits += 1
+            return newest, events
+        piece = max(1, round(self._values["recording_queue_s"] * NS_PER_S) // 2)
+        short = target - self.sim.t_ns < piece
+        out = self.sim.advance_to(target)
+        if short:
             self._publish_output(out)
-            if len(out.states):
-                newest = int(out.states["stamp_ns"][-1])
-            events += len(out.events)
-            if self.sim.t_ns <= before or time.monotonic_ns() >= deadline:
-                break
+            newest = int(out.states["stamp_ns"][-1]) if len(out.states) else newest
+            return newest, events + len(out.events)
+        if out:
+            encoded = encode_output(out.states, out.events)
+            self._record_encoded(encoded)
+            self._held, self._held_mark = (out, encoded), recorder.mark()
+            recorder.wake()
         return newest, events
 
     # -- commands and services --------------------------------------------------------------
@@ -642,6 +710,7 @@ class SimNode(Node):
 
         Closing the bag writes metadata.yaml with the true counts; call this once spinning stopped.
         """
+        self._publish_held()
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()

@@ -20,7 +20,7 @@ from bistable_sim.bag.cdr import STATE_DTYPE
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
 from bistable_sim.bag.schemas import SLIDER_STATE, STICK_SLIP_EVENT
 from bistable_sim.sim.parameters import PARAM_SPECS
-from bistable_sim.sim.records import EventRecord, ordered_payloads
+from bistable_sim.sim.records import EventRecord, encode_output
 from bistable_sim.sim.runtime import Output, Simulation
 from bistable_sim.sim.timeline import NS_PER_S
 
@@ -30,7 +30,7 @@ EVENT_TOPIC = "/events"
 STATE_QOS_YAML = qos_profile_yaml(depth=200)
 EVENT_QOS_YAML = qos_profile_yaml(depth=1000)
 CHUNK_NS = NS_PER_S
-ROOM_CHECK = 256
+ROOM_CHECK = 4096
 
 Progress = Callable[[int, int], None]
 
@@ -38,16 +38,23 @@ Progress = Callable[[int, int], None]
 def write_output(recorder: BagRecorder, out: Output, *, state_topic: str = STATE_TOPIC,
                  event_topic: str = EVENT_TOPIC) -> None:
     """
-    Write one ``Output`` to ``recorder``, logged at the header stamps, in the node's order (``ordered_payloads``).
+    Write one ``Output`` to ``recorder``, logged at the header stamps, in the node's order (``encode_output``).
 
-    With backpressure: every ``ROOM_CHECK`` messages it waits until the recorder's queue is
-    within its bounds, so a long run never outgrows the queue and nothing is dropped.
+    States go in blocks (``BagRecorder.write_block``) of at most ``ROOM_CHECK`` messages. With
+    backpressure: before each block it waits until the recorder's queue is within its bounds,
+    so a long run never outgrows the queue and nothing is dropped.
     """
-    for i, (is_event, payload, stamp) in enumerate(ordered_payloads(out.states, out.events)):
-        if i % ROOM_CHECK == 0:
+    encoded = encode_output(out.states, out.events)
+    buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
+    for lo, hi, payload, stamp in encoded.pieces():
+        if payload is not None:
+            recorder.write(event_topic, payload, stamp)
+            continue
+        for start in range(lo, hi, ROOM_CHECK):
+            end = min(hi, start + ROOM_CHECK)
             while not recorder.wait_for_room(1.0):
                 pass  # the writer thread is working; wait_for_room returns at once if it failed
-        recorder.write(event_topic if is_event else state_topic, payload, stamp)
+            recorder.write_block(state_topic, buffer[start * size:end * size], size, stamps[start:end])
 
 
 def run(sim: Simulation, *, end_ns: int | None = None, progress: Progress | None = None) -> tuple[np.ndarray, list[EventRecord]]:

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from bistable_sim.bag.cdr import STATE_DTYPE, encode_states
+from bistable_sim.bag.cdr import STATE_DTYPE, encode_buffer, encode_states
 from bistable_sim.bag.schemas import STICK_SLIP_EVENT, shared_typestore
 from bistable_sim.core.hybrid import Event, EventKind
 from bistable_sim.core.model import Phase
@@ -169,17 +169,66 @@ def events_array(records: Sequence[EventRecord]) -> tuple[np.ndarray, list[str]]
     return out, [e.command for e in records]
 
 
-def ordered_payloads(states: np.ndarray, events: Sequence[EventRecord]) -> list[tuple[bool, bytes, int]]:
+@dataclass(frozen=True)
+class EncodedOutput:
     """
-    Return ``(is_event, payload, stamp_ns)`` for every state row and event, merged in stamp order.
+    State rows and events as the CDR payloads published and recorded, and the order they go out in.
 
-    Events come first on a tie (a sample at an event's time shows the state after it). The node
-    publishes and records in this order, a headless run records in it.
+    ``states`` holds the n SliderState payloads back to back, ``size`` bytes each (payload ``i``
+    is ``states[i*size:(i+1)*size]``), ``stamps_ns`` (n,) their stamps; ``events`` the
+    StickSlipEvent payloads as ``(position, payload, stamp_ns)``, in order, each going out
+    after the first ``position`` states.
     """
-    event_payloads = encode_events(events)
-    state_payloads = encode_state_rows(states) if len(states) else []
-    stamps = [e.stamp_ns for e in events] + states["stamp_ns"].tolist()
-    n_events = len(event_payloads)
-    order = sorted(range(len(stamps)), key=stamps.__getitem__)
-    return [(True, event_payloads[i], stamps[i]) if i < n_events else (False, state_payloads[i - n_events], stamps[i])
-            for i in order]
+
+    states: bytes
+    size: int
+    stamps_ns: np.ndarray
+    events: list[tuple[int, bytes, int]]
+
+    def pieces(self) -> list[tuple[int, int, bytes | None, int]]:
+        """Return the order: ``(lo, hi, None, 0)`` for states ``lo`` to ``hi - 1``, ``(i, i, payload, stamp_ns)`` for an event."""
+        out: list[tuple[int, int, bytes | None, int]] = []
+        lo = 0
+        for position, payload, stamp in self.events:
+            if position > lo:
+                out.append((lo, position, None, 0))
+                lo = position
+            out.append((lo, lo, payload, stamp))
+        n = len(self.stamps_ns)
+        if n > lo:
+            out.append((lo, n, None, 0))
+        return out
+
+
+def encode_output(states: np.ndarray, events: Sequence[EventRecord]) -> EncodedOutput:
+    """
+    Encode state rows (``STATE_DTYPE``, in stamp order) and event records, merged in stamp order.
+
+    Events come first on a tie (a sample at an event's time shows the state after it), events
+    of one stamp in their given order. The node publishes and records in this order, a
+    headless run records in it.
+    """
+    if len(states):
+        buffer, size = encode_buffer(states, FRAME_ID)
+        stamps = np.asarray(states["stamp_ns"], dtype=np.int64)
+    else:
+        buffer, size, stamps = b"", 0, np.zeros(0, dtype=np.int64)
+    event_stamps = [e.stamp_ns for e in events]
+    order = sorted(range(len(events)), key=event_stamps.__getitem__)
+    payloads = encode_events(events)
+    positions = np.searchsorted(stamps, [event_stamps[i] for i in order], side="left").tolist()
+    return EncodedOutput(buffer, size, stamps,
+                         [(position, payloads[i], event_stamps[i]) for position, i in zip(positions, order, strict=True)])
+
+
+def ordered_payloads(states: np.ndarray, events: Sequence[EventRecord]) -> list[tuple[bool, bytes, int]]:
+    """Return ``(is_event, payload, stamp_ns)`` for every state row and event, in ``encode_output``'s order."""
+    encoded = encode_output(states, events)
+    size, buffer, stamps = encoded.size, encoded.states, encoded.stamps_ns.tolist()
+    out: list[tuple[bool, bytes, int]] = []
+    for lo, hi, payload, stamp in encoded.pieces():
+        if payload is not None:
+            out.append((True, payload, stamp))
+        else:
+            out.extend((False, buffer[i * size:(i + 1) * size], stamps[i]) for i in range(lo, hi))
+    return out

@@ -12,7 +12,9 @@ Determinism. Simulated time is cut into blocks of ``BLOCK_NS`` on a fixed grid (
 ``core.hybrid.advance`` call. The cuts never depend on how far or how often ``advance_to`` is
 asked to go: it computes whole blocks (at most one block beyond the time asked, kept until it
 is due), so a run paced by the wall clock and one as fast as possible give the same bytes.
-Scheduled actions (a scenario's) take effect exactly at their time. A live command (topic,
+Scheduled actions (a scenario's) take effect exactly at their time. A stretch of blocks with no action inside is
+integrated by one compiled call (``sim.blocks.run_blocks``) that makes the same kernel calls as
+the block-by-block path (``reference=True``, ``hybrid.advance`` per block: the test oracle). A live command (topic,
 service, parameter change) is queued at the *frontier*, the end of what is computed, and takes
 effect there: the next block boundary. At an instant, actions come first, then the sample
 stamped there (if the grid has one): a sample at an action's time shows its effect.
@@ -32,8 +34,9 @@ import numpy as np
 from bistable_sim.bag.cdr import STATE_DTYPE
 from bistable_sim.core import hybrid
 from bistable_sim.core.hybrid import EventKind
-from bistable_sim.core.model import contact_force
+from bistable_sim.core.model import Phase, contact_force
 from bistable_sim.core.params import Params, check_value
+from bistable_sim.sim import blocks
 from bistable_sim.sim.parameters import COMMANDED, MODEL_FIELDS, PARAM_SPECS, check_parameter, model_params
 from bistable_sim.sim.records import EventRecord, event_record, instant_record, state_rows
 from bistable_sim.sim.timeline import NS_PER_S, Timeline
@@ -86,11 +89,13 @@ class Simulation:
 
     ``values`` are parameter values by ``sim.parameters`` name (missing ones take their
     defaults; each is validated, ``ValueError`` naming it). ``actions`` are scheduled at their
-    ``t_ns``; ``end_ns`` (e.g. a scenario's duration) is where the run stops.
+    ``t_ns``; ``end_ns`` (e.g. a scenario's duration) is where the run stops. ``reference``:
+    integrate block by block through ``hybrid.advance`` (the oracle of the compiled stretches;
+    the same numbers, slower).
     """
 
     def __init__(self, values: Mapping[str, Any] | None = None, *, actions: Sequence[Action] = (),
-                 end_ns: int | None = None, block_ns: int = BLOCK_NS) -> None:
+                 end_ns: int | None = None, block_ns: int = BLOCK_NS, reference: bool = False) -> None:
         merged = {name: spec.default for name, spec in PARAM_SPECS.items()}
         merged.update(values or {})
         for name, value in merged.items():
@@ -99,6 +104,7 @@ class Simulation:
         self.values: dict[str, Any] = merged
         self.params: Params = model_params(merged)
         self.block_ns = int(block_ns)
+        self.reference = bool(reference)
         self.end_ns = None if end_ns is None else int(end_ns)
         self.segment = 0
         self.state = hybrid.initial_state(merged["z0"], merged["z_dot0"], self.params)
@@ -286,6 +292,12 @@ class Simulation:
         self._instant(self._frontier)
         while self._frontier < goal and not self.halted:
             a = self._frontier
+            if not self.reference:
+                end = goal
+                if self._schedule and a < self._schedule[0][0] < end:
+                    end = self._schedule[0][0]
+                if self._stretch(a, end):
+                    continue
             b = min((a // self.block_ns + 1) * self.block_ns, goal)
             if self._schedule and a < self._schedule[0][0] < b:
                 b = self._schedule[0][0]
@@ -293,6 +305,52 @@ class Simulation:
             self._frontier = reached
             if reached == b:
                 self._instant(b)
+
+    def _stretch(self, a: int, end: int) -> bool:
+        """
+        Integrate the blocks from ``a`` to ``end`` (no action inside) in one compiled call; tell whether any was done.
+
+        The same kernel calls, samples and event stamps as ``_piece`` and ``_instant`` block by
+        block; it stops before a block that does not end cleanly and leaves it to ``_piece``.
+        """
+        bn = self.block_ns
+        bounds = np.append(np.arange((a // bn + 1) * bn, end, bn, dtype=np.int64), np.int64(end))
+        timeline = self.timeline
+        stamps, taus = timeline.take_until(end - 1)
+        starts = np.empty_like(bounds)
+        starts[0] = a
+        starts[1:] = bounds[:-1]
+        lo = np.searchsorted(stamps, starts, side="right")
+        hi = np.searchsorted(stamps, bounds, side="left")
+        boundary = np.zeros(len(bounds), dtype=bool)
+        inner = hi[:-1] < len(stamps)
+        boundary[:-1][inner] = stamps[hi[:-1][inner]] == bounds[:-1][inner]
+        targets = np.maximum(timeline.tau_at(bounds), np.where(hi > lo, taus[np.maximum(hi - 1, 0)], -math.inf)
+                             if len(taus) else -math.inf)
+        samples = np.empty((len(stamps), 4))
+        s = self.state
+        done, t, z, v, phase, h, ns, ev, ev_blocks = blocks.run_blocks(
+            s.tau, s.z, s.z_dot, int(s.phase), s.step_hint, hybrid._FIRST_STEP, hybrid.RTOL, hybrid.ATOL,
+            hybrid.DEFAULT_MAX_EVENTS, *hybrid._kernel_constants(self.params), targets, taus, lo, hi, boundary,
+            samples)
+        timeline.next_k -= len(stamps) - ns
+        if done == 0:
+            return False
+        params, segment = self.params, self.segment
+        for (kind, tau, ze, ve, force, before, after), j in zip(ev.tolist(), ev_blocks.tolist(), strict=True):
+            stamp = min(max(timeline.ns_at(tau), int(starts[j])), int(bounds[j]))
+            self._events.append(EventRecord(
+                stamp_ns=stamp, segment=segment, kind=int(kind), tau=tau, z=ze, z_dot=ve, contact_force=force,
+                phase_before=int(before), phase_after=int(after), belt_speed=float(params.V),
+                normal_load=float(params.n)))
+        if ns:
+            self._samples.append((stamps[:ns], samples[:ns], segment, params))
+        self.state = hybrid.State(t, z, v, Phase(phase), h)
+        self.status, self.message = hybrid.STATUS_OK, ""
+        self._frontier = int(bounds[done - 1])
+        if done == len(bounds):
+            self._instant(self._frontier)
+        return True
 
     def _piece(self, a: int, b: int) -> int:
         """Integrate from ``a`` to ``b`` [ns] with the samples stamped in (a, b); return the time reached."""

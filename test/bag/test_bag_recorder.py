@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from bistable_sim.bag import cdr, schemas
+from bistable_sim.bag import cdr, reader, schemas
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recorder import BagRecorder, qos_profile_yaml
 
@@ -262,3 +262,58 @@ def test_params_custom_data_round_trips(tmp_path):
         rec.write("/state", cdr.encode_states(make_states(1))[0], 1)
     meta = read_metadata(tmp_path / "p")
     assert meta["params"] == {"V": 0.5, "n": 0.25} and meta["version"] == "0.1.0"
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_write_block_writes_the_file_write_writes(tmp_path, compression):
+    # The same messages as one block per run between commands, or one by one: the same file,
+    # byte for byte (records, chunk boundaries, message indexes, summary), and it conforms.
+    from bistable_sim.bag.conformance import check_rosbag2
+
+    store = schemas.typestore()
+    float64 = store.types[schemas.FLOAT64]
+    states = make_states(N_STATES)
+    buffer, size = cdr.encode_buffer(states)
+    payloads = cdr.encode_states(states)
+    log = 10**9 + states["stamp_ns"]
+    log[1500:1510] = log[1490]  # equal log times, and earlier ones (retimed) below
+    log[2000:2003] -= 2 * 10**6
+    files = {}
+    for mode in ("write", "block"):
+        folder = tmp_path / mode / "run"
+        with BagRecorder(folder, custom_data={"k": "v"}, chunk_size=4096, compression=compression,
+                         flush_interval_s=10.0) as rec:  # no flush by the wall clock: chunks by size only
+            rec.add_topic("/state", schemas.SLIDER_STATE)
+            rec.add_topic("/cmd/belt_speed", schemas.FLOAT64)
+            for start in range(0, N_STATES, 700):
+                end = min(N_STATES, start + 700)
+                if mode == "write":
+                    for i in range(start, end):
+                        rec.write("/state", payloads[i], int(log[i]))
+                else:
+                    rec.write_block("/state", buffer[start * size:end * size], size, log[start:end])
+                data = bytes(store.serialize_cdr(float64(data=float(start)), schemas.FLOAT64))
+                rec.write("/cmd/belt_speed", data, int(log[end - 1]))
+        status = rec.status()
+        assert status["messages_written"] == N_STATES + 5 and status["messages_dropped"] == 0
+        assert status["messages_retimed"] == 11
+        assert check_rosbag2(folder) == []
+        files[mode] = (folder / "run_0.mcap").read_bytes()
+        np.testing.assert_array_equal(reader.read_states(folder)[list(cdr.STATE_DTYPE.names)],
+                                      states[list(cdr.STATE_DTYPE.names)])
+    assert files["write"] == files["block"]
+
+
+def test_write_block_refuses_bad_blocks_and_counts_them(tmp_path):
+    states = make_states(10)
+    buffer, size = cdr.encode_buffer(states)
+    with BagRecorder(tmp_path / "bad") as rec:
+        rec.add_topic("/state", schemas.SLIDER_STATE)
+        rec.write_block("/state", buffer[:-1], size, states["stamp_ns"])
+        rec.write_block("/state", buffer, size, states["stamp_ns"] - 1)
+        rec.write_block("/state", buffer, size, states["stamp_ns"].astype(float))
+        rec.write_block("/nowhere", buffer, size, states["stamp_ns"])
+        rec.write_block("/state", buffer, size, states["stamp_ns"])
+    status = rec.status()
+    assert status["messages_written"] == 10 and status["messages_dropped"] == 40 and status["errors"] == 40
+    assert status["messages_queued"] == 0

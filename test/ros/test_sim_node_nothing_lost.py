@@ -149,7 +149,9 @@ def test_set_parameters_mu_k_starts_a_segment_compared_with_its_own_parameters(h
     h.spin_until(lambda: h.diagnostics and float(h.diagnostics[-1]["sim_time_s"]) > 5.0, 60.0, "5 s simulated")
     result = h.sim.set_parameters([Parameter("mu_k", value=0.2)])
     assert result[0].successful
-    h.spin_until(lambda: h.diagnostics and float(h.diagnostics[-1]["sim_time_s"]) > 400.0, 120.0, "400 s simulated")
+    applied_s = h.sim.sim.frontier_ns / 1e9  # where the run applies it, however fast it runs
+    h.spin_until(lambda: h.diagnostics and float(h.diagnostics[-1]["sim_time_s"]) > applied_s + 400.0, 120.0,
+                 "400 s simulated with mu_k = 0.2")
     status = h.close()
     assert status["messages_dropped"] == 0
     analysis = analyze_bag(tmp_path / "bags" / "mu_k")

@@ -38,6 +38,56 @@ def test_the_records_do_not_depend_on_how_far_each_call_goes(step):
     assert events == reference[1]
 
 
+def same_run(make, targets) -> None:
+    """Assert that the compiled stretches and the block-by-block path give the same bytes."""
+    from bistable_sim.sim.records import encode_events
+
+    compiled = collect(make(False), targets)
+    reference = collect(make(True), targets)
+    assert encode_state_rows(compiled[0]) == encode_state_rows(reference[0])
+    assert encode_events(compiled[1]) == encode_events(reference[1]) and compiled[1] == reference[1]
+
+
+@pytest.mark.parametrize("sample_rate", [200.0, 333.3, 1000.0, 7.0])
+@pytest.mark.parametrize("step", [S, 37_123_457, 120 * S])
+def test_compiled_stretches_equal_the_block_by_block_path(sample_rate, step):
+    actions = [*ACTIONS, Action(13 * S, "sample_rate", 50.0), Action(14 * S + 3, "omega", 1.5),
+               Action(15 * S, "normal_load", 6.0), Action(19 * S, "normal_load", 1.0)]
+    same_run(lambda reference: Simulation({"sample_rate": sample_rate}, actions=actions, end_ns=25 * S,
+                                          reference=reference), range(step, 25 * S + step, step))
+
+
+def test_compiled_stretches_equal_the_block_by_block_path_with_live_commands():
+    def make(reference):
+        sim = Simulation({"sample_rate": 200.0}, actions=ACTIONS, end_ns=15 * S, reference=reference)
+        original = sim.advance_to
+
+        def advance_to(t):  # a command arrives before some calls, as topic commands do
+            if t % (3 * S) == 0:
+                sim.command("belt_speed", 0.1 + t / S / 100)
+            if t == 7 * S:
+                sim.reset()
+            return original(t)
+
+        sim.advance_to = advance_to
+        return sim
+
+    same_run(make, range(500_000_000, 15 * S + 1, 500_000_000))
+
+
+def test_compiled_stretches_leave_an_unclean_block_to_the_block_by_block_path(monkeypatch):
+    # One event per kernel call at most: most blocks with an event stop at the bound, a STATUS
+    # event each; the compiled stretch hands each such block over and both paths agree.
+    import functools
+
+    monkeypatch.setattr(hybrid, "DEFAULT_MAX_EVENTS", 1)
+    monkeypatch.setattr(hybrid, "advance", functools.partial(hybrid.advance, max_events=1))
+    make = lambda reference: Simulation({"sample_rate": 200.0}, end_ns=20 * S, reference=reference)  # noqa: E731
+    same_run(make, range(S, 20 * S + 1, S))
+    _, events = run(make(False))
+    assert any(e.kind == EventKind.STATUS for e in events)
+
+
 def test_the_grid_is_exact_and_every_action_takes_effect_at_its_time():
     rows, events = run(Simulation({"sample_rate": 200.0}, actions=ACTIONS, end_ns=15 * S))
     stamps = rows["stamp_ns"]
