@@ -192,9 +192,15 @@ class DenseSolution:
     Between events it is the 7th-order DOP853 interpolant, in stick the exact line.
     """
 
-    def __init__(self, segments: list[tuple[float, float, object, Phase]]) -> None:
+    def __init__(self, segments: list[tuple[float, float, object, Phase]], rows: np.ndarray | None = None) -> None:
         self._segments = segments
         self._starts = np.array([s[0] for s in segments])
+        self._rows = rows
+
+    @property
+    def rows(self) -> np.ndarray | None:
+        """Return the same pieces as ``core.kernel``'s dense segment rows when the kernel made them, else None."""
+        return self._rows
 
     @property
     def segments(self) -> list[tuple[float, float, object, Phase]]:
@@ -1067,7 +1073,7 @@ def simulate(
         record=t_eval is None, dense=dense, max_events=max_events, stop_mask=mask, rtol=rtol, atol=atol,
     )
     rows = samples[:n_samples] if t_eval is not None else kernel_rows
-    sol = DenseSolution(_segments(segs)) if dense and segs.shape[0] else None
+    sol = DenseSolution(_segments(segs), segs) if dense and segs.shape[0] else None
     return _frozen(
         Trajectory, tau=rows[:, 0], z=rows[:, 1], z_dot=rows[:, 2], phase=rows[:, 3].astype(np.int64),
         events=events, status=status, message=message, sol=sol,

@@ -138,7 +138,43 @@ def locate_stick_slip_orbit(z_guess: float, params: Params, *, max_iter: int = 5
 
 
 def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, float]:
-    """Return z and z_dot ranges and the minimum contact force over a dense trajectory."""
+    """
+    Return z and z_dot ranges and the minimum contact force over a dense trajectory.
+
+    Computed by ``core.extremes.segment_extremes`` (compiled; the same figures to the bit) on the
+    segments as the kernel's rows; ``_segment_extremes_python`` is the definition and the fallback
+    (a root that does not converge there raises as before).
+    """
+    from bistable_sim.core import extremes
+
+    rows = sol.rows if sol.rows is not None else _segment_rows(sol.segments)
+    if rows is not None:
+        prm = np.array([params.zeta, params.alpha, params.n, params.V, params.mu_s, params.mu_k, params.d])
+        z_lo, z_hi, v_lo, v_hi, R_lo, status = extremes.segment_extremes(rows, prm)
+        if status == extremes.STATUS_OK:
+            return {"z_min": z_lo, "z_max": z_hi, "z_dot_min": v_lo, "z_dot_max": v_hi, "min_contact_force": R_lo}
+    return _segment_extremes_python(sol, params)
+
+
+def _segment_rows(segments: Sequence[tuple[float, float, Any, Phase]]) -> np.ndarray | None:
+    """Return ``DenseSolution`` pieces as ``core.kernel``'s dense segment rows (None if one does not fit)."""
+    rows = np.zeros((len(segments), 20))
+    for k, (t0, t1, seg, phase) in enumerate(segments):
+        row = rows[k]
+        row[0], row[1], row[2] = t0, t1, int(phase)
+        if phase is Phase.STICK:
+            row[4], row[5] = seg
+        elif isinstance(seg, rk.Dense) and seg.t0 == t0:
+            row[3], row[4], row[5] = seg.h, seg.z0, seg.v0
+            row[6:13] = seg.fz
+            row[13:20] = seg.fv
+        else:
+            return None
+    return rows
+
+
+def _segment_extremes_python(sol: hybrid.DenseSolution, params: Params) -> dict[str, float]:
+    """Return z and z_dot ranges and the minimum contact force over a dense trajectory (the definition)."""
     z_lo, z_hi = math.inf, -math.inf
     v_lo, v_hi = math.inf, -math.inf
     R_lo = math.inf
