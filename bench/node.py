@@ -16,7 +16,7 @@ achieved factor and tick lateness without a client and with a Foxglove WebSocket
 (subprotocol ``foxglove.sdk.v1``) subscribed to ``/state`` (``--foxglove-only`` runs just this).
 Prints a table, and as its last line a JSON object.
 
-    .venv/bin/python bench/node.py [--quick] [--headless-only]
+    .venv/bin/python bench/node.py [--quick] [--headless-only | --node-only | --flat-out-only | --foxglove-only]
 """
 
 from __future__ import annotations
@@ -71,6 +71,12 @@ QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=Reliab
 def sim_node_command() -> list[str]:
     script = Path(sys.prefix) / "bin" / "sim_node"
     return [str(script)] if script.exists() else [sys.executable, "-m", "bistable_sim.ros.sim_node"]
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return the CPU time (user + system, all threads) process ``pid`` has used so far [s]."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def rss_kib(pid: int) -> int:
@@ -132,10 +138,15 @@ class Run:
         self.probe.spin_until(lambda: len(self.probe.diagnostics) >= 1, 60.0, f"diagnostics of {name}")
 
     def windows(self, count: int, timeout: float) -> list[dict[str, str]]:
-        """Wait for the next ``count`` diagnostics windows and return them."""
+        """Wait for the next ``count`` diagnostics windows and return them (each with the node's ``cpu_s`` on receipt)."""
         start = len(self.probe.diagnostics)
-        self.probe.spin_until(lambda: len(self.probe.diagnostics) >= start + count, timeout,
-                              f"{count} diagnostics windows")
+        got = start
+        while got < start + count:
+            self.probe.spin_until(lambda n=got: len(self.probe.diagnostics) > n, timeout,
+                                  f"{count} diagnostics windows")
+            for window in self.probe.diagnostics[got:]:
+                window["cpu_s"] = str(cpu_seconds(self.proc.pid))
+            got = len(self.probe.diagnostics)
         return self.probe.diagnostics[start:start + count]
 
     def stop(self) -> dict[str, str]:
@@ -158,6 +169,12 @@ def overall_factor(windows: list[dict[str, str]]) -> float:
     return float((sim[-1] - sim[0]) / (wall[-1] - wall[0]))
 
 
+def cpu_per_sim_s(windows: list[dict[str, str]]) -> float:
+    """Return the node's CPU time per simulated second from the first to the last window [s/s]."""
+    cpu, sim = figure(windows, "cpu_s"), figure(windows, "sim_time_s")
+    return float((cpu[-1] - cpu[0]) / (sim[-1] - sim[0]))
+
+
 def bench_real_time(folder: Path, seconds: int) -> dict[str, float]:
     run = Run(folder, "real_time", sample_rate=500.0, real_time_factor=1.0)
     try:
@@ -171,17 +188,19 @@ def bench_real_time(folder: Path, seconds: int) -> dict[str, float]:
         "real_time_tick_lateness_p99_ms": float(np.max(figure(windows, "tick_lateness_p99_ms"))),
         "real_time_tick_lateness_max_ms": float(np.max(figure(windows, "tick_lateness_max_ms"))),
         "real_time_lag_max_s": float(figure(windows, "lag_s").max()),
+        "real_time_cpu_s_per_sim_s": cpu_per_sim_s(windows),
     }
 
 
-def bench_capacity(folder: Path, seconds: int, *, record: bool) -> float:
+def bench_capacity(folder: Path, seconds: int, *, record: bool) -> tuple[float, float]:
+    """Return the factor as fast as possible at sample_rate 200 and the CPU time per simulated second."""
     run = Run(folder, f"capacity_{record}", sample_rate=200.0, real_time_factor=0.0, record=record)
     try:
         run.windows(1, 30.0)
         windows = run.windows(seconds, seconds + 30.0)
     finally:
         run.stop()
-    return overall_factor(windows)
+    return overall_factor(windows), cpu_per_sim_s(windows)
 
 
 def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str, float]:
@@ -214,6 +233,7 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
         "recording_errors": float(last["recording_errors"]),
         "messages_written": float(last["recording_messages_written"]),
         "sim_time_s": float(last["sim_time_s"]),
+        "cpu_s_per_sim_s": cpu_per_sim_s(steady),
         "rss_first_window_mib": series[0][1],
         "rss_first_window_sim_s": series[0][0],
         "rss_at_end_mib": rss_end / 1024.0,
@@ -337,6 +357,32 @@ def bag_state_count(bag: Path) -> int:
                if t["topic_metadata"]["type"] == "bistable_sim_msgs/msg/SliderState")
 
 
+def highest_sustained(folder: Path, capacity: float, sim_seconds: float) -> tuple[float, dict, list]:
+    """
+    Return the highest factor that keeps up (``keeps_up``), its run, and every ``(factor, kept up)`` tried.
+
+    From 0.8 times the capacity (rounded down to tens) upwards by 10 % while runs keep up, or
+    downwards by 30 % until one does.
+    """
+    factor = max(1.0, float(int(0.8 * capacity / 10) * 10) or 0.8 * capacity)
+    tried: list[tuple[float, bool]] = []
+    best: tuple[float, dict] | None = None
+    while True:
+        run = bench_sustained(folder, factor, sim_seconds)
+        tried.append((factor, keeps_up(run)))
+        if tried[-1][1]:
+            best = (factor, run)
+            if any(not ok for _, ok in tried):
+                break
+            factor = float(int(factor * 1.1 / 10) * 10)
+        elif best is not None or factor <= 10:
+            break
+        else:
+            factor = float(int(factor * 0.7))
+    factor, run = best if best is not None else (factor, run)
+    return factor, run, tried
+
+
 def keeps_up(run: dict[str, float]) -> bool:
     """
     Tell whether a run kept pace with nothing lost from the bag and the recorder keeping up.
@@ -449,6 +495,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flat-out-only", action="store_true",
                         help="only the issue-15 run: real_time_factor 0 with recording, then SIGKILL and recover_bag")
     parser.add_argument("--headless-only", action="store_true", help="only the headless run_scenario figure")
+    parser.add_argument("--node-only", action="store_true",
+                        help="only the node's real-time, capacity, sustained and latency figures")
     parser.add_argument("--foxglove-only", action="store_true", help="only the Foxglove live-view figures")
     options = parser.parse_args(argv)
     if options.flat_out_only:
@@ -469,10 +517,11 @@ def main(argv: list[str] | None = None) -> int:
             results["bench_wall_s"] = time.monotonic() - t0
             print(json.dumps(results, sort_keys=True))
             return 0
-        results.update(bench_headless(folder))
-        print(f"headless (run_scenario paper_regimes, sample_rate 200): {results['headless_real_time_factor']:.1f} "
-              f"simulated s per wall s (best of 3: {', '.join(f'{f:.1f}' for f in results['headless_real_time_factor_runs'])})",
-              flush=True)
+        if not options.node_only:
+            results.update(bench_headless(folder))
+            print(f"headless (run_scenario paper_regimes, sample_rate 200): {results['headless_real_time_factor']:.1f} "
+                  f"simulated s per wall s (best of 3: "
+                  f"{', '.join(f'{f:.1f}' for f in results['headless_real_time_factor_runs'])})", flush=True)
         if options.headless_only:
             results["bench_wall_s"] = time.monotonic() - t0
             print(json.dumps(results, sort_keys=True))
@@ -480,19 +529,19 @@ def main(argv: list[str] | None = None) -> int:
         results.update(bench_real_time(folder, window_s))
         print(f"real time, sample_rate 500: achieved factor {results['real_time_achieved_rtf']:.4f}, tick lateness "
               f"p50 {results['real_time_tick_lateness_p50_ms']:.2f} ms, p99 "
-              f"{results['real_time_tick_lateness_p99_ms']:.2f} ms", flush=True)
-        capacity = bench_capacity(folder, window_s, record=True)
+              f"{results['real_time_tick_lateness_p99_ms']:.2f} ms, CPU {results['real_time_cpu_s_per_sim_s'] * 1e3:.1f} ms "
+              f"per simulated s", flush=True)
+        capacity, capacity_cpu = bench_capacity(folder, window_s, record=True)
         results["capacity_rtf_sample_rate_200_recording"] = capacity
-        bare = bench_capacity(folder, window_s, record=False)
+        results["capacity_cpu_s_per_sim_s_recording"] = capacity_cpu
+        bare, bare_cpu = bench_capacity(folder, window_s, record=False)
         results["capacity_rtf_sample_rate_200_no_recording"] = bare
-        print(f"as fast as possible, sample_rate 200: factor {capacity:.1f} recording, {bare:.1f} not recording",
-              flush=True)
-        factor = max(1.0, float(int(0.8 * capacity / 10) * 10) or 0.8 * capacity)
-        sustained = bench_sustained(folder, factor, sim_seconds)
-        while not keeps_up(sustained) and factor > 10:
-            factor = float(int(factor * 0.7))
-            sustained = bench_sustained(folder, factor, sim_seconds)
+        results["capacity_cpu_s_per_sim_s_no_recording"] = bare_cpu
+        print(f"as fast as possible, sample_rate 200: factor {capacity:.1f} recording ({capacity_cpu * 1e3:.3f} ms CPU "
+              f"per simulated s), {bare:.1f} not recording ({bare_cpu * 1e3:.3f} ms)", flush=True)
+        factor, sustained, tried = highest_sustained(folder, capacity, sim_seconds)
         results["sustained_rtf_sample_rate_200_recording"] = factor
+        results["sustained_factors_tried"] = tried
         results["sustained_run"] = sustained
         series = sustained["rss_series_sim_s_mib"]
         results["rss_after_10min_sim_mib"] = next((mib for sim_s, mib in series if sim_s >= 600.0), None)
@@ -500,12 +549,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
               f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
               f"{sustained['states_in_bag']:g} states in the bag, recorder backlog max "
-              f"{sustained['recorder_queue_max']:g}); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
+              f"{sustained['recorder_queue_max']:g}, CPU {sustained['cpu_s_per_sim_s'] * 1e3:.3f} ms per simulated s); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
               f"{sustained['rss_first_window_sim_s']:.0f} s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
         results.update(bench_latency(folder, 10 if options.quick else 20))
         print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
               f"{results['command_to_event_max_ms']:.1f}), to state p50 {results['command_to_state_p50_ms']:.1f} ms "
               f"(max {results['command_to_state_max_ms']:.1f})", flush=True)
+        if options.node_only:
+            results["bench_wall_s"] = time.monotonic() - t0
+            print(json.dumps(results, sort_keys=True))
+            return 0
         flat = bench_flat_out_recording(folder, 600.0 if options.quick else 3600.0, 120.0)
         results.update(flat)
         print_flat_out(flat)

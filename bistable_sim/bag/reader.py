@@ -519,6 +519,15 @@ def _read_chunk(
     return dest, blob
 
 
+def _read_at(f: io.BufferedReader, offset: int, size: int) -> bytes:
+    """Return up to ``size`` bytes at ``offset`` (fewer past the end; none where the file system cannot seek)."""
+    try:
+        f.seek(offset)
+        return f.read(size)
+    except (OSError, OverflowError, ValueError):  # a damaged offset, e.g. beyond the largest file possible
+        return b""
+
+
 def _index_offsets(
     f: io.BufferedReader, index: ChunkIndex, blob: memoryview, channel_ids: set[int]
 ) -> np.ndarray | None:
@@ -533,14 +542,14 @@ def _index_offsets(
         if 0 <= rel and rel + 15 <= len(blob):
             record = blob[rel:]
         else:
-            f.seek(offset)
-            record = memoryview(f.read(15))
+            record = memoryview(_read_at(f, offset, 15))
+        if len(record) < 15:
+            raise BagError(f"the message index at offset {offset} lies outside the file: the file is damaged")
         opcode, _length, _cid, size = struct.unpack_from("<BQHI", record, 0)
         if opcode != Opcode.MESSAGE_INDEX:
             raise BagError(f"expected a message index record at offset {offset}, found opcode {opcode:#x}")
         if len(record) < 15 + size:
-            f.seek(offset + 15)
-            pairs = np.frombuffer(f.read(size), dtype="<u8")
+            pairs = np.frombuffer(_read_at(f, offset + 15, size - size % 8), dtype="<u8")
         else:
             pairs = np.frombuffer(record, dtype="<u8", count=size // 8, offset=15)
         parts.append(pairs[1::2].astype(np.int64))
