@@ -6,8 +6,8 @@ Per point (dimensionless, as in ``core``):
 * the equilibria in the slots ``left``/``saddle``/``right`` (``atlas.equilibria``, vectorised over
   the block): position, kind, contact force ``R``, the eigenvalue with the larger real part;
 * the Hopf status of each spiral: the Hopf speed ``hopf_V`` of its branch nearest the point's
-  ``V`` (``core.bifurcation.find_hopf`` over ``V`` in [0.01, 5] at the point's other parameters;
-  NaN if none) and its criticality;
+  ``V`` (``core.bifurcation.find_hopf`` over ``V`` in [0.01, 5] at the point's other parameters,
+  its scan vectorised by ``atlas.hopf``; NaN if none) and its criticality;
 * the unstable slip cycle around each sink (``core.orbits.find_slip_cycle``): its amplitude, half
   its z span (as in the paper's Fig. 10), NaN where there is none;
 * from each documented start (``STARTS``) the attractor reached and its figures.
@@ -38,9 +38,10 @@ from typing import Any
 
 import numpy as np
 
+from bistable_sim.atlas import hopf as atlas_hopf
 from bistable_sim.atlas.equilibria import KIND_CODES, SLOTS, find_block_equilibria
 from bistable_sim.atlas.regimes import Regime, classify_regimes
-from bistable_sim.core import batch, bifurcation, orbits
+from bistable_sim.core import batch, orbits
 from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.params import Params
 
@@ -57,10 +58,11 @@ STARTS_DOC = (
 HOPF_CRITICALITY = ("subcritical", "supercritical", "degenerate")  # codes 0, 1, 2; -1: no Hopf point
 _SINKS = (KIND_CODES["spiral_sink"], KIND_CODES["node_sink"])
 
+# The engine's per-start fields (``core.batch.BatchResult``) under their store names.
+_STORE_NAMES = {"equilibrium_z": "attractor_equilibrium_z"}
+ENGINE_FIELDS = tuple(f.name for f in fields(batch.BatchResult))
 # Per-start figures copied from the engine's result (float, NaN where not defined).
-ORBIT_FIGURES = (
-    "period", "stick_fraction", "z_min", "z_max", "z_dot_min", "z_dot_max", "min_contact_force",
-)
+ORBIT_FIGURES = tuple(name for name in batch.FLOAT_FIELDS if name not in _STORE_NAMES)
 
 
 @dataclass(frozen=True)
@@ -152,10 +154,21 @@ def attractors_from_starts(params: Sequence[Params], starts: np.ndarray) -> dict
     result = batch.find_attractors(list(params), np.asarray(starts, dtype=float), workers=1)
     out = result.as_dict()
     failed = out["attractor"] == Attractor.NOT_CONVERGED.code
-    for key in ("overshoot", "detachment"):
-        out[key] = np.where(failed, -1, out[key].astype(np.int8)).astype(np.int8)
-    out["events"] = out["events"].astype(np.int32)
+    for key, value in out.items():
+        dtype = VARIABLES[_STORE_NAMES.get(key, key)][1]
+        if value.dtype == bool:  # a flag: 1/0, -1 where not converged
+            value = np.where(failed, -1, value.astype(dtype))
+        out[key] = value.astype(dtype)
     out["at_rest"] = (out["attractor"] == Attractor.EQUILIBRIUM.code) & (out["stick_fraction"] == 1.0)
+    return out
+
+
+def _not_computed(k: int) -> dict[str, np.ndarray]:
+    """Return the engine's fields for ``k`` points with no attractors computed: NaN, or -1 for integer codes."""
+    out = {}
+    for name in ENGINE_FIELDS:
+        dtype = np.dtype(VARIABLES[_STORE_NAMES.get(name, name)][1])
+        out[name] = np.full((k, len(STARTS)), np.nan if dtype.kind == "f" else -1, dtype=dtype)
     return out
 
 
@@ -204,12 +217,10 @@ def _hopf_columns(params: Sequence[Params], eqs_z: np.ndarray, count: np.ndarray
     k = len(params)
     hopf_V = np.full((k, 3), np.nan)
     crit = np.full((k, 3), -1, dtype=np.int8)
-    cache: dict[Params, list[bifurcation.HopfPoint]] = {}
+    keys = [p.replace(V=0.0) for p in params]
+    found = dict(zip(keys, atlas_hopf.find_hopf_many(keys), strict=True))
     for i, p in enumerate(params):
-        key = p.replace(V=0.0)
-        if key not in cache:
-            cache[key] = bifurcation.find_hopf(p)
-        for point in cache[key]:
+        for point in found[keys[i]]:
             if point.equilibrium == "single":
                 if count[i] != 1:
                     continue
@@ -288,13 +299,7 @@ def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo
             np.any(figures["at_rest"], axis=1),
         )
     else:
-        figures = {key: np.full((k, 3), np.nan) for key in ORBIT_FIGURES}
-        figures["attractor"] = np.full((k, 3), -1, dtype=np.int8)
-        figures["overshoot"] = np.full((k, 3), -1, dtype=np.int8)
-        figures["detachment"] = np.full((k, 3), -1, dtype=np.int8)
-        figures["equilibrium_z"] = np.full((k, 3), np.nan)
-        figures["events"] = np.full((k, 3), -1, dtype=np.int32)
-        figures["status"] = np.full((k, 3), -1, dtype=np.int8)
+        figures = _not_computed(k)
         regime = np.full(k, Regime.NOT_COMPUTED.code, dtype=np.int8)
     return BlockResult(
         equilibrium_count=eq.count,
@@ -308,12 +313,6 @@ def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo
         cycle_amplitude=cycle_amplitude,
         start_z=start_z,
         start_z_dot=start_z_dot,
-        attractor=figures["attractor"],
-        **{key: figures[key] for key in ORBIT_FIGURES},
-        overshoot=figures["overshoot"],
-        detachment=figures["detachment"],
-        attractor_equilibrium_z=figures["equilibrium_z"],
-        events=figures["events"],
-        status=figures["status"],
+        **{_STORE_NAMES.get(name, name): figures[name] for name in ENGINE_FIELDS},
         regime=regime,
     )

@@ -23,6 +23,7 @@ Roots come from ``brentq`` on monotone brackets, so both are exact to a few ulps
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Mapping, Sequence
@@ -213,12 +214,34 @@ def find_hopf(
     if samples < 2:
         raise ValueError(f"samples must be >= 2, got {samples!r}")
 
-    def labelled(V: float) -> tuple[int, dict[str, Equilibrium]]:
-        eqs = find_equilibria(params.replace(V=V))
-        return len(eqs), label_equilibria(eqs)
-
     grid = np.linspace(V_min, V_max, samples)
-    states = [labelled(float(V)) for V in grid]
+    return hopf_points_from_scan(params, grid, [hopf_scan_state(params, float(V)) for V in grid])
+
+
+# The scan's view of the equilibria at one speed: their number and each named one's (trace, det).
+ScanState = tuple[int, dict[str, tuple[float, float]]]
+
+
+def _labelled(params: Params, V: float) -> tuple[int, dict[str, Equilibrium]]:
+    eqs = find_equilibria(params.replace(V=V))
+    return len(eqs), label_equilibria(eqs)
+
+
+def hopf_scan_state(params: Params, V: float) -> ScanState:
+    """Return ``find_hopf``'s sample at speed ``V``: the number of equilibria and each named one's trace and det."""
+    count, named = _labelled(params, V)
+    return count, {name: (_trace(eq), _det(eq)) for name, eq in named.items()}
+
+
+def hopf_points_from_scan(params: Params, grid: np.ndarray, states: Sequence[ScanState]) -> list[HopfPoint]:
+    """
+    Return ``find_hopf``'s points from its samples ``states`` at the speeds ``grid`` (``hopf_scan_state``).
+
+    A caller that samples many parameter sets at once (the atlas, vectorised) passes its own
+    states; the brackets are refined here exactly as ``find_hopf`` does.
+    """
+    samples = len(grid)
+    labelled = functools.partial(_labelled, params)
     points: list[HopfPoint] = []
     for i in range(samples - 1):
         (count_a, named_a), (count_b, named_b) = states[i], states[i + 1]
@@ -227,10 +250,10 @@ def find_hopf(
         for name in ("left", "right", "single"):
             if name not in named_a or name not in named_b:
                 continue
-            ta, tb = _trace(named_a[name]), _trace(named_b[name])
+            (ta, det_a), (tb, det_b) = named_a[name], named_b[name]
             if ta * tb > 0.0 or (ta == 0.0 and tb == 0.0):
                 continue
-            if _det(named_a[name]) <= 0.0 or _det(named_b[name]) <= 0.0:
+            if det_a <= 0.0 or det_b <= 0.0:
                 continue
 
             def trace_at(V: float, name: str = name, count: int = count_a) -> float:
