@@ -10,12 +10,15 @@ writer of the store (so workers need no shared file system), in the order they f
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
 import socket
+import threading
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -75,16 +78,36 @@ def connect(scheduler: str | None, workers: int | None) -> Any:
         count = workers if workers is not None else (os.cpu_count() or 1)
         # No dashboard; the scheduler's HTTP routes on a free loopback port (not 8787, which
         # another cluster on this machine may hold).
-        cluster = LocalCluster(
-            n_workers=count, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
-            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, silence_logs=logging.ERROR,
-        )
+        with _sigint_ignored_by_children():
+            cluster = LocalCluster(
+                n_workers=count, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, silence_logs=logging.ERROR,
+            )
         return Client(cluster)
     _probe(scheduler)
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as err:
         raise AtlasError(f"cannot reach the scheduler {scheduler!r}: {' '.join(str(err).split())}") from None
+
+
+@contextlib.contextmanager
+def _sigint_ignored_by_children() -> Iterator[None]:
+    """
+    Start the LocalCluster's worker processes with SIGINT ignored (inherited through exec).
+
+    Ctrl-C reaches the whole foreground process group: without this each worker dies with its own
+    KeyboardInterrupt traceback while the client is still writing. With it only the client
+    stops: it cancels what is pending and closes the cluster, which ends its workers.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _probe(address: str) -> None:
@@ -163,6 +186,8 @@ def run_blocks(
             future = client.submit(block_task, spec.block_points(index), base, attractors, key=key, pure=False)
             futures[future.key] = (future, index)
         try:
+            # as_completed waits in 0.1 s slices, so Ctrl-C is raised here at once (checked: the CLI
+            # exits 1.3-1.9 s after it, most of it closing a LocalCluster whose workers are busy).
             for future in as_completed([f for f, _ in futures.values()]):
                 index = futures[future.key][1]
                 writer.write(index, future.result())

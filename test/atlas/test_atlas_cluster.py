@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 from .conftest import BIN, SMALL_GRID, assert_same_results, read_store, run_cli
@@ -168,6 +169,37 @@ def test_interrupted_client_resumes_without_recomputing(cluster, tmp_path, seria
     assert (after["chunk_writes"] == 1).all()  # no chunk written twice
     assert np.array_equal(after["chunk_written_at"][finished], before["chunk_written_at"][finished])
     assert_same_results(out, serial_small)
+
+
+def test_ctrl_c_to_the_process_group_stops_only_the_client(tmp_path):
+    # A terminal's Ctrl-C signals the whole foreground process group, the LocalCluster's worker
+    # processes too: they ignore it (no traceback of theirs), the client stops and closes them.
+    out = tmp_path / "atlas.zarr"
+    client = subprocess.Popen(
+        [str(BIN / "bistable_atlas"), "run", *SMALL_GRID, "--out", str(out), "--workers", "2"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        env={**os.environ, "PYTHONWARNINGS": "error"},
+    )
+    children: list[psutil.Process] = []
+    try:
+        wait_for(lambda: chunks_written(out) >= 1 or client.poll() is not None, "a first chunk")
+        children = psutil.Process(client.pid).children(recursive=True)
+        for child in children:
+            child.send_signal(signal.SIGSTOP)  # mid-run for certain: nothing else finishes
+        assert client.poll() is None, client.communicate()
+        os.killpg(client.pid, signal.SIGINT)
+        for child in children:
+            child.send_signal(signal.SIGCONT)
+        _stdout, stderr = client.communicate(timeout=WAIT_S)
+    finally:
+        for child in children:
+            if child.is_running():
+                child.send_signal(signal.SIGCONT)
+        if client.poll() is None:
+            client.kill()
+    assert client.returncode == 130, stderr
+    assert "interrupted:" in stderr and "--resume" in stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
 
 
 def test_killing_a_worker_mid_run_still_completes(cluster, tmp_path, serial_small):
