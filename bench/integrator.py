@@ -136,7 +136,7 @@ def main() -> int:
     hybrid.warm_up()  # the compile (or cache load) is not part of a period
     t_setup = time.perf_counter()
     orbit = orbits.stick_slip_orbit(2.8, p)
-    z_star = orbit["stick_onset_z"]
+    z_star = orbit.stick_onset_z
     reference = period_hybrid(z_star, p, 1e-12)
     check = period_solve_ivp(z_star, p, "DOP853", 1e-13, 1e-15)
     print(f"stick-slip orbit at V={p.V:g}: onset z*={z_star:.12f}, period {reference:.12f}"

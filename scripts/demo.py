@@ -94,7 +94,7 @@ def plan(settings: Settings) -> tuple[Scenario, list[Step]]:
     cycle = orbits.find_slip_cycle(PAPER_PARAMS.replace(V=0.5), "right")
     if cycle is None:
         raise RuntimeError("no unstable cycle around the right sink at V = 0.5")
-    z0 = cycle["equilibrium_z"] + INSIDE_FRACTION * (cycle["z_max"] - cycle["equilibrium_z"])
+    z0 = cycle.equilibrium_z + INSIDE_FRACTION * (cycle.z_max - cycle.equilibrium_z)
     speeds = [scenario.values["belt_speed"], *(a.value for a in scenario.actions if a.name == "belt_speed")]
     if not math.isclose(scenario.values["z0"], z0, rel_tol=1e-9) or speeds != [s.V for s in STEPS]:
         raise RuntimeError(f"{scenario.path} does not start at z0 = {z0!r} with belt speeds "

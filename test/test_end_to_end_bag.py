@@ -133,14 +133,14 @@ def check_against_model(seg) -> None:
     """Check that the measured attractor is the model's and a stick-slip period agrees to 1e-6."""
     s = seg.segment
     model = find_attractor(s.params, z0=s.z0, z_dot0=s.z_dot0)
-    if model["attractor"] == "stick_slip_orbit":
+    if model.attractor == "stick_slip_orbit":
         assert seg.steady.attractor == STICK_SLIP, seg.steady.reason
-        assert seg.steady.period == pytest.approx(model["period"], rel=1e-6)
-        assert seg.steady.stick_to_slip_z == pytest.approx(model["stick_to_slip_z"], rel=1e-6)
-        assert seg.steady.stick_fraction == pytest.approx(model["stick_fraction"], rel=1e-6)
+        assert seg.steady.period == pytest.approx(model.period, rel=1e-6)
+        assert seg.steady.stick_to_slip_z == pytest.approx(model.stick_to_slip_z, rel=1e-6)
+        assert seg.steady.stick_fraction == pytest.approx(model.stick_fraction, rel=1e-6)
     else:
         # Inside the unstable cycle of a sink: the oscillation decays (slowly at zeta = 0.01).
-        assert model["attractor"] == EQUILIBRIUM
+        assert model.attractor == EQUILIBRIUM
         assert seg.steady.attractor == EQUILIBRIUM or (
             seg.steady.attractor == NOT_CONVERGED and "decaying oscillation" in seg.steady.reason)
 

@@ -21,7 +21,7 @@ from bistable_sim.analysis.series import json_ready
 from bistable_sim.analysis.steady import EQUILIBRIUM, SteadyState
 from bistable_sim.core import hybrid
 from bistable_sim.core.equilibria import find_equilibria, label_equilibria
-from bistable_sim.core.orbits import ORBIT_KEYS, attractor_details, cycle_polygon, find_slip_cycle
+from bistable_sim.core.orbits import Orbit, SlipCycle, attractor_details, cycle_polygon, find_slip_cycle
 from bistable_sim.core.params import Params
 
 ORBIT_FIELDS = (
@@ -32,25 +32,39 @@ SINK_KINDS = ("spiral_sink", "node_sink")
 
 
 @dataclass(frozen=True)
+class UnstableCycle:
+    """The unstable slip cycle around one sink: its ``around`` label, the sink's ``z`` and the cycle."""
+
+    around: str
+    z_equilibrium: float
+    cycle: SlipCycle
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return ``{"around", "z_equilibrium"}`` followed by the ``SlipCycle``'s keys."""
+        return {"around": self.around, "z_equilibrium": self.z_equilibrium, **self.cycle.as_dict()}
+
+
+@dataclass(frozen=True)
 class Prediction:
     """
     What the model predicts for one segment.
 
-    ``attractor`` is ``find_attractor``'s dict (keys of ``bistable_model orbit --json``);
-    ``equilibria`` the equilibria as dicts (``Equilibrium.as_dict()`` plus ``label``);
-    ``unstable_cycles`` one dict per sink whose slip cycle was found (``around`` label,
-    ``z_equilibrium``, then ``find_slip_cycle``'s keys); ``message`` notes core trouble.
+    ``attractor`` is ``find_attractor``'s ``Orbit`` (its dict form has the keys of ``bistable_model
+    orbit --json``); ``equilibria`` the equilibria as dicts (``Equilibrium.as_dict()`` plus
+    ``label``); ``unstable_cycles`` one ``UnstableCycle`` per sink whose slip cycle was found;
+    ``message`` notes core trouble.
     """
 
-    attractor: dict[str, Any]
+    attractor: Orbit
     equilibria: list[dict[str, Any]]
-    unstable_cycles: list[dict[str, Any]] = field(default_factory=list)
+    unstable_cycles: list[UnstableCycle] = field(default_factory=list)
     message: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         """Return the prediction as JSON-ready builtins: the attractor's keys, then the lists."""
-        return json_ready({**self.attractor, "equilibria": self.equilibria,
-                       "unstable_cycles": self.unstable_cycles, "message": self.message})
+        return json_ready({**self.attractor.as_dict(), "equilibria": self.equilibria,
+                           "unstable_cycles": [c.as_dict() for c in self.unstable_cycles],
+                           "message": self.message})
 
 
 def predict(params: Params, z0: float, z_dot0: float) -> Prediction:
@@ -65,9 +79,8 @@ def predict(params: Params, z0: float, z_dot0: float) -> Prediction:
     equilibria = [{**eq.as_dict(), "label": labels.get(id(eq), "")} for eq in eqs]
     messages = []
     details = attractor_details(params, z0, z_dot0)
-    attractor = {key: details[key] for key in ORBIT_KEYS}
-    if details["message"]:
-        messages.append(f"find_attractor: {details['message']}")
+    if details.message:
+        messages.append(f"find_attractor: {details.message}")
     cycles = []
     for eq in eqs:
         if eq.kind not in SINK_KINDS:
@@ -78,14 +91,14 @@ def predict(params: Params, z0: float, z_dot0: float) -> Prediction:
         if cycle is None:
             messages.append(f"no unstable slip cycle found around the {label} sink (z = {eq.z:.6g})")
             continue
-        cycles.append({"around": around, "z_equilibrium": eq.z, **cycle})
-    return Prediction(attractor=attractor, equilibria=equilibria, unstable_cycles=cycles,
+        cycles.append(UnstableCycle(around, eq.z, cycle))
+    return Prediction(attractor=details.as_orbit(), equilibria=equilibria, unstable_cycles=cycles,
                       message="; ".join(messages))
 
 
-def cycle_curve(params: Params, cycle: dict[str, Any], *, points: int = 400) -> np.ndarray:
+def cycle_curve(params: Params, cycle: UnstableCycle, *, points: int = 400) -> np.ndarray:
     """Return an unstable slip cycle of ``Prediction.unstable_cycles`` as a closed polygon (points, 2) of (z, z_dot)."""
-    return cycle_polygon(params, cycle["around"], cycle, points=points)
+    return cycle_polygon(params, cycle.around, cycle.cycle, points=points)
 
 
 def relative_difference(measured: float | None, predicted: float | None) -> float | None:
@@ -121,7 +134,7 @@ def compare(measured: SteadyState, prediction: Prediction) -> dict[str, dict[str
         rows[name] = {"measured": m, "predicted": p, "relative_difference": relative_difference(m, p)}
 
     for name in ORBIT_FIELDS:
-        put(name, getattr(measured, name), prediction.attractor.get(name))
+        put(name, getattr(measured, name), getattr(prediction.attractor, name))
     if measured.attractor == EQUILIBRIUM and measured.z_equilibrium is not None:
         eq = _nearest_sink(prediction.equilibria, measured.z_equilibrium)
         if eq is not None:

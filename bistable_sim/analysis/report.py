@@ -67,9 +67,9 @@ def predicted_curves(seg: SegmentAnalysis) -> tuple[np.ndarray | None, list[tupl
     params = seg.segment.params
     attractor = seg.prediction.attractor
     orbit = None
-    if seg.predicted_attractor == STICK_SLIP and attractor.get("stick_onset_z") is not None:
-        orbit = orbit_curve(params, attractor["stick_onset_z"], params.V, attractor["period"])
-    cycles = [(c["around"], cycle_curve(params, c)) for c in seg.prediction.unstable_cycles]
+    if seg.predicted_attractor == STICK_SLIP and attractor.stick_onset_z is not None:
+        orbit = orbit_curve(params, attractor.stick_onset_z, params.V, attractor.period)
+    cycles = [(c.around, cycle_curve(params, c)) for c in seg.prediction.unstable_cycles]
     return orbit, cycles
 
 
@@ -92,7 +92,7 @@ def _segment_section(seg: SegmentAnalysis, image: str) -> list[str]:
     lines.append(f"Overshoot starts: {st.overshoots} ({st.overshoots_steady} in the steady part); "
                  f"detachments: {st.detachments} ({st.detachments_steady} in the steady part).")
     if seg.prediction is not None:
-        predicted = seg.prediction.attractor.get("attractor", "-")
+        predicted = seg.prediction.attractor.attractor
         agree = {True: "agrees", False: "DISAGREES", None: "cannot be compared"}[seg.attractor_agrees]
         lines += ["", f"Predicted (`core.orbits.find_attractor` from the segment's initial state): "
                   f"**{predicted}** — measurement {agree}."]
@@ -105,7 +105,7 @@ def _segment_section(seg: SegmentAnalysis, image: str) -> list[str]:
                    for e in seg.prediction.equilibria]
         lines += ["", "Equilibria:", "", *_table(["name", "z", "kind", "eigenvalues", "R"], eq_rows)]
         if seg.prediction.unstable_cycles:
-            cyc_rows = [[c["around"], c["z_min"], c["z_max"], c["period"], c["floquet_multiplier"]]
+            cyc_rows = [[c.around, c.cycle.z_min, c.cycle.z_max, c.cycle.period, c.cycle.floquet_multiplier]
                         for c in seg.prediction.unstable_cycles]
             lines += ["", "Unstable slip cycles bounding the basins of the sinks:", "",
                       *_table(["around", "z_min", "z_max", "period", "Floquet multiplier"], cyc_rows)]
@@ -133,7 +133,7 @@ def write_report(analysis: BagAnalysis, folder: str | os.PathLike[str], *, dpi: 
         s, st = seg.segment, seg.steady
         period = seg.comparison.get("period", {})
         rows.append([s.index, f"{s.t_start_ns * 1e-9:.3f}-{s.t_end_ns * 1e-9:.3f}", s.params.V, s.params.n,
-                     st.attractor, seg.prediction.attractor.get("attractor", "-") if seg.prediction else "-",
+                     st.attractor, seg.prediction.attractor.attractor if seg.prediction else "-",
                      st.period, period.get("predicted"), _fmt(period.get("relative_difference"), 3),
                      st.stick_fraction])
     lines += _table(["segment", "t [s]", "V", "n", "measured", "predicted", "period", "predicted period",
@@ -165,7 +165,7 @@ def summary_text(analysis: BagAnalysis) -> str:
     for seg in analysis.segments:
         s, st = seg.segment, seg.steady
         period = seg.comparison.get("period", {})
-        model = "-" if seg.prediction is None else str(seg.prediction.attractor.get("attractor", "failed"))
+        model = "-" if seg.prediction is None else str(seg.prediction.attractor.attractor)
         if seg.attractor_agrees is False:
             model += " (DISAGREES)"
         lines.append(

@@ -61,13 +61,10 @@ class SegmentAnalysis:
 
     @property
     def predicted_attractor(self) -> Attractor | None:
-        """Return the predicted attractor (None if not computed or not one of ``core.attractors.Attractor``)."""
+        """Return the predicted attractor (None if not computed)."""
         if self.prediction is None:
             return None
-        try:
-            return Attractor(str(self.prediction.attractor.get("attractor")))
-        except ValueError:
-            return None
+        return self.prediction.attractor.attractor
 
     @property
     def attractor_agrees(self) -> bool | None:

@@ -255,11 +255,11 @@ def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo
             cycle = find_slip_cycle(p, around)
             if cycle is None:
                 continue
-            cycle_amplitude[i, slot] = 0.5 * (cycle["z_max"] - cycle["z_min"])
+            cycle_amplitude[i, slot] = 0.5 * (cycle.z_max - cycle.z_min)
             if slot == 2:
-                reach_right[i] = cycle["z_max"] - eq.z[i, 2]
+                reach_right[i] = cycle.z_max - eq.z[i, 2]
             else:
-                reach_left[i] = eq.z[i, 0] - cycle["z_min"]
+                reach_left[i] = eq.z[i, 0] - cycle.z_min
     single = eq.count == 1
     z_single = np.where(np.isfinite(eq.z[:, 2]), eq.z[:, 2], eq.z[:, 0])
     z_right = np.where(single, z_single, eq.z[:, 2])

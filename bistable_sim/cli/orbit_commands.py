@@ -53,17 +53,17 @@ def run_orbit(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any],
     with ``--json``.
     """
     details = orbits.attractor_details(params, args.z0, args.z_dot0)
-    data = {k: (json_ready(details[k]) if isinstance(details[k], float) else details[k]) for k in orbits.ORBIT_KEYS}
+    data = {k: (json_ready(v) if isinstance(v, float) else v) for k, v in details.as_orbit().as_dict().items()}
     lines = [_header(params)] + [f"{k:>20s}  {_fmt(v)}" for k, v in data.items()]
-    if details["message"]:
+    if details.message:
         if args.json:
-            print(f"not converged: {details['message']}", file=sys.stderr)
-        lines.append(f"{'message':>20s}  {details['message']}")
+            print(f"not converged: {details.message}", file=sys.stderr)
+        lines.append(f"{'message':>20s}  {details.message}")
     return data, "\n".join(lines)
 
 
-def _cycle_json(cycle: dict[str, Any]) -> dict[str, Any]:
-    return {k: json_ready(v) for k, v in cycle.items()}
+def _cycle_json(cycle: orbits.SlipCycle | orbits.CyclePoint) -> dict[str, Any]:
+    return {k: json_ready(v) for k, v in cycle.as_dict().items()}
 
 
 def run_cycle(args: argparse.Namespace, params: Params) -> tuple[dict[str, Any], str]:
@@ -88,11 +88,11 @@ def run_cycle_branch(args: argparse.Namespace, params: Params) -> tuple[dict[str
     finally:
         progress.close()
     data = {
-        "around": branch["around"],
-        "V_hopf": json_ready(branch["V_hopf"]),
-        "V_end": json_ready(branch["V_end"]),
-        "end_reason": branch["end_reason"],
-        "points": [_cycle_json(q) for q in branch["points"]],
+        "around": branch.around,
+        "V_hopf": json_ready(branch.V_hopf),
+        "V_end": json_ready(branch.V_end),
+        "end_reason": branch.end_reason,
+        "points": [_cycle_json(q) for q in branch.points],
     }
     lines = [
         _header(params),

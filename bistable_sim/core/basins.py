@@ -56,7 +56,7 @@ def basin_context(params: Params) -> BasinContext:
         orbit = orbits.attractor_details(params)
     except orbits.OrbitError:
         orbit = None
-    exit_z = orbit["stick_to_slip_z"] if orbit and orbit["attractor"] == "stick_slip_orbit" else None
+    exit_z = orbit.stick_to_slip_z if orbit and orbit.attractor is Attractor.STICK_SLIP_ORBIT else None
     named = orbits._named_equilibria(params)
     names = ["right"] if "right" in named and named.get("left") is named["right"] else ["right", "left"]
     sinks, polygons = [], []

@@ -51,12 +51,15 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.params import Params
+
+if TYPE_CHECKING:
+    from bistable_sim.core import orbits
 
 DEFAULT_TAU_MAX = 30000.0
 
@@ -144,26 +147,26 @@ def _status_of(message: str) -> BatchStatus:
     return BatchStatus.ORBIT
 
 
-def _row_from_details(d: dict[str, Any], p: Params) -> dict[str, Any]:
-    """Return one start's result fields from an ``orbits.attractor_details`` dict."""
-    kind = Attractor(d["attractor"])
+def _row_from_details(d: orbits.AttractorDetails | orbits.StickSlipOrbit, p: Params) -> dict[str, Any]:
+    """Return one start's result fields from ``orbits.attractor_details`` (or ``stick_slip_orbit``)."""
+    kind = Attractor(d.attractor)
     row: dict[str, Any] = {name: math.nan for name in FLOAT_FIELDS}
     row.update(attractor=kind.code, overshoot=False, detachment=False, events=-1, status=BatchStatus.OK)
     if kind is Attractor.NOT_CONVERGED:
-        row["status"] = _status_of(d.get("message", ""))
+        row["status"] = _status_of(getattr(d, "message", ""))  # only attractor_details is ever not converged
         return row
     for key in ("z_min", "z_max", "z_dot_min", "z_dot_max", "min_contact_force", "stick_fraction"):
-        row[key] = float(d[key])
-    row["overshoot"] = bool(d["overshoot"])
-    row["detachment"] = bool(d["min_contact_force"] <= 0.0)
+        row[key] = float(getattr(d, key))
+    row["overshoot"] = bool(d.overshoot)
+    row["detachment"] = bool(d.min_contact_force <= 0.0)
     if kind is Attractor.EQUILIBRIUM:
-        row["equilibrium_z"] = float(d["z_min"])
+        row["equilibrium_z"] = float(d.z_min)
         row["events"] = 0
         row["period"] = math.nan
     else:
-        row["period"] = float(d["period"])
-        row["events"] = len(d["events"])
-        row["detachment"] = row["detachment"] or "DETACHMENT" in d["events"]
+        row["period"] = float(d.period)
+        row["events"] = len(d.events)
+        row["detachment"] = row["detachment"] or "DETACHMENT" in d.events
     return row
 
 
@@ -241,7 +244,7 @@ def _context(p: Params) -> _Context:
         poly = None
         if cycle is not None:
             poly = orbits.cycle_polygon(p, name, cycle)
-            radius = min(orbits._SINK_RADIUS, 0.1 * (cycle["z_max"] - eq.z))
+            radius = min(orbits._SINK_RADIUS, 0.1 * (cycle.z_max - eq.z))
         sinks.append((eq.z, radius, eq.contact_force))
         polygons.append(poly)
     prm = np.array([p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d])

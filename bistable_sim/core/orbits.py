@@ -20,12 +20,20 @@ the return map ``A -> P(A) - z_eq`` of the amplitude ``A = z - z_eq`` is scanned
 grid from small ``A`` and the first sign change of ``P(A) - A - z_eq`` bracketed by Brent's method.
 The Floquet multiplier ``P'(A*)`` is computed by finite differences and, independently, as
 ``exp(integral of div f over one period)`` (Liouville's formula in the plane).
+
+*Results* are frozen dataclasses whose ``as_dict()`` is the JSON form the CLIs print: ``Orbit``
+(the fields ``ORBIT_KEYS``, from ``find_attractor``), ``StickSlipOrbit`` (``stick_slip_orbit``: plus
+the stick and slip times and the events of one period), ``AttractorDetails`` (``attractor_details``:
+plus the start, the reason when not converged and the sink's name), ``SlipCycle``
+(``find_slip_cycle``) and ``CycleBranch`` of ``CyclePoint`` (``cycle_branch``). Not converging is a
+result (``Attractor.NOT_CONVERGED``, no figures, a ``message``), not an exception.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -44,6 +52,8 @@ def _minimize_scalar(*args: Any, **kwargs: Any) -> Any:
 
     return minimize_scalar(*args, **kwargs)
 
+
+# The keys of an ``Orbit``'s dict form (``Orbit.as_dict``): the ``bistable_model orbit --json`` contract.
 ORBIT_KEYS = (
     "attractor",
     "period",
@@ -71,6 +81,193 @@ _EXIT_TOL = 1e-9  # stick exits closer than this (relative) are one hold interva
 
 class OrbitError(Exception):
     """An orbit could not be located (no return to the section, no convergence)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Result types
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """
+    An attractor and its figures: the fields ``ORBIT_KEYS`` (what ``find_attractor`` returns).
+
+    ``attractor`` is one of the ``Attractor`` names. For ``stick_slip_orbit`` every figure is set
+    (``stick_to_slip_z`` None only if the orbit never leaves the belt); for ``equilibrium``
+    ``z_min == z_max`` is the rest position and ``period``, ``stick_onset_z``, ``stick_to_slip_z``,
+    ``floquet_multiplier`` are None; for ``not_converged`` every figure is None. ``period`` in tau,
+    ``stick_fraction`` the share of the period spent sticking, ``min_contact_force`` the least ``R``
+    along the orbit, ``overshoot`` whether ``z_dot`` exceeds ``V``.
+    """
+
+    attractor: Attractor
+    period: float | None
+    z_min: float | None
+    z_max: float | None
+    z_dot_min: float | None
+    z_dot_max: float | None
+    stick_fraction: float | None
+    stick_onset_z: float | None
+    stick_to_slip_z: float | None
+    min_contact_force: float | None
+    overshoot: bool | None
+    floquet_multiplier: float | None
+
+    def __post_init__(self) -> None:
+        # A name read back from JSON ("stick_slip_orbit") becomes the enum member; others raise.
+        object.__setattr__(self, "attractor", Attractor(self.attractor))
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return ``{key: value}`` for ``ORBIT_KEYS``, in that order (the ``bistable_model orbit --json`` keys)."""
+        return {key: getattr(self, key) for key in ORBIT_KEYS}
+
+    def as_orbit(self) -> Orbit:
+        """Return the ``ORBIT_KEYS`` fields alone, as an ``Orbit`` (drops a subclass's extra fields)."""
+        return Orbit(**{key: getattr(self, key) for key in ORBIT_KEYS})
+
+    @classmethod
+    def not_converged(cls) -> Orbit:
+        """Return the ``not_converged`` orbit: no figures."""
+        return Orbit(Attractor.NOT_CONVERGED, *(None,) * (len(ORBIT_KEYS) - 1))
+
+
+@dataclass(frozen=True)
+class StickSlipOrbit(Orbit):
+    """
+    The stick-slip orbit (``stick_slip_orbit``): the ``Orbit`` fields plus the split of its period.
+
+    ``stick_time`` + ``slip_time`` = ``period``; ``events`` are the ``EventKind`` names along one
+    period, from the stick onset ``stick_onset_z`` to the next.
+    """
+
+    stick_time: float
+    slip_time: float
+    events: tuple[str, ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return ``ORBIT_KEYS``, then ``stick_time``, ``slip_time``, ``events`` (a list)."""
+        return super().as_dict() | {"stick_time": self.stick_time, "slip_time": self.slip_time,
+                                    "events": list(self.events)}
+
+
+@dataclass(frozen=True)
+class AttractorDetails(Orbit):
+    """
+    The attractor reached from a start (``attractor_details``): the ``Orbit`` fields and more.
+
+    ``z0``, ``z_dot0``: the start; ``message``: why it is ``not_converged`` (empty otherwise);
+    ``equilibrium``: for an equilibrium, the sink's name (``left``, ``right``) or ``stuck`` (held
+    at rest by static friction with the belt stopped), else None; ``stick_time``, ``slip_time``,
+    ``events``: those of the ``StickSlipOrbit``, None for other attractors.
+    """
+
+    z0: float
+    z_dot0: float
+    message: str = ""
+    equilibrium: str | None = None
+    stick_time: float | None = None
+    slip_time: float | None = None
+    events: tuple[str, ...] | None = None
+
+    @classmethod
+    def of(cls, orbit: Orbit, z0: float, z_dot0: float, *, message: str = "",
+           equilibrium: str | None = None) -> AttractorDetails:
+        """Return ``orbit`` (its ``StickSlipOrbit`` fields too) reached from ``(z0, z_dot0)``."""
+        extra: dict[str, Any] = {}
+        if isinstance(orbit, StickSlipOrbit):
+            extra = {"stick_time": orbit.stick_time, "slip_time": orbit.slip_time, "events": orbit.events}
+        return cls(**{key: getattr(orbit, key) for key in ORBIT_KEYS}, z0=z0, z_dot0=z_dot0, message=message,
+                   equilibrium=equilibrium, **extra)
+
+    def as_dict(self) -> dict[str, Any]:
+        """
+        Return ``ORBIT_KEYS``, the stick-slip orbit's extras, ``z0``, ``z_dot0``, ``message``, ``equilibrium``.
+
+        Only the fields that apply: ``stick_time``, ``slip_time``, ``events`` for the stick-slip
+        orbit, ``equilibrium`` for an equilibrium. A ``not_converged`` result lists the start and
+        the message first.
+        """
+        start = {"z0": self.z0, "z_dot0": self.z_dot0, "message": self.message}
+        if self.attractor is Attractor.NOT_CONVERGED:
+            return start | super().as_dict()
+        out = super().as_dict()
+        if self.events is not None:
+            out |= {"stick_time": self.stick_time, "slip_time": self.slip_time, "events": list(self.events)}
+        out |= start
+        if self.equilibrium is not None:
+            out["equilibrium"] = self.equilibrium
+        return out
+
+
+@dataclass(frozen=True)
+class SlipCycle:
+    """
+    The unstable slip-only limit cycle around a sink (``find_slip_cycle``).
+
+    ``z_max`` is its rightmost point (on the section ``z_dot = 0``), ``period`` in tau;
+    ``floquet_multiplier`` is ``P'(A*)`` by finite differences (None when the return map is
+    undefined on both sides), ``floquet_multiplier_liouville`` the same from the divergence
+    integral; ``equilibrium_z`` the sink inside; ``min_contact_force`` the least ``R`` along it.
+    """
+
+    z_min: float
+    z_max: float
+    z_dot_min: float
+    z_dot_max: float
+    period: float
+    floquet_multiplier: float | None
+    floquet_multiplier_liouville: float
+    equilibrium_z: float
+    min_contact_force: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the fields as ``{name: value}``, in field order (the ``bistable_model cycle --json`` keys)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class CyclePoint:
+    """One point of a ``CycleBranch``: the slip cycle at belt speed ``V``."""
+
+    V: float
+    cycle: SlipCycle
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return ``{"V": V}`` followed by the cycle's keys."""
+        return {"V": self.V, **self.cycle.as_dict()}
+
+
+@dataclass(frozen=True)
+class CycleBranch:
+    """
+    The slip cycle around ``around`` followed in ``V`` (``cycle_branch``).
+
+    From the stabilising Hopf point ``V_hopf`` to ``V_end``, where it stops being slip-only
+    (``end_reason`` says why); both None (and ``points`` empty) when there is no such Hopf point.
+    """
+
+    around: str
+    V_hopf: float | None
+    V_end: float | None
+    end_reason: str
+    points: tuple[CyclePoint, ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return ``{"around", "V_hopf", "V_end", "end_reason", "points": [CyclePoint.as_dict(), ...]}``."""
+        return {"around": self.around, "V_hopf": self.V_hopf, "V_end": self.V_end, "end_reason": self.end_reason,
+                "points": [p.as_dict() for p in self.points]}
+
+
+@dataclass(frozen=True)
+class _Extremes:
+    """The ranges of ``z`` and ``z_dot`` and the least contact force over a dense trajectory."""
+
+    z_min: float
+    z_max: float
+    z_dot_min: float
+    z_dot_max: float
+    min_contact_force: float
 
 
 # ---------------------------------------------------------------------------------------------
@@ -137,7 +334,7 @@ def locate_stick_slip_orbit(z_guess: float, params: Params, *, max_iter: int = 5
     raise OrbitError(f"stick-onset fixed point not converged after {max_iter} iterations near z={z1!r}")
 
 
-def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, float]:
+def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> _Extremes:
     """Return z and z_dot ranges and the minimum contact force over a dense trajectory."""
     z_lo, z_hi = math.inf, -math.inf
     v_lo, v_hi = math.inf, -math.inf
@@ -187,15 +384,15 @@ def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, fl
             options={"xatol": 1e-12},
         )
         R_lo = min(R_lo, float(res.fun))
-    return {"z_min": z_lo, "z_max": z_hi, "z_dot_min": v_lo, "z_dot_max": v_hi, "min_contact_force": R_lo}
+    return _Extremes(z_lo, z_hi, v_lo, v_hi, R_lo)
 
 
-def stick_slip_orbit(z_guess: float, params: Params) -> dict[str, Any]:
+def stick_slip_orbit(z_guess: float, params: Params) -> StickSlipOrbit:
     """
     Locate the stick-slip orbit through the stick onset near ``z_guess`` and measure it.
 
-    Returns the ``orbit`` dict (``ORBIT_KEYS``, attractor ``stick_slip_orbit``) plus
-    ``stick_time``, ``slip_time`` and ``events`` (kinds along one period).
+    Returns a ``StickSlipOrbit`` (attractor ``stick_slip_orbit``); ``OrbitError`` when it cannot
+    be located.
     """
     z_star = locate_stick_slip_orbit(z_guess, params)
     tr = onset_return(z_star, params, dense=True)
@@ -214,22 +411,25 @@ def stick_slip_orbit(z_guess: float, params: Params) -> dict[str, Any]:
     # The dense output is good to ~1e-11: a maximum that close to V is the stick itself.
     overshoot = (
         any(ev.phase_after is Phase.OVERSHOOT for ev in tr.events)
-        or ext["z_dot_max"] > params.V + _OVERSHOOT_TOL
+        or ext.z_dot_max > params.V + _OVERSHOOT_TOL
     )
-    return {
-        "attractor": Attractor.STICK_SLIP_ORBIT,
-        "period": period,
-        **{k: ext[k] for k in ("z_min", "z_max", "z_dot_min", "z_dot_max")},
-        "stick_fraction": stick_time / period,
-        "stick_onset_z": z_star,
-        "stick_to_slip_z": exits[0] if exits else None,
-        "min_contact_force": ext["min_contact_force"],
-        "overshoot": bool(overshoot),
-        "floquet_multiplier": multiplier,
-        "stick_time": stick_time,
-        "slip_time": period - stick_time,
-        "events": [ev.kind.name for ev in tr.events],
-    }
+    return StickSlipOrbit(
+        attractor=Attractor.STICK_SLIP_ORBIT,
+        period=period,
+        z_min=ext.z_min,
+        z_max=ext.z_max,
+        z_dot_min=ext.z_dot_min,
+        z_dot_max=ext.z_dot_max,
+        stick_fraction=stick_time / period,
+        stick_onset_z=z_star,
+        stick_to_slip_z=exits[0] if exits else None,
+        min_contact_force=ext.min_contact_force,
+        overshoot=bool(overshoot),
+        floquet_multiplier=multiplier,
+        stick_time=stick_time,
+        slip_time=period - stick_time,
+        events=tuple(ev.kind.name for ev in tr.events),
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -347,13 +547,11 @@ def _divergence_integral(pieces: list[tuple[float, float, rk.Dense]], params: Pa
 
 def find_slip_cycle(
     params: Params, around: str, *, amplitudes: Sequence[float] | None = None
-) -> dict[str, Any] | None:
+) -> SlipCycle | None:
     """
     Locate the unstable slip-only limit cycle around the ``left`` or ``right`` spiral sink.
 
-    Returns ``{"z_min", "z_max", "z_dot_min", "z_dot_max", "period", "floquet_multiplier",
-    "floquet_multiplier_liouville", "equilibrium_z", "min_contact_force"}`` or None when there is
-    none (the ``reason`` is given by ``slip_cycle_or_reason``). With one equilibrium both names
+    Returns the ``SlipCycle``, or None when there is none (the ``reason`` is given by ``slip_cycle_or_reason``). With one equilibrium both names
     mean it.
     """
     cycle, _reason = slip_cycle_or_reason(params, around, amplitudes=amplitudes)
@@ -362,7 +560,7 @@ def find_slip_cycle(
 
 def slip_cycle_or_reason(
     params: Params, around: str, *, amplitudes: Sequence[float] | None = None
-) -> tuple[dict[str, Any] | None, str]:
+) -> tuple[SlipCycle | None, str]:
     """Return ``(cycle, "")`` as ``find_slip_cycle`` does, or ``(None, reason)``."""
     if around not in ("left", "right"):
         raise ValueError(f"around must be 'left' or 'right', got {around!r}")
@@ -422,7 +620,7 @@ def _difference(up: float, down: float, centre: float, delta: float) -> float | 
     return None
 
 
-def _slip_cycle_properties(z_eq: float, A: float, fence: float, params: Params) -> dict[str, Any]:
+def _slip_cycle_properties(z_eq: float, A: float, fence: float, params: Params) -> SlipCycle:
     r = slip_return(z_eq + A, params, z_fence=fence, keep=True)
     delta = _FD_STEP * max(1.0, A) if A > 1e-3 else 1e-3 * A
     up = slip_return(z_eq + A + delta, params, z_fence=fence).z1
@@ -430,24 +628,23 @@ def _slip_cycle_properties(z_eq: float, A: float, fence: float, params: Params) 
     ext = _segment_extremes(
         hybrid.DenseSolution([(t0, t1, d, Phase.SLIP) for t0, t1, d in r.pieces]), params
     )
-    R_lo = ext["min_contact_force"]
-    return {
-        "z_min": ext["z_min"],
-        "z_max": z_eq + A,
-        "z_dot_min": ext["z_dot_min"],
-        "z_dot_max": max(ext["z_dot_max"], r.v_max),
-        "period": r.period,
-        "floquet_multiplier": _difference(up, down, z_eq + A, delta),
-        "floquet_multiplier_liouville": math.exp(_divergence_integral(r.pieces, params)),
-        "equilibrium_z": z_eq,
-        "min_contact_force": R_lo,
-    }
+    return SlipCycle(
+        z_min=ext.z_min,
+        z_max=z_eq + A,
+        z_dot_min=ext.z_dot_min,
+        z_dot_max=max(ext.z_dot_max, r.v_max),
+        period=r.period,
+        floquet_multiplier=_difference(up, down, z_eq + A, delta),
+        floquet_multiplier_liouville=math.exp(_divergence_integral(r.pieces, params)),
+        equilibrium_z=z_eq,
+        min_contact_force=ext.min_contact_force,
+    )
 
 
-def cycle_polygon(params: Params, around: str, cycle: dict[str, Any], *, points: int = 400) -> np.ndarray:
+def cycle_polygon(params: Params, around: str, cycle: SlipCycle, *, points: int = 400) -> np.ndarray:
     """Return the slip cycle as a closed polygon, shape (points, 2): ``z``, ``z_dot``."""
     named = _named_equilibria(params)
-    r = slip_return(cycle["z_max"], params, z_fence=_fence(named, around), keep=True)
+    r = slip_return(cycle.z_max, params, z_fence=_fence(named, around), keep=True)
     starts = np.array([p[0] for p in r.pieces])
     taus = np.linspace(0.0, r.period, points, endpoint=False)
     idx = np.clip(np.searchsorted(starts, taus, side="right") - 1, 0, len(r.pieces) - 1)
@@ -473,14 +670,15 @@ def cycle_branch(
     num: int = 24,
     V_max: float = 5.0,
     progress: Callable[[int, int], None] | None = None,
-) -> dict[str, Any]:
+) -> CycleBranch:
     """
     Follow the unstable slip cycle around ``around`` versus ``V``, from its Hopf point up.
 
     The branch starts at the stabilising Hopf point of that spiral (``core.bifurcation``) and
     ends at ``V_end``, where the cycle stops being slip-only (it touches ``z_dot = V``) or leaves
     the well; ``V_end`` is found by bisection to 1e-6. ``num`` speeds in between (uniform in
-    ``sqrt(V - V_hopf)``, as the amplitude grows like it) are returned as ``points``.
+    ``sqrt(V - V_hopf)``, as the amplitude grows like it) are returned as ``points``, a
+    ``CyclePoint`` per speed where the cycle was found.
     ``progress(done, total)`` is called after each of them. The branch ends either where the
     cycle would touch the belt speed or where it reaches the saddle (a homoclinic loop: the
     period grows without bound); ``end_reason`` says which.
@@ -491,13 +689,7 @@ def cycle_branch(
         if h.direction == "stabilizing" and (h.equilibrium == around or h.equilibrium == "single")
     ]
     if not hopf:
-        return {
-            "around": around,
-            "V_hopf": None,
-            "V_end": None,
-            "end_reason": "no stabilising Hopf point",
-            "points": [],
-        }
+        return CycleBranch(around, None, None, "no stabilising Hopf point", ())
     V_h = hopf[0].V
 
     def exists(V: float) -> bool:
@@ -528,10 +720,10 @@ def cycle_branch(
         V = min(max(V, V_lo), V_end)
         c = find_slip_cycle(params.replace(V=V), around)
         if c is not None:
-            points.append({"V": V, **c})
+            points.append(CyclePoint(V, c))
         if progress is not None:
             progress(k + 1, num)
-    return {"around": around, "V_hopf": V_h, "V_end": V_end, "end_reason": reason, "points": points}
+    return CycleBranch(around, V_h, V_end, reason, tuple(points))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -553,58 +745,46 @@ def default_start(params: Params) -> tuple[float, float]:
     offset = 0.05
     cycle = find_slip_cycle(params, "right")
     if cycle is not None:
-        offset += 1.25 * (cycle["z_max"] - eq.z)
+        offset += 1.25 * (cycle.z_max - eq.z)
     return eq.z + offset, 0.0
 
 
-def _equilibrium_result(eq: equilibria.Equilibrium) -> dict[str, Any]:
-    return {
-        "attractor": Attractor.EQUILIBRIUM,
-        "period": None,
-        "z_min": eq.z,
-        "z_max": eq.z,
-        "z_dot_min": 0.0,
-        "z_dot_max": 0.0,
-        "stick_fraction": 0.0,
-        "stick_onset_z": None,
-        "stick_to_slip_z": None,
-        "min_contact_force": eq.contact_force,
-        "overshoot": False,
-        "floquet_multiplier": None,
-    }
+def _rest_orbit(z: float, stick_fraction: float, contact_force: float) -> Orbit:
+    """Return the ``equilibrium`` orbit of a slider at rest at ``z``."""
+    return Orbit(
+        attractor=Attractor.EQUILIBRIUM,
+        period=None,
+        z_min=z,
+        z_max=z,
+        z_dot_min=0.0,
+        z_dot_max=0.0,
+        stick_fraction=stick_fraction,
+        stick_onset_z=None,
+        stick_to_slip_z=None,
+        min_contact_force=contact_force,
+        overshoot=False,
+        floquet_multiplier=None,
+    )
 
 
-def _rest_result(z: float, params: Params) -> dict[str, Any]:
-    """Return the orbit dict of a slider held at rest by static friction (belt stopped, ``V = 0``)."""
-    return {
-        "attractor": Attractor.EQUILIBRIUM,
-        "period": None,
-        "z_min": z,
-        "z_max": z,
-        "z_dot_min": 0.0,
-        "z_dot_max": 0.0,
-        "stick_fraction": 1.0,
-        "stick_onset_z": None,
-        "stick_to_slip_z": None,
-        "min_contact_force": stick_contact_force(z, params),
-        "overshoot": False,
-        "floquet_multiplier": None,
-    }
+def _equilibrium_result(eq: equilibria.Equilibrium) -> Orbit:
+    """Return the orbit of a trajectory that converges to the sink ``eq`` (slipping: ``stick_fraction`` 0)."""
+    return _rest_orbit(eq.z, 0.0, eq.contact_force)
 
 
-def _not_converged(message: str) -> dict[str, Any]:
-    return {key: None for key in ORBIT_KEYS} | {"attractor": Attractor.NOT_CONVERGED, "message": message}
+def _rest_result(z: float, params: Params) -> Orbit:
+    """Return the orbit of a slider held at rest by static friction (belt stopped, ``V = 0``)."""
+    return _rest_orbit(z, 1.0, stick_contact_force(z, params))
 
 
-def find_attractor(params: Params, z0: float | None = None, z_dot0: float | None = None) -> dict[str, Any]:
+def find_attractor(params: Params, z0: float | None = None, z_dot0: float | None = None) -> Orbit:
     """
-    Return the attractor reached from ``(z0, z_dot0)`` as a dict with exactly the keys ``ORBIT_KEYS``.
+    Return the attractor reached from ``(z0, z_dot0)`` as an ``Orbit`` (the fields ``ORBIT_KEYS``).
 
     See ``attractor_details`` (the same with the start, a ``message`` and, per attractor, more
     fields); ``attractor`` is ``not_converged`` when it could not be classified.
     """
-    details = attractor_details(params, z0, z_dot0)
-    return {key: details[key] for key in ORBIT_KEYS}
+    return attractor_details(params, z0, z_dot0).as_orbit()
 
 
 def _repeated_exit(exits: list[float]) -> int:
@@ -621,9 +801,9 @@ def attractor_details(
     z_dot0: float | None = None,
     *,
     tau_max: float | None = None,
-) -> dict[str, Any]:
+) -> AttractorDetails:
     """
-    Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as the orbit dict.
+    Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as ``AttractorDetails``.
 
     The trajectory is followed with the hybrid integrator until its stick episodes settle, it
     enters the region inside the unstable slip cycle of a sink (it then converges to that sink:
@@ -638,7 +818,7 @@ def attractor_details(
     With the belt stopped (``V = 0``) a slider that sticks stays at rest there: ``equilibrium``
     at that z (``equilibrium`` ``stuck``, ``stick_fraction`` 1).
 
-    Keys: ``ORBIT_KEYS``, plus ``z0``, ``z_dot0`` (the start), ``message`` (empty unless not
+    Fields: ``ORBIT_KEYS``, plus ``z0``, ``z_dot0`` (the start), ``message`` (empty unless not
     converged) and, for an equilibrium, ``equilibrium`` (its name), for the stick-slip orbit
     ``stick_time``, ``slip_time``, ``events``. Numerical trouble is a status, not an exception:
     ``attractor`` is ``not_converged`` (all other ``ORBIT_KEYS`` None) and ``message`` says why when
@@ -654,7 +834,13 @@ def attractor_details(
         z0 = dz if z0 is None else z0
         z_dot0 = dv if z_dot0 is None else z_dot0
     state = hybrid.initial_state(z0, z_dot0, params)
-    start = {"z0": z0, "z_dot0": z_dot0, "message": ""}
+
+    def reached(orbit: Orbit, equilibrium: str | None = None) -> AttractorDetails:
+        return AttractorDetails.of(orbit, z0, z_dot0, equilibrium=equilibrium)
+
+    def not_converged(message: str) -> AttractorDetails:
+        return AttractorDetails.of(Orbit.not_converged(), z0, z_dot0, message=message)
+
     named = _named_equilibria(params)
     sinks = {k: e for k, e in named.items() if e.kind in ("spiral_sink", "node_sink")}
     polygons = {}
@@ -666,36 +852,34 @@ def attractor_details(
         radius[name] = _SINK_RADIUS
         if cycle is not None:
             polygons[name] = cycle_polygon(params, name, cycle)
-            radius[name] = min(_SINK_RADIUS, 0.1 * (cycle["z_max"] - eq.z))
+            radius[name] = min(_SINK_RADIUS, 0.1 * (cycle.z_max - eq.z))
     exits: list[float] = []  # where each stick episode so far ended
     while state.tau < tau_max:
         tr = hybrid.simulate(state, state.tau + _CHUNK, params, stop_on=(EventKind.STICK_ONSET,))
         if tr.status != "ok":
-            return {**start, **_not_converged(f"integration stopped near tau={tr.final_state.tau:g}: {tr.message}")}
+            return not_converged(f"integration stopped near tau={tr.final_state.tau:g}: {tr.message}")
         exits += [ev.z for ev in tr.events if ev.phase_before is Phase.STICK and ev.phase_after is not Phase.STICK]
         if tr.events and tr.events[-1].kind is EventKind.STICK_ONSET:
             back = _repeated_exit(exits)
             if back == 1:
                 try:
-                    return {**stick_slip_orbit(tr.events[-1].z, params), **start}
+                    return reached(stick_slip_orbit(tr.events[-1].z, params))
                 except OrbitError as err:
-                    return {**start, **_not_converged(str(err))}
+                    return not_converged(str(err))
             if back > 1:
-                return {**start, **_not_converged(
+                return not_converged(
                     f"the stick episodes cycle through {back} hold intervals (stick exits at "
                     f"{', '.join(f'{z:.9g}' for z in exits[-back:])}): a multi-stick orbit, not located"
-                )}
+                )
         if params.V == 0.0 and tr.final_state.phase is Phase.STICK:
             # The belt is stopped: a stuck slider stays where it is for ever.
-            return {**_rest_result(tr.final_state.z, params), **start, "equilibrium": "stuck"}
+            return reached(_rest_result(tr.final_state.z, params), "stuck")
         slip = tr.phase == Phase.SLIP
         for name, poly in polygons.items():
             if np.any(inside_polygon(poly, tr.z[slip], tr.z_dot[slip])):
-                return {**_equilibrium_result(sinks[name]), **start, "equilibrium": name}
+                return reached(_equilibrium_result(sinks[name]), name)
         for name, eq in sinks.items():
             if tr.phase[-1] == Phase.SLIP and math.hypot(tr.z[-1] - eq.z, tr.z_dot[-1]) < radius[name]:
-                return {**_equilibrium_result(eq), **start, "equilibrium": name}
+                return reached(_equilibrium_result(eq), name)
         state = tr.final_state
-    return {**start, **_not_converged(
-        f"no attractor identified within tau={tau_max:g} from z0={z0!r}, z_dot0={z_dot0!r}"
-    )}
+    return not_converged(f"no attractor identified within tau={tau_max:g} from z0={z0!r}, z_dot0={z_dot0!r}")

@@ -32,19 +32,17 @@ SEPARATRIX_TAU = 40.0
 TRAJECTORY_DT = 0.05
 
 
-def _orbit_summary(orbit: dict[str, Any]) -> dict[str, Any]:
-    out = {k: orbit[k] for k in orbits.ORBIT_KEYS}
-    out["amplitude"] = 0.5 * (orbit["z_max"] - orbit["z_min"])
+def _orbit_summary(orbit: orbits.Orbit) -> dict[str, Any]:
+    out = orbit.as_orbit().as_dict()
+    out["amplitude"] = 0.5 * (orbit.z_max - orbit.z_min)
     return out
 
 
-def _cycle_summary(cycle: dict[str, Any] | None) -> dict[str, Any] | None:
-    if cycle is None:
-        return None
+def _cycle_summary(cycle: orbits.SlipCycle) -> dict[str, Any]:
     keys = ("z_min", "z_max", "z_dot_min", "z_dot_max", "period", "floquet_multiplier", "equilibrium_z",
             "min_contact_force")
-    out = {k: cycle[k] for k in keys}
-    out["amplitude"] = 0.5 * (cycle["z_max"] - cycle["z_min"])
+    out = {k: getattr(cycle, k) for k in keys}
+    out["amplitude"] = 0.5 * (cycle.z_max - cycle.z_min)
     return out
 
 
@@ -70,16 +68,17 @@ def slip_cycles(params: Params) -> dict[str, dict[str, Any] | None]:
     out: dict[str, dict[str, Any] | None] = {}
     for name in spiral_names(params):
         cycle = orbits.find_slip_cycle(params, name)
-        out[name] = _cycle_summary(cycle)
+        out[name] = None
         if cycle is not None:
-            out[name]["area"] = polygon_area(orbits.cycle_polygon(params, name, cycle, points=2000))
+            area = polygon_area(orbits.cycle_polygon(params, name, cycle, points=2000))
+            out[name] = {**_cycle_summary(cycle), "area": area}
     return out
 
 
-def stick_slip_orbit_path(params: Params, orbit: dict[str, Any], *, points: int = 600) -> dict[str, np.ndarray]:
+def stick_slip_orbit_path(params: Params, orbit: orbits.Orbit, *, points: int = 600) -> dict[str, np.ndarray]:
     """Return one period of the stick-slip ``orbit`` (from ``find_attractor``) as arrays ``z``, ``z_dot`` (points,)."""
-    period = orbit["period"]
-    start = hybrid.State(0.0, orbit["stick_onset_z"], params.V, Phase.STICK)
+    period = orbit.period
+    start = hybrid.State(0.0, orbit.stick_onset_z, params.V, Phase.STICK)
     tr = hybrid.simulate(start, period, params, t_eval=np.linspace(0.0, period, points))
     return {"z": tr.z, "z_dot": tr.z_dot}
 
@@ -156,22 +155,22 @@ def default_starts(params: Params, cycles: dict[str, dict[str, Any] | None]) -> 
     return starts
 
 
-def attractor_label(params: Params, attractor: dict[str, Any]) -> str:
+def attractor_label(params: Params, attractor: orbits.Orbit) -> str:
     """
-    Return a label for a ``find_attractor`` dict: the attractor and the equilibrium it belongs to.
+    Return a label for a ``find_attractor`` result: the attractor and the equilibrium it belongs to.
 
     ``stick-slip orbit (right)`` when the orbit encloses that equilibrium (``left``, ``single``
     likewise), ``sink (left)`` etc. for an equilibrium.
     """
     named = label_equilibria(find_equilibria(params))
     spirals = {k: e for k, e in named.items() if k != "saddle"}
-    if attractor["attractor"] == Attractor.STICK_SLIP_ORBIT:
-        inside = [k for k, e in spirals.items() if attractor["z_min"] < e.z < attractor["z_max"]]
+    if attractor.attractor is Attractor.STICK_SLIP_ORBIT:
+        inside = [k for k, e in spirals.items() if attractor.z_min < e.z < attractor.z_max]
         return f"stick-slip orbit ({inside[0] if inside else 'no spiral inside'})"
-    if attractor["attractor"] == Attractor.EQUILIBRIUM:
-        name = min(spirals, key=lambda k: abs(spirals[k].z - attractor["z_min"]))
+    if attractor.attractor is Attractor.EQUILIBRIUM:
+        name = min(spirals, key=lambda k: abs(spirals[k].z - attractor.z_min))
         return f"sink ({name})"
-    return str(attractor["attractor"])
+    return str(attractor.attractor)
 
 
 def identify(params: Params, start: tuple[float, float]) -> str:
@@ -182,7 +181,7 @@ def identify(params: Params, start: tuple[float, float]) -> str:
     identified`` when it reports ``not_converged`` (the summary counts these).
     """
     attractor = orbits.find_attractor(params, start[0], start[1])
-    if attractor["attractor"] == Attractor.NOT_CONVERGED:
+    if attractor.attractor is Attractor.NOT_CONVERGED:
         return "not identified"
     return attractor_label(params, attractor)
 
@@ -219,8 +218,8 @@ def phase_portrait(case: Case, params: Params, *, tau_end: float = 200.0) -> dic
     """
     attractor = orbits.find_attractor(params)
     orbit = None
-    if attractor["attractor"] == Attractor.STICK_SLIP_ORBIT:
-        orbit = {**stick_slip_orbit_path(params, attractor), "period": attractor["period"]}
+    if attractor.attractor is Attractor.STICK_SLIP_ORBIT:
+        orbit = {**stick_slip_orbit_path(params, attractor), "period": attractor.period}
     cycle_data = slip_cycles(params)
     polygons = []
     for name, cycle in cycle_data.items():
@@ -278,15 +277,15 @@ def cycle_amplitudes(params: Params, around: str, *, num: int = 24) -> dict[str,
     Hopf speed where the branch starts), ``V_end`` and ``end_reason`` (where it stops being slip-only).
     """
     branch = orbits.cycle_branch(params, around, num=num)
-    pts = branch["points"]
+    pts = branch.points
     return {
-        "V": [p["V"] for p in pts],
-        "amplitude": [0.5 * (p["z_max"] - p["z_min"]) for p in pts],
-        "z_min": [p["z_min"] for p in pts],
-        "z_max": [p["z_max"] for p in pts],
-        "hopf": branch["V_hopf"],
-        "V_end": branch["V_end"],
-        "end_reason": branch["end_reason"],
+        "V": [p.V for p in pts],
+        "amplitude": [0.5 * (p.cycle.z_max - p.cycle.z_min) for p in pts],
+        "z_min": [p.cycle.z_min for p in pts],
+        "z_max": [p.cycle.z_max for p in pts],
+        "hopf": branch.V_hopf,
+        "V_end": branch.V_end,
+        "end_reason": branch.end_reason,
     }
 
 

@@ -45,12 +45,12 @@ def test_paper_speeds_are_stick_slip_with_the_model_period(paper_analysis):
         assert seg.steady.attractor == STICK_SLIP, seg.steady.reason
         s = seg.segment
         model = find_attractor(s.params, z0=s.z0, z_dot0=s.z_dot0)
-        assert model["attractor"] == "stick_slip_orbit"
-        assert seg.steady.period == pytest.approx(model["period"], rel=1e-9)
-        assert seg.steady.stick_to_slip_z == pytest.approx(model["stick_to_slip_z"], rel=1e-9)
-        assert seg.steady.stick_fraction == pytest.approx(model["stick_fraction"], rel=1e-8)
-        assert seg.steady.z_max == pytest.approx(model["z_max"], rel=1e-6)
-        assert seg.steady.min_contact_force == pytest.approx(model["min_contact_force"], rel=1e-6)
+        assert model.attractor == "stick_slip_orbit"
+        assert seg.steady.period == pytest.approx(model.period, rel=1e-9)
+        assert seg.steady.stick_to_slip_z == pytest.approx(model.stick_to_slip_z, rel=1e-9)
+        assert seg.steady.stick_fraction == pytest.approx(model.stick_fraction, rel=1e-8)
+        assert seg.steady.z_max == pytest.approx(model.z_max, rel=1e-6)
+        assert seg.steady.min_contact_force == pytest.approx(model.min_contact_force, rel=1e-6)
         assert seg.attractor_agrees is True
         assert seg.comparison["period"]["relative_difference"] < 1e-9
         assert seg.steady.overshoots == 0 and seg.steady.detachments == 0
@@ -86,7 +86,7 @@ def test_equilibrium_inside_the_unstable_cycle_and_reset(tmp_path):
     params = Params(V=0.5, zeta=0.05)
     z_eq = find_equilibria(params)[-1].z
     cycle = find_slip_cycle(params, "right")
-    z0 = z_eq + 0.5 * (cycle["z_max"] - z_eq)
+    z0 = z_eq + 0.5 * (cycle.z_max - z_eq)
     sim = Simulation({"belt_speed": 0.5, "zeta": 0.05, "z0": z0},
                      actions=[Action(40 * S, "belt_speed", 0.1), Action(60 * S, "reset")], end_ns=100 * S)
     bag = tmp_path / "eq"

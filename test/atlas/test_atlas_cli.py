@@ -74,10 +74,10 @@ def test_points_agree_with_core(serial_small):
         assert abs(raw["start_z"][i, j, 0] - z0) < 1e-12 and raw["start_z_dot"][i, j, 0] == z_dot0
         for s in range(3):
             ref = orbits.find_attractor(p, float(raw["start_z"][i, j, s]), float(raw["start_z_dot"][i, j, s]))
-            assert Attractor(ref["attractor"]).code == raw["attractor"][i, j, s]
-            if ref["period"] is not None:
-                assert raw["period"][i, j, s] == ref["period"]
-                assert raw["stick_fraction"][i, j, s] == ref["stick_fraction"]
+            assert Attractor(ref.attractor).code == raw["attractor"][i, j, s]
+            if ref.period is not None:
+                assert raw["period"][i, j, s] == ref.period
+                assert raw["stick_fraction"][i, j, s] == ref.stick_fraction
 
 
 def test_hopf_speed_along_n_1(tmp_path, capsys):

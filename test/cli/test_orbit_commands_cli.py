@@ -9,6 +9,7 @@ import pytest
 
 from bistable_sim.cli.model import main
 from bistable_sim.core import hybrid, model, orbits
+from bistable_sim.core.attractors import Attractor
 from bistable_sim.core.params import Params
 
 
@@ -53,8 +54,8 @@ def test_orbit_after_transient_sticks_left_of_the_saddle(capsys):
     assert tuple(data) == orbits.ORBIT_KEYS
     assert data["attractor"] == "stick_slip_orbit"
     default = orbits.find_attractor(Params(V=0.5))
-    assert data["period"] == pytest.approx(default["period"], rel=1e-9)
-    assert data["stick_onset_z"] == pytest.approx(default["stick_onset_z"], abs=1e-9)
+    assert data["period"] == pytest.approx(default.period, rel=1e-9)
+    assert data["stick_onset_z"] == pytest.approx(default.stick_onset_z, abs=1e-9)
 
 
 def test_orbit_not_converged_is_a_status(capsys, monkeypatch):
@@ -187,3 +188,13 @@ def test_simulate_write_failure_is_an_error_line(capsys, tmp_path, monkeypatch, 
     out, err = capsys.readouterr()
     assert out == ""
     assert err == f"error: cannot write --out {str(tmp_path / f'run{suffix}')!r}: Permission denied\n"
+
+
+def test_orbit_json_is_the_orbit_as_dict(capsys):
+    """The CLI's JSON round-trips to the core's result: ``Orbit(**json)`` equals ``find_attractor``'s."""
+    data = run_json(capsys, ["orbit", "--V", "0.33"])
+    back = orbits.Orbit(**data)
+    assert back == orbits.find_attractor(Params(V=0.33)) and back.attractor is Attractor.STICK_SLIP_ORBIT
+    assert json.loads(json.dumps(back.as_dict())) == data
+    cycle = run_json(capsys, ["cycle", "--V", "0.5", "--around", "left"])["cycle"]
+    assert orbits.SlipCycle(**cycle) == orbits.find_slip_cycle(Params(V=0.5), "left")

@@ -19,7 +19,7 @@ def high_speed():
 
 def test_context_has_the_orbit_and_both_sinks(high_speed):
     p, ctx = high_speed
-    assert ctx.orbit_exit_z == pytest.approx(orbits.find_attractor(p)["stick_to_slip_z"], abs=1e-12)
+    assert ctx.orbit_exit_z == pytest.approx(orbits.find_attractor(p).stick_to_slip_z, abs=1e-12)
     assert sorted(label for label, _ in ctx.sinks) == [LABELS["right"], LABELS["left"]]
     assert len(ctx.polygons) == 2
 
@@ -28,9 +28,9 @@ def test_classify_starts_inside_and_outside_the_cycles(high_speed):
     p, ctx = high_speed
     for name in ("right", "left"):
         c = orbits.find_slip_cycle(p, name)
-        z_eq = c["equilibrium_z"]
-        inside = z_eq + 0.5 * (c["z_max"] - z_eq)
-        outside = z_eq + 1.3 * (c["z_max"] - z_eq)
+        z_eq = c.equilibrium_z
+        inside = z_eq + 0.5 * (c.z_max - z_eq)
+        outside = z_eq + 1.3 * (c.z_max - z_eq)
         assert basins.classify_start(ctx, inside, 0.0) == LABELS[name]
         assert basins.classify_start(ctx, outside, 0.0) == LABELS["stick_slip_orbit"]
     # A start on the belt in the orbit's hold interval is on the orbit at once.

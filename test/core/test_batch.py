@@ -49,15 +49,15 @@ def test_labels_and_numbers_match_find_attractor() -> None:
     r = batch.find_attractors(V05, starts, workers=1)
     for k, (z0, v0) in enumerate(starts):
         ref = orbits.find_attractor(V05, float(z0), float(v0))
-        assert Attractor.from_code(int(r.attractor[k])) == Attractor(ref["attractor"])
-        if ref["attractor"] == "stick_slip_orbit":
-            assert r.period[k] == pytest.approx(ref["period"], rel=1e-11)
-            assert r.stick_fraction[k] == pytest.approx(ref["stick_fraction"], rel=1e-9)
-            assert r.z_max[k] == pytest.approx(ref["z_max"], rel=1e-9)
+        assert Attractor.from_code(int(r.attractor[k])) == Attractor(ref.attractor)
+        if ref.attractor == "stick_slip_orbit":
+            assert r.period[k] == pytest.approx(ref.period, rel=1e-11)
+            assert r.stick_fraction[k] == pytest.approx(ref.stick_fraction, rel=1e-9)
+            assert r.z_max[k] == pytest.approx(ref.z_max, rel=1e-9)
             assert math.isnan(r.equilibrium_z[k])
             assert r.events[k] >= 2
-        elif ref["attractor"] == "equilibrium":
-            assert r.equilibrium_z[k] == pytest.approx(ref["z_min"], abs=1e-12)
+        elif ref.attractor == "equilibrium":
+            assert r.equilibrium_z[k] == pytest.approx(ref.z_min, abs=1e-12)
             assert math.isnan(r.period[k]) and r.events[k] == 0
     codes = set(r.attractor.tolist())
     assert {Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code} <= codes
@@ -70,9 +70,9 @@ def test_one_parameter_set_per_start() -> None:
     r = batch.find_attractors(plist, starts, workers=1)
     for k, p in enumerate(plist):
         ref = orbits.find_attractor(p, *starts[k])
-        assert int(r.attractor[k]) == Attractor(ref["attractor"]).code
-        if ref["period"] is not None:
-            assert r.period[k] == pytest.approx(ref["period"], rel=1e-11)
+        assert int(r.attractor[k]) == Attractor(ref.attractor).code
+        if ref.period is not None:
+            assert r.period[k] == pytest.approx(ref.period, rel=1e-11)
 
 
 def test_short_horizon_is_a_status_not_an_error() -> None:
@@ -134,7 +134,7 @@ def test_belt_stopped_slider_at_rest_and_detachment_flags():
     r = batch.find_attractors(p, np.array([[2.9, 0.0], [1.0, -0.2]]), workers=1)
     for k, (z0, v0) in enumerate([(2.9, 0.0), (1.0, -0.2)]):
         ref = orbits.find_attractor(p, z0, v0)
-        assert int(r.attractor[k]) == Attractor(ref["attractor"]).code
-        if ref["attractor"] == "equilibrium":
-            assert r.z_min[k] == pytest.approx(ref["z_min"], abs=1e-12)
-            assert r.stick_fraction[k] == ref["stick_fraction"]
+        assert int(r.attractor[k]) == Attractor(ref.attractor).code
+        if ref.attractor == "equilibrium":
+            assert r.z_min[k] == pytest.approx(ref.z_min, abs=1e-12)
+            assert r.stick_fraction[k] == ref.stick_fraction

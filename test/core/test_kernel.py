@@ -145,7 +145,7 @@ def test_periods_agree_with_the_oracle():
     p = Params()
     from bistable_sim.core import orbits
 
-    z = orbits.find_attractor(p)["stick_onset_z"]
+    z = orbits.find_attractor(p).stick_onset_z
     st = State(0.0, z, p.V, Phase.STICK)
     for rtol in (1e-12, 1e-9, 3e-9):
         a = hybrid.simulate(st, 100.0, p, stop_on=(EventKind.STICK_ONSET,), rtol=rtol, atol=rtol).events[-1].tau

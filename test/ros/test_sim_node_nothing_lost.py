@@ -156,10 +156,10 @@ def test_set_parameters_mu_k_starts_a_segment_compared_with_its_own_parameters(h
     last = analysis.segments[-1]
     assert last.segment.params.mu_k == 0.2 and last.segment.cause == "mu_k"
     expected = find_attractor(Params(mu_k=0.2))
-    assert expected["period"] == pytest.approx(11.4153796, abs=1e-6)
+    assert expected.period == pytest.approx(11.4153796, abs=1e-6)
     assert last.steady.attractor == Attractor.STICK_SLIP_ORBIT, last.steady.reason
-    assert last.prediction.attractor["period"] == pytest.approx(last.steady.period, rel=1e-8)
-    assert last.steady.period == pytest.approx(expected["period"], rel=1e-8)
+    assert last.prediction.attractor.period == pytest.approx(last.steady.period, rel=1e-8)
+    assert last.steady.period == pytest.approx(expected.period, rel=1e-8)
 
 
 def test_flat_out_recording_drops_nothing_and_counts_true(harness, tmp_path):
