@@ -21,13 +21,13 @@ def _trajectories(p: Params) -> list[hybrid.DenseSolution]:
     """Return the stick-slip orbit's period, the slip cycles, and free runs through every phase."""
     sols = []
     d = orbits.find_attractor(p)
-    if d["attractor"] == "stick_slip_orbit":
-        sols.append(orbits.onset_return(d["stick_onset_z"], p, dense=True).sol)
+    if d.attractor == "stick_slip_orbit":
+        sols.append(orbits.onset_return(d.stick_onset_z, p, dense=True).sol)
     named = orbits._named_equilibria(p)
     for name in named:
         cycle = orbits.find_slip_cycle(p, name) if name != "saddle" else None
         if cycle is not None:
-            r = orbits.slip_return(cycle["z_max"], p, z_fence=orbits._fence(named, name), keep=True)
+            r = orbits.slip_return(cycle.z_max, p, z_fence=orbits._fence(named, name), keep=True)
             sols.append(hybrid.DenseSolution([(t0, t1, dd, Phase.SLIP) for t0, t1, dd in r.pieces]))
     for z0, v0 in ((1.0, p.V + 4.0), (-3.0, -1.0), (0.5, p.V + 0.2)):
         tr = hybrid.simulate(hybrid.initial_state(z0, v0, p), 15.0, p, dense=True)
