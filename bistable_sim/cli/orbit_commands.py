@@ -23,7 +23,7 @@ from bistable_sim.core.params import Params
 from bistable_sim.jsonable import json_ready
 
 if TYPE_CHECKING:
-    from bistable_sim.core import hybrid
+    from bistable_sim.core import hybrid, orbits
 
 # The engine (core.hybrid, core.orbits, the compiled kernel) is imported by the subcommands that
 # run it, not by bistable_model's start-up: ``equilibria`` and the other local analyses start
