@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import collections
 import datetime
+import gc
 import signal
 import sys
 import time
@@ -70,6 +71,7 @@ from bistable_sim.sim.scenario import Scenario, ScenarioError, load_scenario
 
 NODE_NAME = "bistable_sim"
 TICK_PERIOD_S = 0.01
+TICK_PERIOD_NS = round(TICK_PERIOD_S * 1e9)
 # Computing time one tick may take while catching up or running as fast as possible.
 TICK_BUDGET_S = 0.02
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -114,7 +116,7 @@ class SimNode(Node):
     simulated time; a scenario's actions it applies at their exact times.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, paced_by_caller: bool = False, **kwargs: Any) -> None:
         super().__init__(kwargs.pop("node_name", NODE_NAME), **kwargs)
         self._rejected_parameters = 0
         self._rejected_commands = 0
@@ -186,8 +188,13 @@ class SimNode(Node):
         now = time.monotonic_ns()
         self._pacer.anchor(now, self.sim.t_ns)
         self._diag_wall_ns = now
-        self.create_timer(TICK_PERIOD_S, self._on_tick, clock=steady)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._on_diagnostics, clock=steady)
+        self._next_tick_ns = now + TICK_PERIOD_NS
+        # Ticks come from a timer of the executor, or, with paced_by_caller, from the caller's
+        # loop (``run_due_tick``: main()). Diagnostics go out after a tick (never in its way),
+        # or from their own timer while no tick runs (paused, finished).
+        self._tick_timer = None if paced_by_caller else self.create_timer(TICK_PERIOD_S, self._on_tick, clock=steady)
+        self._last_tick_ns = now
+        self.create_timer(DIAGNOSTICS_PERIOD_S / 4, self._on_diagnostics_timer, clock=steady)
         scenario = f", scenario {self.scenario.name!r} ({self.scenario.duration_s:g} s)" if self.scenario else ""
         p = self.sim.params
         self.get_logger().info(
@@ -267,7 +274,9 @@ class SimNode(Node):
         if "omega" in changed or "sample_rate" in changed:
             self._pacer.set_sample_period(self._sample_period_ns())
         if "real_time_factor" in changed:
-            self._pacer.set_real_time_factor(changed["real_time_factor"], time.monotonic_ns(), self.sim.t_ns)
+            now = time.monotonic_ns()
+            self._pacer.set_real_time_factor(changed["real_time_factor"], now, self.sim.t_ns)
+            self._anchor(now)
         if "publish_clock" in changed:
             if changed["publish_clock"]:
                 self._start_clock()
@@ -471,10 +480,35 @@ class SimNode(Node):
 
     # -- the tick ---------------------------------------------------------------------------
 
+    def run_due_tick(self) -> float:
+        """
+        Run the tick if it is due (``paced_by_caller``); return the seconds until the next one is due.
+
+        Ticks are due every ``TICK_PERIOD_S`` on the steady clock from the anchor of the pacing
+        (start, resume, factor change), so at real time each is due when a sample is: a caller
+        that waits that long (e.g. ``spin_once(timeout_sec=...)``) runs it on time.
+        """
+        now = time.monotonic_ns()
+        if now >= self._next_tick_ns:
+            self._next_tick_ns += TICK_PERIOD_NS
+            if self._next_tick_ns <= now:  # fell behind: the next tick a period from now, on the same phase
+                self._next_tick_ns += (now - self._next_tick_ns) // TICK_PERIOD_NS * TICK_PERIOD_NS + TICK_PERIOD_NS
+            self._on_tick()
+            now = time.monotonic_ns()
+        return max(0.0, (self._next_tick_ns - now) / NS_PER_S)
+
+    def _anchor(self, wall_ns: int) -> None:
+        """Anchor the pacing at ``wall_ns`` and the ticks with it (a tick a period later, on the sample grid)."""
+        self._pacer.anchor(wall_ns, self.sim.t_ns)
+        self._next_tick_ns = wall_ns + TICK_PERIOD_NS
+        if self._tick_timer is not None:
+            self._tick_timer.reset()
+
     def _on_tick(self) -> None:
         start = time.monotonic_ns()
         if self._paused or self.done:
             return
+        self._last_tick_ns = start
         was = self.sim.t_ns
         target = self._pacer.target(start, was)
         if target <= was and self._held is None:
@@ -492,6 +526,8 @@ class SimNode(Node):
             start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
             newest_sample_ns=newest, events=events)
         self._lateness.append(lateness)
+        if end - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S:
+            self._on_diagnostics()
         if self.sim.finished and self._values["exit_at_end"]:
             self.done = True
             self.get_logger().info(f"scenario finished at t = {self.sim.t_ns / NS_PER_S:.9f} s: stopping")
@@ -581,7 +617,7 @@ class SimNode(Node):
         t_ns = self.sim.frontier_ns
         self.sim.reset()
         if halted:  # it stood still: pace from where it stands
-            self._pacer.anchor(time.monotonic_ns(), self.sim.t_ns)
+            self._anchor(time.monotonic_ns())
         if self._paused or halted:
             self._publish_output(self.sim.flush())
         response.success = True
@@ -596,13 +632,19 @@ class SimNode(Node):
             if self._paused:
                 self._publish_output(self.sim.flush())
             else:
-                self._pacer.anchor(time.monotonic_ns(), self.sim.t_ns)
+                self._anchor(time.monotonic_ns())
         response.success = True
         response.message = f"{'paused' if self._paused else 'running'} at t={self.sim.t_ns / NS_PER_S:.9f} s"
         self.get_logger().info(response.message)
         return response
 
     # -- diagnostics ------------------------------------------------------------------------
+
+    def _on_diagnostics_timer(self) -> None:
+        """Publish diagnostics when due and no tick has run for a while (paused, finished, halted)."""
+        now = time.monotonic_ns()
+        if now - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S and now - self._last_tick_ns > 2 * TICK_PERIOD_NS:
+            self._on_diagnostics()
 
     def _on_diagnostics(self) -> None:
         now = time.monotonic_ns()
@@ -769,14 +811,19 @@ def main(args: Sequence[str] | None = None) -> int:
     node = None
     try:
         try:
-            node = SimNode()
+            node = SimNode(paced_by_caller=True)
         except ScenarioError as err:
             print(f"error: {err}", file=sys.stderr)
             return 1
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # What start-up made (rclpy, the kernel, schemas) stays: the collector no longer walks it
+        # on every full collection (a pause of milliseconds in the real-time loop otherwise).
+        gc.collect()
+        gc.freeze()
         while not stop and not node.done and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+            # ticks on their deadline; commands, services and parameters in between
+            executor.spin_once(timeout_sec=min(node.run_due_tick(), 0.05))
     finally:
         if node is not None:
             node.close()

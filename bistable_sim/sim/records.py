@@ -121,8 +121,10 @@ def derived_forces(z: np.ndarray, z_dot: np.ndarray, phases: np.ndarray,
     mu = p.mu_k + (p.mu_s - p.mu_k) * np.exp(-p.d * np.abs(p.V - z_dot))
     held = p.zeta * zz / (zz + 1.0) * p.V + spring * z
     stick, detached, slip = phases == Phase.STICK, phases == Phase.DETACHED, phases == Phase.SLIP
-    friction = np.select([stick, detached, slip], [held, 0.0, mu * contact], default=-mu * contact)
-    coefficient = np.select([stick, detached], [p.mu_s, 0.0], default=mu)
+    # the phases are exclusive: each element is np.select's pick, with fewer temporaries
+    kinetic = mu * contact
+    friction = np.where(stick, held, np.where(detached, 0.0, np.where(slip, kinetic, -kinetic)))
+    coefficient = np.where(stick, p.mu_s, np.where(detached, 0.0, mu))
     return contact, friction, coefficient
 
 
