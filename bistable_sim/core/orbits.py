@@ -264,12 +264,22 @@ def slip_return(
     out = _SlipReturn()
     accel = hybrid._Field(params).accel[Phase.SLIP]
     V = params.V
+    # ``rk.step_friction``/``dense_friction``: the same arithmetic as the compiled turn
+    # (``slip_kernel.turn``), bit for bit.
+    constants = (params.zeta, params.alpha, params.n, V, params.mu_k, params.mu_s - params.mu_k, params.d)
+
+    def step(z: float, v: float, a: float, h: float) -> rk.RKStep:
+        return rk.step_friction(z, v, a, h, _SLIP_RTOL, _SLIP_RTOL, 1.0, *constants)
+
+    def dense_of(t: float, s: rk.RKStep) -> rk.Dense:
+        return rk.dense_friction(t, s, 1.0, *constants)
+
     t, z, v, h = 0.0, z0, 0.0, 0.05
     a = accel(z, v)
     left_section = False
     right_side = z0 > z_fence
     while t < tau_max:
-        s = rk.step(accel, z, v, a, h, _SLIP_RTOL, _SLIP_RTOL)
+        s = step(z, v, a, h)
         h_next = h * rk.step_factor(s.error)
         if s.error > 1.0:
             h = h_next
@@ -286,13 +296,13 @@ def slip_return(
         crossing = left_section and v > 0.0 >= s.v1
         if s.v1 < 0.0:
             left_section = True
-        dense = rk.Dense(accel, t, s) if keep or crossing else None
+        dense = dense_of(t, s) if keep or crossing else None
         out.v_max = max(out.v_max, s.v1)
         if crossing:
             tc = brentq(lambda x, d=dense: d(x)[1], t, t + s.h, xtol=1e-15, rtol=1e-15)
             zc, vc = dense(tc)
             for _ in range(3):
-                r = rk.step(accel, z, v, a, tc - t, _SLIP_RTOL, _SLIP_RTOL)
+                r = step(z, v, a, tc - t)
                 zc, vc = r.z1, r.v1
                 ac = accel(zc, vc)
                 if ac == 0.0:
@@ -309,7 +319,7 @@ def slip_return(
             out.pieces.append((t, t + s.h, dense))
         # the interior maximum of z_dot, where the acceleration changes sign downward
         if a > 0.0 >= s.a1:
-            d = dense if dense is not None else rk.Dense(accel, t, s)
+            d = dense if dense is not None else dense_of(t, s)
             tm = brentq(lambda x, d=d: accel(*d(x)), t, t + s.h, xtol=1e-14)
             out.v_max = max(out.v_max, d(tm)[1])
         t, z, v, a = t + s.h, s.z1, s.v1, s.a1
