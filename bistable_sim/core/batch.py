@@ -48,7 +48,7 @@ import itertools
 import math
 import multiprocessing
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
@@ -228,7 +228,23 @@ class _Context:
 
 
 @functools.lru_cache(maxsize=64)
-def _context(p: Params) -> _Context:
+def _cached_context(p: Params) -> _Context:
+    return _make_context(p, None)
+
+
+def _context(p: Params, cycles: Mapping[str, Any] | None = None) -> _Context:
+    """
+    Return the kernel's context of ``p``; ``cycles``: its slip cycles by sink name, precomputed.
+
+    Without ``cycles`` the context is cached per parameter set (the last 64); with them it is
+    built from them (``orbits.attractor_details``'s ``cycles``).
+    """
+    if cycles is None:
+        return _cached_context(p)
+    return _make_context(p, cycles)
+
+
+def _make_context(p: Params, cycles: Mapping[str, Any] | None) -> _Context:
     from bistable_sim.core import hybrid, orbits
 
     named = orbits._named_equilibria(p)
@@ -236,7 +252,7 @@ def _context(p: Params) -> _Context:
     for name, eq in named.items():
         if eq.kind not in ("spiral_sink", "node_sink"):
             continue
-        cycle = orbits.find_slip_cycle(p, name)
+        cycle = orbits._cycle_of(p, name, cycles)
         radius = orbits._SINK_RADIUS
         poly = None
         if cycle is not None:
@@ -304,6 +320,7 @@ def find_attractors(
     *,
     tau_max: float = DEFAULT_TAU_MAX,
     workers: int | None = None,
+    cycles: Mapping[Params, Mapping[str, Any]] | None = None,
 ) -> BatchResult:
     """
     Return the attractor reached from each start, as arrays of shape ``(N,)``.
@@ -312,7 +329,9 @@ def find_attractors(
     ``starts``: array-like of shape ``(N, 2)``, columns ``z0``, ``z_dot0``.
     ``tau_max``: the horizon (dimensionless time) after which a start is not converged
     (``orbits.find_attractor`` uses 30000). ``workers``: threads of the compiled kernel (default:
-    numba's, all cores). Labels are those of ``orbits.find_attractor`` for the same start; the
+    numba's, all cores). ``cycles``: per parameter set, its slip cycles by sink name when the caller
+    has them already (``orbits.attractor_details``'s ``cycles``; e.g. ``orbits.find_slip_cycles`` over
+    an atlas block), else they are located here. Labels are those of ``orbits.find_attractor`` for the same start; the
     orbit of each parameter set and hold interval is measured once (``orbits.stick_slip_orbit``
     from the first start that reached it). Raises ``ValueError`` for bad shapes or values;
     numerical trouble is ``status``, never an exception.
@@ -332,7 +351,7 @@ def find_attractors(
     index: dict[Params, int] = {}
     pidx = np.array([index.setdefault(p, len(index)) for p in plist], dtype=np.int64)
     unique = list(index)
-    contexts = [_context(p) for p in unique]
+    contexts = [_context(p, None if cycles is None else cycles.get(p)) for p in unique]
     packed = _pack(contexts)
     import numba
 

@@ -122,3 +122,24 @@ def extremes(segs, V, zeta, alpha, n, mu_s, mu_k, d):
     for j in range(segs.shape[0]):
         segment_extremes(segs[j], V, zeta, alpha, n, mu_s, mu_k, d, ext, st)
     return ext
+
+
+def segment_rows(segments: list[tuple[float, float, object, object]]) -> np.ndarray:
+    """
+    Return ``hybrid.DenseSolution.segments`` as rows of ``core.kernel``'s segment layout, shape (N, 20).
+
+    A smooth piece's ``rk.Dense`` gives ``t0, t1, phase, h, z0, v0`` and its Horner coefficients; a
+    stick piece ``(z0, V)`` the row with ``h = 0``.
+    """
+    from bistable_sim.core.kernel import SEGMENT_COLUMNS
+
+    rows = np.zeros((len(segments), SEGMENT_COLUMNS))
+    for i, (t0, t1, seg, phase) in enumerate(segments):
+        rows[i, 0], rows[i, 1], rows[i, 2] = t0, t1, int(phase)
+        if isinstance(seg, tuple):
+            rows[i, 4], rows[i, 5] = seg
+        else:
+            rows[i, 3], rows[i, 4], rows[i, 5] = seg.h, seg.z0, seg.v0
+            rows[i, 6:13] = seg.fz
+            rows[i, 13:20] = seg.fv
+    return rows

@@ -25,7 +25,7 @@ The Floquet multiplier ``P'(A*)`` is computed by finite differences and, indepen
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -138,7 +138,22 @@ def locate_stick_slip_orbit(z_guess: float, params: Params, *, max_iter: int = 5
 
 
 def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, float]:
-    """Return z and z_dot ranges and the minimum contact force over a dense trajectory."""
+    """
+    Return z and z_dot ranges and the minimum contact force over a dense trajectory.
+
+    Compiled (``core.kernel_extremes``); ``_python_segment_extremes`` is its test oracle (the same
+    numbers, bit for bit).
+    """
+    from bistable_sim.core import kernel_extremes
+
+    p = params
+    e = kernel_extremes.extremes(kernel_extremes.segment_rows(sol.segments), p.V, p.zeta, p.alpha, p.n, p.mu_s, p.mu_k, p.d)
+    return {"z_min": float(e[0]), "z_max": float(e[1]), "z_dot_min": float(e[2]), "z_dot_max": float(e[3]),
+            "min_contact_force": float(e[4])}
+
+
+def _python_segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, float]:
+    """``_segment_extremes`` in pure Python: the test oracle of ``core.kernel_extremes``."""
     z_lo, z_hi = math.inf, -math.inf
     v_lo, v_hi = math.inf, -math.inf
     R_lo = math.inf
@@ -256,6 +271,9 @@ def slip_return(
     """
     Follow the slip field from ``(z0, 0)`` (rightmost point of a turn) to the next such crossing.
 
+    Pure Python: the test oracle of the compiled turn ``core.slip_kernel.turn`` (which
+    ``slip_cycle_or_reason`` and ``cycle_polygon`` use), the same numbers bit for bit.
+
     The turn is abandoned (``reason`` set, ``z1`` NaN) when ``z_dot`` reaches ``V`` (the slider
     would stick: not a slip-only orbit), the contact force vanishes, ``z`` passes ``z_fence``
     (the saddle: the turn left the well), or ``tau_max`` is exceeded. The crossing time is
@@ -264,22 +282,12 @@ def slip_return(
     out = _SlipReturn()
     accel = hybrid._Field(params).accel[Phase.SLIP]
     V = params.V
-    # ``rk.step_friction``/``dense_friction``: the same arithmetic as the compiled turn
-    # (``slip_kernel.turn``), bit for bit.
-    constants = (params.zeta, params.alpha, params.n, V, params.mu_k, params.mu_s - params.mu_k, params.d)
-
-    def step(z: float, v: float, a: float, h: float) -> rk.RKStep:
-        return rk.step_friction(z, v, a, h, _SLIP_RTOL, _SLIP_RTOL, 1.0, *constants)
-
-    def dense_of(t: float, s: rk.RKStep) -> rk.Dense:
-        return rk.dense_friction(t, s, 1.0, *constants)
-
     t, z, v, h = 0.0, z0, 0.0, 0.05
     a = accel(z, v)
     left_section = False
     right_side = z0 > z_fence
     while t < tau_max:
-        s = step(z, v, a, h)
+        s = rk.step(accel, z, v, a, h, _SLIP_RTOL, _SLIP_RTOL)
         h_next = h * rk.step_factor(s.error)
         if s.error > 1.0:
             h = h_next
@@ -296,13 +304,13 @@ def slip_return(
         crossing = left_section and v > 0.0 >= s.v1
         if s.v1 < 0.0:
             left_section = True
-        dense = dense_of(t, s) if keep or crossing else None
+        dense = rk.Dense(accel, t, s) if keep or crossing else None
         out.v_max = max(out.v_max, s.v1)
         if crossing:
             tc = brentq(lambda x, d=dense: d(x)[1], t, t + s.h, xtol=1e-15, rtol=1e-15)
             zc, vc = dense(tc)
             for _ in range(3):
-                r = step(z, v, a, tc - t)
+                r = rk.step(accel, z, v, a, tc - t, _SLIP_RTOL, _SLIP_RTOL)
                 zc, vc = r.z1, r.v1
                 ac = accel(zc, vc)
                 if ac == 0.0:
@@ -319,7 +327,7 @@ def slip_return(
             out.pieces.append((t, t + s.h, dense))
         # the interior maximum of z_dot, where the acceleration changes sign downward
         if a > 0.0 >= s.a1:
-            d = dense if dense is not None else dense_of(t, s)
+            d = dense if dense is not None else rk.Dense(accel, t, s)
             tm = brentq(lambda x, d=d: accel(*d(x)), t, t + s.h, xtol=1e-14)
             out.v_max = max(out.v_max, d(tm)[1])
         t, z, v, a = t + s.h, s.z1, s.v1, s.a1
@@ -370,19 +378,143 @@ def find_slip_cycle(
     return cycle
 
 
-def slip_cycle_or_reason(
-    params: Params, around: str, *, amplitudes: Sequence[float] | None = None
-) -> tuple[dict[str, Any] | None, str]:
-    """Return ``(cycle, "")`` as ``find_slip_cycle`` does, or ``(None, reason)``."""
+def _sink_setup(params: Params, around: str) -> tuple[equilibria.Equilibrium | None, float, str]:
+    """Return ``(sink, fence, "")`` for a slip-cycle search around ``around``, or ``(None, nan, reason)``."""
     if around not in ("left", "right"):
         raise ValueError(f"around must be 'left' or 'right', got {around!r}")
     named = _named_equilibria(params)
     if around not in named:
-        return None, "no equilibria"
+        return None, math.nan, "no equilibria"
     eq = named[around]
     if eq.kind not in ("spiral_sink", "node_sink"):
-        return None, f"the {around} equilibrium (z={eq.z:.6g}) is a {eq.kind}: no unstable cycle around it"
-    fence = _fence(named, around)
+        return None, math.nan, f"the {around} equilibrium (z={eq.z:.6g}) is a {eq.kind}: no unstable cycle around it"
+    return eq, _fence(named, around), ""
+
+
+def _amplitude_grid(amplitudes: Sequence[float] | None) -> np.ndarray:
+    if amplitudes is None:
+        return np.geomspace(1e-4, 4.0, 60)
+    return np.ascontiguousarray(np.asarray(list(amplitudes), dtype=float).ravel())
+
+
+def _scan_outcome(
+    code: int, A: float, turn: int, props: np.ndarray | None, around: str, grid: np.ndarray
+) -> tuple[dict[str, Any] | None, str]:
+    """Return ``(cycle, "")`` or ``(None, reason)`` from ``slip_kernel.scan``'s codes (the Python path's words)."""
+    from bistable_sim.core import slip_kernel as sk
+
+    if code == sk.SCAN_FOUND and props is not None:
+        cycle = dict(zip(sk.PROPERTY_NAMES, props.tolist(), strict=True))
+        if not math.isfinite(cycle["floquet_multiplier"]):
+            cycle["floquet_multiplier"] = None
+        return cycle, ""
+    if code == sk.SCAN_FIRST_TURN_INVALID:
+        return None, f"the turn of amplitude {A:.4g} around the {around} sink {sk.turn_reason(turn)}"
+    if code == sk.SCAN_STILL_SHRINKING:
+        return None, (
+            f"no slip-only cycle around the {around} sink: the turns still shrink up to amplitude "
+            f"{A:.6g}, beyond which the turn {sk.turn_reason(turn)}"
+        )
+    if code == sk.SCAN_ONE_SIGN:
+        return None, f"the return map keeps one sign up to amplitude {grid[-1]:.4g}: no cycle found"
+    if turn == sk.TURN_ROOT_FAILED:
+        raise ValueError("f(a) and f(b) must have different signs")
+    raise RuntimeError(f"Failed to converge after 100 iterations, value is {A}")
+
+
+def slip_cycle_or_reason(
+    params: Params, around: str, *, amplitudes: Sequence[float] | None = None
+) -> tuple[dict[str, Any] | None, str]:
+    """
+    Return ``(cycle, "")`` as ``find_slip_cycle`` does, or ``(None, reason)``.
+
+    Compiled (``core.slip_kernel``: the scan, the root find and the properties);
+    ``_python_slip_cycle_or_reason`` is its test oracle, the same results bit for bit.
+    """
+    from bistable_sim.core import slip_kernel as sk
+
+    eq, fence, reason = _sink_setup(params, around)
+    if eq is None:
+        return None, reason
+    grid = _amplitude_grid(amplitudes)
+    if grid.size == 0:
+        raise IndexError("no amplitudes to scan")
+    k = sk.param_vector(params)
+    code, A, turn = sk.scan(eq.z, fence, grid, sk.TAU_MAX, k)
+    props = None
+    if code == sk.SCAN_FOUND:
+        props = np.empty(sk.N_PROPERTIES)
+        sk.properties(eq.z, A, fence, sk.TAU_MAX, k, props)
+    return _scan_outcome(int(code), float(A), int(turn), props, around, grid)
+
+
+def find_slip_cycles(
+    params: Sequence[Params],
+    around: str,
+    *,
+    hints: Sequence[float | None] | None = None,
+    width: float = 0.05,
+    workers: int | None = None,
+) -> list[tuple[dict[str, Any] | None, str]]:
+    """
+    Return ``slip_cycle_or_reason(p, around)`` for each parameter set ``p``, computed in parallel.
+
+    ``hints``: per parameter set, the amplitude ``z_max - equilibrium_z`` of a nearby set's cycle
+    (a grid neighbour's) or None: the scan first tries the bracket ``hint*(1 -+ width)``
+    (``slip_kernel.scan_near``) and falls back to the whole scan. Without hints the results
+    are ``slip_cycle_or_reason``'s to the bit; with them the amplitude agrees to Brent's
+    tolerance (1e-13), the finite-difference multiplier to ~1e-8 relative (it amplifies the
+    return map's rounding by 1/FD step). ``workers``: numba threads (default all cores).
+    """
+    from bistable_sim.core import slip_kernel as sk
+
+    plist = list(params)
+    N = len(plist)
+    if hints is not None and len(hints) != N:
+        raise ValueError(f"hints has {len(hints)} entries for {N} parameter sets")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
+    ks = np.zeros((N, sk.K_SIZE))
+    z_eq = np.zeros(N)
+    fence = np.zeros(N)
+    look = np.zeros(N, dtype=np.bool_)
+    reasons = [""] * N
+    for i, p in enumerate(plist):
+        eq, f, reasons[i] = _sink_setup(p, around)
+        ks[i] = sk.param_vector(p)
+        if eq is not None:
+            z_eq[i], fence[i], look[i] = eq.z, f, True
+    h = np.array([math.nan if v is None else float(v) for v in hints], dtype=float) if hints is not None else np.full(N, math.nan)
+    grid = _amplitude_grid(None)
+    codes = np.empty(N, dtype=np.int64)
+    amplitudes = np.empty(N)
+    turns = np.empty(N, dtype=np.int64)
+    props = np.empty((N, sk.N_PROPERTIES))
+    import numba
+
+    threads = numba.get_num_threads()
+    if workers is not None:
+        numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+    try:
+        sk.locate_many(ks, z_eq, fence, look, h, float(width), grid, sk.TAU_MAX, codes, amplitudes, turns, props)
+    finally:
+        numba.set_num_threads(threads)
+    out: list[tuple[dict[str, Any] | None, str]] = []
+    for i in range(N):
+        if not look[i]:
+            out.append((None, reasons[i]))
+        else:
+            out.append(_scan_outcome(int(codes[i]), float(amplitudes[i]), int(turns[i]), props[i], around, grid))
+    return out
+
+
+def _python_slip_cycle_or_reason(
+    params: Params, around: str, *, amplitudes: Sequence[float] | None = None
+) -> tuple[dict[str, Any] | None, str]:
+    """``slip_cycle_or_reason`` in pure Python (``slip_return`` turns): the test oracle of ``core.slip_kernel``."""
+    eq, fence, reason = _sink_setup(params, around)
+    if eq is None:
+        return None, reason
     z_eq = eq.z
     grid = list(amplitudes) if amplitudes is not None else np.geomspace(1e-4, 4.0, 60).tolist()
 
@@ -437,7 +569,7 @@ def _slip_cycle_properties(z_eq: float, A: float, fence: float, params: Params) 
     delta = _FD_STEP * max(1.0, A) if A > 1e-3 else 1e-3 * A
     up = slip_return(z_eq + A + delta, params, z_fence=fence).z1
     down = slip_return(z_eq + A - delta, params, z_fence=fence).z1
-    ext = _segment_extremes(
+    ext = _python_segment_extremes(
         hybrid.DenseSolution([(t0, t1, d, Phase.SLIP) for t0, t1, d in r.pieces]), params
     )
     R_lo = ext["min_contact_force"]
@@ -455,7 +587,19 @@ def _slip_cycle_properties(z_eq: float, A: float, fence: float, params: Params) 
 
 
 def cycle_polygon(params: Params, around: str, cycle: dict[str, Any], *, points: int = 400) -> np.ndarray:
-    """Return the slip cycle as a closed polygon, shape (points, 2): ``z``, ``z_dot``."""
+    """
+    Return the slip cycle as a closed polygon, shape (points, 2): ``z``, ``z_dot``.
+
+    Compiled (``slip_kernel.polygon``); ``_python_cycle_polygon`` is its test oracle.
+    """
+    from bistable_sim.core import slip_kernel as sk
+
+    named = _named_equilibria(params)
+    return sk.polygon(cycle["z_max"], _fence(named, around), sk.TAU_MAX, sk.param_vector(params), int(points))
+
+
+def _python_cycle_polygon(params: Params, around: str, cycle: dict[str, Any], *, points: int = 400) -> np.ndarray:
+    """``cycle_polygon`` in pure Python (``slip_return``): the test oracle of ``slip_kernel.polygon``."""
     named = _named_equilibria(params)
     r = slip_return(cycle["z_max"], params, z_fence=_fence(named, around), keep=True)
     starts = np.array([p[0] for p in r.pieces])
@@ -549,19 +693,30 @@ def cycle_branch(
 # ---------------------------------------------------------------------------------------------
 
 
-def default_start(params: Params) -> tuple[float, float]:
+def _cycle_of(params: Params, name: str, cycles: Mapping[str, dict[str, Any] | None] | None) -> dict[str, Any] | None:
+    """Return ``cycles[name]`` when the caller passed it (precomputed), else ``find_slip_cycle(params, name)``."""
+    if cycles is not None and name in cycles:
+        return cycles[name]
+    return find_slip_cycle(params, name)
+
+
+def default_start(
+    params: Params, *, cycles: Mapping[str, dict[str, Any] | None] | None = None
+) -> tuple[float, float]:
     """
     Return the default start of ``find_attractor``: near the right equilibrium, outside any cycle.
 
     ``(z_eq + offset, 0)`` with ``offset`` 0.05, or 1.25 times the slip cycle's reach plus 0.05
-    when the right equilibrium is a sink enclosed by an unstable cycle.
+    when the right equilibrium is a sink enclosed by an unstable cycle. ``cycles``: precomputed
+    ``find_slip_cycle(params, name)`` by name (``left``, ``right``; None: no cycle), as in
+    ``attractor_details``.
     """
     named = _named_equilibria(params)
     if "right" not in named:
         return 0.0, 0.0
     eq = named["right"]
     offset = 0.05
-    cycle = find_slip_cycle(params, "right")
+    cycle = _cycle_of(params, "right", cycles)
     if cycle is not None:
         offset += 1.25 * (cycle["z_max"] - eq.z)
     return eq.z + offset, 0.0
@@ -631,6 +786,7 @@ def attractor_details(
     z_dot0: float | None = None,
     *,
     tau_max: float | None = None,
+    cycles: Mapping[str, dict[str, Any] | None] | None = None,
 ) -> dict[str, Any]:
     """
     Return the attractor reached from ``(z0, z_dot0)`` (default: ``default_start``) as the orbit dict.
@@ -656,11 +812,14 @@ def attractor_details(
     several hold intervals (a multi-stick orbit, not located here), or the fixed point is not found.
     A stable slip-only cycle is not looked for: none was found in a scan of the paper's parameter
     ranges, and such a start ends as ``not_converged``. ``tau_max``: the horizon (default 30000).
+    ``cycles``: the slip cycles of these parameters when the caller has them already (e.g. from
+    ``find_slip_cycles`` over a map), ``{name: find_slip_cycle(params, name)}`` for ``left``/``right``
+    (None: no cycle); a sink not named there is looked up as usual.
     """
     if tau_max is None:
         tau_max = _ATTRACTOR_HORIZON
     if z0 is None or z_dot0 is None:
-        dz, dv = default_start(params)
+        dz, dv = default_start(params, cycles=cycles)
         z0 = dz if z0 is None else z0
         z_dot0 = dv if z_dot0 is None else z_dot0
     state = hybrid.initial_state(z0, z_dot0, params)
@@ -672,7 +831,7 @@ def attractor_details(
     # reach, or 1e-3 when no slip-only cycle bounds its basin.
     radius = {}
     for name, eq in sinks.items():
-        cycle = find_slip_cycle(params, name)
+        cycle = _cycle_of(params, name, cycles)
         radius[name] = _SINK_RADIUS
         if cycle is not None:
             polygons[name] = cycle_polygon(params, name, cycle)

@@ -3,7 +3,7 @@ The unstable slip-only cycles of ``core.orbits``, compiled with numba (``cache=T
 
 All quantities are dimensionless. The functions here are ``orbits``' pure-Python ones (the test
 oracle) statement for statement, on the kernel's DOP853 step and dense output (``core._dop853``,
-the field ``core.field``) and the reverse-communication root finders of ``core.kernel_roots``:
+generated; ``step_e3`` has ``rk.step``'s error estimate; the field ``core.field``) and the reverse-communication root finders of ``core.kernel_roots``:
 
 - ``turn`` is ``orbits.slip_return``: one turn of the slip field from ``(z0, 0)`` back to the
   section ``z_dot = 0`` (downward), abandoned with a ``TURN_*`` code (``TURN_REASONS`` holds the
@@ -12,12 +12,12 @@ the field ``core.field``) and the reverse-communication root finders of ``core.k
 - ``scan`` is the amplitude scan and root find of ``orbits.slip_cycle_or_reason``.
 - ``properties`` is ``orbits._slip_cycle_properties`` (extremes of the dense pieces with the
   bounded minimiser for the least contact force, the finite-difference and Liouville multipliers).
-- ``polygon`` is ``orbits.cycle_polygon``; ``locate_many`` the scan and the properties of many
-  parameter sets at once, in parallel (``prange``).
+- ``polygon`` is ``orbits.cycle_polygon``; ``locate_many`` the scan (optionally warm-started
+  from a neighbour's amplitude, ``scan_near``) and the properties of many parameter sets at once,
+  in parallel (``prange``).
 
-The parameters travel as one float array ``k`` (``param_vector``). The results agree with the
-pure-Python path to ~1e-13 relative (``test/core/test_slip_kernel.py``): the summation order of
-the step's error estimate and of the dense output differ in the last bits.
+The parameters travel as one float array ``k`` (``param_vector``). The results equal the
+pure-Python path's bit for bit (``test/core/test_slip_kernel.py``).
 """
 
 from __future__ import annotations
@@ -166,7 +166,7 @@ def turn(z0, z_fence, tau_max, k, keep, segs):
     m = 0
     nan = math.nan
     while t < tau_max:
-        z1, v1, a1, R1, error = _dop853.step(z, v, a, h, RTOL, RTOL, zeta, alpha, n, sd, sdV, smk, sdmu, kz, kv)
+        z1, v1, a1, R1, error = _dop853.step_e3(z, v, a, h, RTOL, RTOL, zeta, alpha, n, sd, sdV, smk, sdmu, kz, kv)
         h_next = h * _step_factor(error)
         if error > 1.0:
             h = h_next
@@ -197,7 +197,7 @@ def turn(z0, z_fence, tau_max, k, keep, segs):
             zc = _dense_z(t, h, z, v, fz, fv, tc)
             vc = _dense_v(t, h, z, v, fz, fv, tc)
             for _ in range(3):
-                r = _dop853.step(z, v, a, tc - t, RTOL, RTOL, zeta, alpha, n, sd, sdV, smk, sdmu, kz, kv)
+                r = _dop853.step_e3(z, v, a, tc - t, RTOL, RTOL, zeta, alpha, n, sd, sdV, smk, sdmu, kz, kv)
                 zc, vc = r[0], r[1]
                 ac = _accel(zc, vc, k)
                 if ac == 0.0:
@@ -370,13 +370,38 @@ def polygon(z_max, fence, tau_max, k, points):
     return out
 
 
-@njit_parallel
-def locate_many(ks, z_eq, fence, look, grids, tau_max, codes, amplitudes, turns, props):
+@jit
+def scan_near(z_eq, fence, hint, width, grid, tau_max, k):
     """
-    ``scan`` and ``properties`` for many parameter sets in parallel: row ``i`` of each array.
+    ``scan``, first trying the bracket ``hint*(1 -+ width)`` (a neighbouring parameter set's amplitude).
 
-    ``ks`` (N, K_SIZE), ``z_eq``/``fence`` (N,), ``look`` (N,) bool (False: ``SCAN_NOT_A_SINK``),
-    ``grids`` (N, M) the amplitudes scanned per row (NaN-padded at the end). Outputs: ``codes``,
+    When the gap changes sign from negative to positive across that bracket, its root is
+    returned (``SCAN_FOUND``); otherwise, or with a NaN ``hint``, the whole ``scan`` runs. The root
+    agrees with ``scan``'s to Brent's tolerance (1e-13 absolute): a warm start for maps, not the
+    oracle's bits, and it assumes no smaller cycle lies below the bracket.
+    """
+    if math.isfinite(hint) and hint > 0.0:
+        segs = np.empty((1, SEGMENT_COLUMNS))
+        lo = hint * (1.0 - width)
+        hi = hint * (1.0 + width)
+        c_lo, z_lo = _z1(z_eq + lo, fence, tau_max, k, segs)
+        if c_lo == TURN_OK and z_lo - z_eq - lo < 0.0:
+            c_hi, z_hi = _z1(z_eq + hi, fence, tau_max, k, segs)
+            if c_hi == TURN_OK and z_hi - z_eq - hi > 0.0:
+                st = np.empty(kr.STATE_SIZE)
+                ok, A_star = _gap_root(z_eq, fence, tau_max, k, lo, hi, segs, st)
+                if ok:
+                    return SCAN_FOUND, A_star, TURN_OK
+    return scan(z_eq, fence, grid, tau_max, k)
+
+
+@njit_parallel
+def locate_many(ks, z_eq, fence, look, hints, width, grid, tau_max, codes, amplitudes, turns, props):
+    """
+    ``scan_near`` and ``properties`` for many parameter sets in parallel: row ``i`` of each array.
+
+    ``ks`` (N, K_SIZE), ``z_eq``/``fence``/``hints`` (N,), ``look`` (N,) bool (False: not a sink,
+    ``SCAN_NOT_A_SINK``), ``grid`` the amplitudes scanned (shared). Outputs: ``codes``,
     ``amplitudes``, ``turns`` (N,), ``props`` (N, N_PROPERTIES; NaN unless found).
     """
     for i in prange(ks.shape[0]):
@@ -386,10 +411,7 @@ def locate_many(ks, z_eq, fence, look, grids, tau_max, codes, amplitudes, turns,
             amplitudes[i] = math.nan
             turns[i] = TURN_OK
             continue
-        m = 0
-        while m < grids.shape[1] and math.isfinite(grids[i, m]):
-            m += 1
-        code, A, tc = scan(z_eq[i], fence[i], grids[i, :m], tau_max, ks[i])
+        code, A, tc = scan_near(z_eq[i], fence[i], hints[i], width, grid, tau_max, ks[i])
         codes[i] = code
         amplitudes[i] = A
         turns[i] = tc

@@ -1,0 +1,142 @@
+"""
+The compiled slip cycles (core.slip_kernel, core.kernel_extremes) against the pure-Python oracle in core.orbits.
+
+The compiled turn steps with the same arithmetic as ``orbits.slip_return`` (``rk.step_friction``,
+``rk.dense_friction``) and the root finders are transcribed operation for operation, so the
+public functions (compiled) and the ``_python_*`` oracles give the same numbers, bit for bit, and
+the same reasons word for word, over a set of parameter points: around the Hopf points, the
+paper's belt speeds, other loads, single-equilibrium cases and cases without a cycle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bistable_sim.core import bifurcation, kernel_extremes, orbits
+from bistable_sim.core.params import Params
+
+PAPER = Params()
+_HOPF = {h.equilibrium: h.V for h in bifurcation.find_hopf(PAPER, V_max=5.0) if h.direction == "stabilizing"}
+
+POINTS = [
+    # just above and below each stabilising Hopf point (the cycle is born small)
+    PAPER.replace(V=_HOPF["right"] + 1e-4),
+    PAPER.replace(V=_HOPF["right"] - 1e-3),
+    PAPER.replace(V=_HOPF["left"] + 1e-3),
+    # the paper's belt speeds (no cycle, right only, both)
+    PAPER.replace(V=0.1),
+    PAPER.replace(V=0.33),
+    PAPER.replace(V=0.5),
+    # other loads, damping and pre-compression; n = 3: a single equilibrium
+    PAPER.replace(V=0.5, n=0.5),
+    PAPER.replace(V=0.5, n=3.0),
+    PAPER.replace(V=0.5, zeta=0.05),
+    PAPER.replace(V=0.5, alpha=2.0),
+    PAPER.replace(V=1.2, n=2.0),  # left: the turns still shrink up to where they touch the belt
+    PAPER.replace(V=2.0, n=0.5),
+    PAPER.replace(V=0.1, n=3.0),  # a single node source
+]
+
+
+def _same(compiled, oracle) -> None:
+    cycle, reason = compiled
+    ref_cycle, ref_reason = oracle
+    assert reason == ref_reason
+    if ref_cycle is None:
+        assert cycle is None
+        return
+    assert cycle is not None
+    # bit for bit, every figure (period, z range, both Floquet multipliers, contact force)
+    assert cycle == ref_cycle
+
+
+@pytest.mark.parametrize("p", POINTS, ids=lambda p: f"V={p.V:.6g},n={p.n:g},zeta={p.zeta:g},alpha={p.alpha:g}")
+def test_compiled_slip_cycles_equal_the_python_oracle(p):
+    for around in ("left", "right"):
+        _same(orbits.slip_cycle_or_reason(p, around), orbits._python_slip_cycle_or_reason(p, around))
+
+
+@pytest.mark.parametrize(
+    ("V", "around", "amplitudes", "words"),
+    [
+        (0.5, "right", [1e-4, 1e-3, 1e-2], "keeps one sign up to amplitude 0.01"),
+        (0.5, "right", [2.0, 3.0], "the turn of amplitude 2 around the right sink touches the belt speed"),
+        (0.5, "right", [3.0], "the turn of amplitude 3 around the right sink leaves the well (passes the saddle)"),
+        (0.5, "left", [0.5, 1.0, 2.0], "the turn of amplitude 1 around the left sink touches the belt speed"),
+        (0.5, "left", [1e-3, 0.2, 0.9, 1.5], ""),  # found between 0.2 and 0.9
+    ],
+)
+def test_reasons_without_a_cycle_are_the_python_ones(V, around, amplitudes, words):
+    p = PAPER.replace(V=V)
+    compiled = orbits.slip_cycle_or_reason(p, around, amplitudes=amplitudes)
+    _same(compiled, orbits._python_slip_cycle_or_reason(p, around, amplitudes=amplitudes))
+    assert words in compiled[1]
+    assert (compiled[0] is None) == bool(words)
+
+
+def test_a_found_cycle_is_an_unstable_fixed_point_of_the_python_turn():
+    p = PAPER.replace(V=0.5)
+    c = orbits.find_slip_cycle(p, "right")
+    named = orbits._named_equilibria(p)
+    r = orbits.slip_return(c["z_max"], p, z_fence=named["saddle"].z)
+    assert r.period == c["period"]
+    assert r.z1 == pytest.approx(c["z_max"], abs=1e-12)
+    assert c["floquet_multiplier"] > 1.0
+    assert c["floquet_multiplier"] == pytest.approx(c["floquet_multiplier_liouville"], rel=1e-6)
+
+
+@pytest.mark.parametrize("V", [0.33, 0.5])
+def test_compiled_polygon_equals_the_python_one(V):
+    p = PAPER.replace(V=V)
+    c = orbits.find_slip_cycle(p, "right")
+    for points in (400, 57):
+        np.testing.assert_array_equal(
+            orbits.cycle_polygon(p, "right", c, points=points),
+            orbits._python_cycle_polygon(p, "right", c, points=points),
+        )
+
+
+@pytest.mark.parametrize("p", [PAPER, PAPER.replace(V=0.5), PAPER.replace(V=0.5, n=3.0), PAPER.replace(V=1.2)],
+                         ids=["V=0.1", "V=0.5", "V=0.5,n=3", "V=1.2"])
+def test_compiled_extremes_of_a_stick_slip_period_equal_the_python_ones(p):
+    z = orbits.find_attractor(p)["stick_onset_z"]
+    sol = orbits.onset_return(z, p, dense=True).sol
+    assert any(phase == 1 for *_, phase in sol.segments)  # a stick segment is among them
+    assert orbits._segment_extremes(sol, p) == orbits._python_segment_extremes(sol, p)
+
+
+def test_batch_of_cycles_equals_one_at_a_time_and_hints_keep_the_cycle():
+    ps = [PAPER.replace(V=V) for V in (0.1, 0.33, 0.4, 0.5, 0.8)] + [PAPER.replace(V=1.2, n=2.0)]
+    for around in ("left", "right"):
+        batch = orbits.find_slip_cycles(ps, around, workers=2)
+        for p, got in zip(ps, batch, strict=True):
+            _same(got, orbits.slip_cycle_or_reason(p, around))
+        # a neighbour's amplitude as the hint: the same cycle to Brent's tolerance
+        hints = [None] + [None if c is None else c["z_max"] - c["equilibrium_z"] for c, _ in batch[:-1]]
+        near = orbits.find_slip_cycles(ps, around, hints=[None if h is None else 1.01 * h for h in hints])
+        for (c, reason), (c_hint, reason_hint) in zip(batch, near, strict=True):
+            if c is None:
+                assert c_hint is None and reason_hint == reason
+                continue
+            for key in ("z_max", "period", "z_min", "floquet_multiplier_liouville"):
+                assert c_hint[key] == pytest.approx(c[key], rel=1e-11)
+            assert c_hint["floquet_multiplier"] == pytest.approx(c["floquet_multiplier"], rel=1e-6)
+    with pytest.raises(ValueError, match="hints"):
+        orbits.find_slip_cycles(ps, "left", hints=[None])
+
+
+def test_segment_rows_round_trip_the_dense_solution():
+    p = PAPER.replace(V=0.5)
+    sol = orbits.onset_return(orbits.find_attractor(p)["stick_onset_z"], p, dense=True).sol
+    rows = kernel_extremes.segment_rows(sol.segments)
+    assert rows.shape == (len(sol.segments), 20)
+    taus = np.linspace(sol.tau_start, sol.tau_end, 101)[1:-1]
+    from bistable_sim.core.kernel import dense_eval
+
+    idx = np.searchsorted(rows[:, 0], taus, side="right") - 1
+    got = np.array([dense_eval(rows[i], t) for i, t in zip(idx.tolist(), taus.tolist(), strict=True)])
+    np.testing.assert_array_equal(got, sol(taus))
+    assert math.isclose(rows[-1, 1], sol.tau_end)
