@@ -141,19 +141,25 @@ def _segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, fl
     """
     Return z and z_dot ranges and the minimum contact force over a dense trajectory.
 
-    Compiled (``core.kernel_extremes``); ``_python_segment_extremes`` is its test oracle (the same
-    numbers, bit for bit).
+    Compiled (``core.kernel_extremes``) on the kernel's segment rows (``sol.rows``, or the pieces
+    rebuilt as rows); ``_python_segment_extremes`` is the definition, the test oracle (the same
+    figures, bit for bit) and the fallback where a piece does not fit the row layout or a root
+    does not converge (it then raises as before).
     """
     from bistable_sim.core import kernel_extremes
 
-    p = params
-    e = kernel_extremes.extremes(kernel_extremes.segment_rows(sol.segments), p.V, p.zeta, p.alpha, p.n, p.mu_s, p.mu_k, p.d)
-    return {"z_min": float(e[0]), "z_max": float(e[1]), "z_dot_min": float(e[2]), "z_dot_max": float(e[3]),
-            "min_contact_force": float(e[4])}
+    rows = sol.rows if sol.rows is not None else kernel_extremes.segment_rows(sol.segments)
+    if rows is not None:
+        p = params
+        e, ok = kernel_extremes.extremes(rows, p.V, p.zeta, p.alpha, p.n, p.mu_s, p.mu_k, p.d)
+        if ok:
+            return {"z_min": float(e[0]), "z_max": float(e[1]), "z_dot_min": float(e[2]), "z_dot_max": float(e[3]),
+                    "min_contact_force": float(e[4])}
+    return _python_segment_extremes(sol, params)
 
 
 def _python_segment_extremes(sol: hybrid.DenseSolution, params: Params) -> dict[str, float]:
-    """``_segment_extremes`` in pure Python: the test oracle of ``core.kernel_extremes``."""
+    """``_segment_extremes`` in pure Python: the definition, the test oracle of ``core.kernel_extremes``."""
     z_lo, z_hi = math.inf, -math.inf
     v_lo, v_hi = math.inf, -math.inf
     R_lo = math.inf
@@ -444,7 +450,8 @@ def slip_cycle_or_reason(
     props = None
     if code == sk.SCAN_FOUND:
         props = np.empty(sk.N_PROPERTIES)
-        sk.properties(eq.z, A, fence, sk.TAU_MAX, k, props)
+        if not sk.properties(eq.z, A, fence, sk.TAU_MAX, k, props):
+            code = sk.SCAN_ROOT_FAILED
     return _scan_outcome(int(code), float(A), int(turn), props, around, grid)
 
 

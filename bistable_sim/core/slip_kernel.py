@@ -112,7 +112,7 @@ def _step_factor(error):
     if error == 0.0:
         return MAX_FACTOR
     f = SAFETY * error**ERROR_EXPONENT
-    return min(MAX_FACTOR, max(MIN_FACTOR, f))
+    return kx.py_min(MAX_FACTOR, kx.py_max(MIN_FACTOR, f))
 
 
 @jit
@@ -183,7 +183,7 @@ def turn(z0, z_fence, tau_max, k, keep, segs):
         turning = a > 0.0 >= a1
         if keep or crossing or turning:
             _dop853.dense(z, v, z1, v1, h, zeta, alpha, n, sd, sdV, smk, sdmu, kz, kv, fz, fv)
-        v_max = max(v_max, v1)
+        v_max = kx.py_max(v_max, v1)
         if crossing:
             tb = t + h
             status = kr.brent_start(
@@ -223,7 +223,7 @@ def turn(z0, z_fence, tau_max, k, keep, segs):
                 status = kr.brent_feed(st, _accel(_dense_z(t, h, z, v, fz, fv, x), _dense_v(t, h, z, v, fz, fv, x), k))
             if status != kr.DONE:
                 return TURN_ROOT_FAILED, nan, nan, v_max, m, segs
-            v_max = max(v_max, _dense_v(t, h, z, v, fz, fv, st[kr.X]))
+            v_max = kx.py_max(v_max, _dense_v(t, h, z, v, fz, fv, st[kr.X]))
         t, z, v, a = t + h, z1, v1, a1
         h = h_next
     return TURN_TIMEOUT, nan, nan, v_max, m, segs
@@ -269,7 +269,7 @@ def scan(z_eq, fence, grid, tau_max, k):
             if not have_prev or prev_gap > 0.0:
                 return SCAN_FIRST_TURN_INVALID, A, code
             lo, hi = prev_A, A
-            while hi - lo > 1e-10 * max(1.0, hi):
+            while hi - lo > 1e-10 * kx.py_max(1.0, hi):
                 mid = 0.5 * (lo + hi)
                 cm, zm = _z1(z_eq + mid, fence, tau_max, k, segs)
                 if cm == TURN_ROOT_FAILED:
@@ -311,18 +311,24 @@ def slip_divergence(z, z_dot, k):
 
 @jit
 def properties(z_eq, A, fence, tau_max, k, out):
-    """Write the ``PROPERTY_NAMES`` of the cycle of amplitude ``A`` into ``out`` (``orbits._slip_cycle_properties``)."""
+    """
+    Write the ``PROPERTY_NAMES`` of the cycle of amplitude ``A`` into ``out`` (``orbits._slip_cycle_properties``).
+
+    Returns False when a root of the extremes did not converge (the Python path raises there).
+    """
     segs = np.empty((64, SEGMENT_COLUMNS))
     _code, _end, period, v_max, m, segs = turn(z_eq + A, fence, tau_max, k, True, segs)
-    delta = FD_STEP * max(1.0, A) if A > 1e-3 else 1e-3 * A
+    delta = FD_STEP * kx.py_max(1.0, A) if A > 1e-3 else 1e-3 * A
     up = _z1(z_eq + A + delta, fence, tau_max, k, segs)[1]
     down = _z1(z_eq + A - delta, fence, tau_max, k, segs)[1]
     ext = kx.new_extremes()
     st = np.empty(kr.STATE_SIZE)
     div = 0.0
+    ok = True
     for j in range(m):
         seg = segs[j]
-        kx.segment_extremes(seg, k[0], k[1], k[2], k[3], k[9], k[10], k[8], ext, st)
+        if not kx.segment_extremes(seg, k[0], k[1], k[2], k[3], k[9], k[10], k[8], ext, st):
+            ok = False
         t0, t1 = seg[0], seg[1]
         half = 0.5 * (t1 - t0)
         for i in range(5):
@@ -340,12 +346,13 @@ def properties(z_eq, A, fence, tau_max, k, out):
     out[0] = ext[0]
     out[1] = z_eq + A
     out[2] = ext[2]
-    out[3] = max(ext[3], v_max)
+    out[3] = kx.py_max(ext[3], v_max)
     out[4] = period
     out[5] = fm
     out[6] = math.exp(div)
     out[7] = z_eq
     out[8] = ext[4]
+    return ok
 
 
 @jit
@@ -415,5 +422,6 @@ def locate_many(ks, z_eq, fence, look, hints, width, grid, tau_max, codes, ampli
         codes[i] = code
         amplitudes[i] = A
         turns[i] = tc
-        if code == SCAN_FOUND:
-            properties(z_eq[i], A, fence[i], tau_max, ks[i], props[i])
+        if code == SCAN_FOUND and not properties(z_eq[i], A, fence[i], tau_max, ks[i], props[i]):
+            codes[i] = SCAN_ROOT_FAILED
+            turns[i] = TURN_OK
