@@ -16,13 +16,13 @@ def _trajectories(p: Params) -> list[hybrid.DenseSolution]:
     """Return the stick-slip orbit's period, the slip cycles, and free runs through every phase."""
     sols = []
     d = orbits.find_attractor(p)
-    if d["attractor"] == "stick_slip_orbit":
-        sols.append(orbits.onset_return(d["stick_onset_z"], p, dense=True).sol)
+    if d.attractor == "stick_slip_orbit":
+        sols.append(orbits.onset_return(d.stick_onset_z, p, dense=True).sol)
     named = orbits._named_equilibria(p)
     for name in named:
         cycle = orbits.find_slip_cycle(p, name) if name != "saddle" else None
         if cycle is not None:
-            r = orbits.slip_return(cycle["z_max"], p, z_fence=orbits._fence(named, name), keep=True)
+            r = orbits.slip_return(cycle.z_max, p, z_fence=orbits._fence(named, name), keep=True)
             sols.append(hybrid.DenseSolution([(t0, t1, dd, Phase.SLIP) for t0, t1, dd in r.pieces]))
     for z0, v0 in ((1.0, p.V + 4.0), (-3.0, -1.0), (0.5, p.V + 0.2)):
         tr = hybrid.simulate(hybrid.initial_state(z0, v0, p), 15.0, p, dense=True)
@@ -68,7 +68,7 @@ def test_a_root_that_does_not_converge_falls_back_to_the_definition(monkeypatch)
 
 def test_pieces_that_do_not_fit_the_row_layout_fall_back():
     p = CASES[2]
-    sol = orbits.onset_return(orbits.find_attractor(p)["stick_onset_z"], p, dense=True).sol
+    sol = orbits.onset_return(orbits.find_attractor(p).stick_onset_z, p, dense=True).sol
     t0, t1, dense, phase = next(seg for seg in sol.segments if seg[3] is Phase.SLIP)
     moved = hybrid.DenseSolution([(0.5 * (t0 + t1), t1, dense, phase)])  # the interpolant starts earlier
     assert kernel_extremes.segment_rows(moved.segments) is None

@@ -81,11 +81,11 @@ def test_a_found_cycle_is_an_unstable_fixed_point_of_the_python_turn():
     p = PAPER.replace(V=0.5)
     c = orbits.find_slip_cycle(p, "right")
     named = orbits._named_equilibria(p)
-    r = orbits.slip_return(c["z_max"], p, z_fence=named["saddle"].z)
-    assert r.period == c["period"]
-    assert r.z1 == pytest.approx(c["z_max"], abs=1e-12)
-    assert c["floquet_multiplier"] > 1.0
-    assert c["floquet_multiplier"] == pytest.approx(c["floquet_multiplier_liouville"], rel=1e-6)
+    r = orbits.slip_return(c.z_max, p, z_fence=named["saddle"].z)
+    assert r.period == c.period
+    assert r.z1 == pytest.approx(c.z_max, abs=1e-12)
+    assert c.floquet_multiplier > 1.0
+    assert c.floquet_multiplier == pytest.approx(c.floquet_multiplier_liouville, rel=1e-6)
 
 
 @pytest.mark.parametrize("V", [0.33, 0.5])
@@ -102,7 +102,7 @@ def test_compiled_polygon_equals_the_python_one(V):
 @pytest.mark.parametrize("p", [PAPER, PAPER.replace(V=0.5), PAPER.replace(V=0.5, n=3.0), PAPER.replace(V=1.2)],
                          ids=["V=0.1", "V=0.5", "V=0.5,n=3", "V=1.2"])
 def test_compiled_extremes_of_a_stick_slip_period_equal_the_python_ones(p):
-    z = orbits.find_attractor(p)["stick_onset_z"]
+    z = orbits.find_attractor(p).stick_onset_z
     sol = orbits.onset_return(z, p, dense=True).sol
     assert any(phase == 1 for *_, phase in sol.segments)  # a stick segment is among them
     assert orbits._segment_extremes(sol, p) == orbits._python_segment_extremes(sol, p)
@@ -115,22 +115,22 @@ def test_batch_of_cycles_equals_one_at_a_time_and_hints_keep_the_cycle():
         for p, got in zip(ps, batch, strict=True):
             _same(got, orbits.slip_cycle_or_reason(p, around))
         # a neighbour's amplitude as the hint: the same cycle to Brent's tolerance
-        hints = [None] + [None if c is None else c["z_max"] - c["equilibrium_z"] for c, _ in batch[:-1]]
+        hints = [None] + [None if c is None else c.z_max - c.equilibrium_z for c, _ in batch[:-1]]
         near = orbits.find_slip_cycles(ps, around, hints=[None if h is None else 1.01 * h for h in hints])
         for (c, reason), (c_hint, reason_hint) in zip(batch, near, strict=True):
             if c is None:
                 assert c_hint is None and reason_hint == reason
                 continue
             for key in ("z_max", "period", "z_min", "floquet_multiplier_liouville"):
-                assert c_hint[key] == pytest.approx(c[key], rel=1e-11)
-            assert c_hint["floquet_multiplier"] == pytest.approx(c["floquet_multiplier"], rel=1e-6)
+                assert getattr(c_hint, key) == pytest.approx(getattr(c, key), rel=1e-11)
+            assert c_hint.floquet_multiplier == pytest.approx(c.floquet_multiplier, rel=1e-6)
     with pytest.raises(ValueError, match="hints"):
         orbits.find_slip_cycles(ps, "left", hints=[None])
 
 
 def test_segment_rows_round_trip_the_dense_solution():
     p = PAPER.replace(V=0.5)
-    sol = orbits.onset_return(orbits.find_attractor(p)["stick_onset_z"], p, dense=True).sol
+    sol = orbits.onset_return(orbits.find_attractor(p).stick_onset_z, p, dense=True).sol
     rows = kernel_extremes.segment_rows(sol.segments)
     assert rows.shape == (len(sol.segments), 20)
     taus = np.linspace(sol.tau_start, sol.tau_end, 101)[1:-1]
