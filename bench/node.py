@@ -25,11 +25,9 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -351,56 +349,22 @@ def keeps_up(run: dict[str, float]) -> bool:
             and run["lag_max_s"] < 0.1 and run["achieved_overall"] >= 0.98 * run["factor"])
 
 
-class FoxgloveStateClient(threading.Thread):
-    """A Foxglove WebSocket client in a thread: subscribes to /state and counts the message frames."""
-
-    def __init__(self, port: int) -> None:
-        super().__init__(daemon=True)
-        self.port, self.frames, self.stop, self.subscribed = port, 0, threading.Event(), threading.Event()
-
-    def run(self) -> None:
-        """Connect, subscribe to /state once it is advertised, count message frames until stopped."""
-        from websockets.sync.client import connect
-
-        with connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1"], close_timeout=1) as ws:
-            while not self.stop.is_set():
-                try:
-                    message = ws.recv(timeout=0.5)
-                except TimeoutError:
-                    continue
-                if isinstance(message, bytes):
-                    self.frames += 1
-                    continue
-                data = json.loads(message)
-                for channel in data.get("channels", []) if data.get("op") == "advertise" else []:
-                    if channel["topic"] == "/state":
-                        ws.send(json.dumps({"op": "subscribe",
-                                            "subscriptions": [{"id": 1, "channelId": channel["id"]}]}))
-                        self.subscribed.set()
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def bench_foxglove(folder: Path, seconds: int) -> dict[str, float]:
     """Real time at sample_rate 200 with the live view on: without a client, then with one subscribed to /state."""
     results: dict[str, float] = {}
     for client in (False, True):
-        port = free_port()
+        port = testing.free_port()
         run = Run(folder, f"foxglove_{client}", sample_rate=SAMPLE_RATE, real_time_factor=1.0, foxglove_port=port)
-        viewer = FoxgloveStateClient(port) if client else None
+        viewer = testing.FoxgloveSubscriber(port, "/state") if client else None
         try:
             if viewer is not None:
                 viewer.start()
-                if not viewer.subscribed.wait(60.0):
-                    raise RuntimeError("the Foxglove client did not subscribe to /state")
+                if not viewer.subscribed.wait(60.0) or viewer.error is not None:
+                    raise RuntimeError(f"the Foxglove client did not subscribe to /state: {viewer.error}")
             run.windows(1, 30.0)
-            start_frames = viewer.frames if viewer else 0
+            start_frames = len(viewer.frames) if viewer else 0
             windows = run.windows(seconds, seconds + 30.0)
-            frames = (viewer.frames - start_frames) if viewer else 0
+            frames = (len(viewer.frames) - start_frames) if viewer else 0
         finally:
             if viewer is not None:
                 viewer.stop.set()

@@ -3,76 +3,20 @@
 from __future__ import annotations
 
 import json
-import socket
-import struct
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from websockets.sync.client import connect
 
 from bistable_sim.bag import cdr, schemas
 from bistable_sim.ros.foxglove_view import FoxgloveError, FoxgloveView, layout
+from bistable_sim.ros.testing import FoxgloveClient, free_port
 
 REPO = Path(__file__).resolve().parents[2]
-SUBPROTOCOL = "foxglove.sdk.v1"
 TOPICS = [("/state", schemas.SLIDER_STATE), ("/events", schemas.STICK_SLIP_EVENT),
           ("/diagnostics", schemas.DIAGNOSTIC_ARRAY), ("/parameters", schemas.RUN_PARAMETERS)]
 TIMEOUT_S = 60.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class FoxgloveClient:
-    """A minimal Foxglove WebSocket protocol client: serverInfo, advertise, subscribe, message data frames."""
-
-    def __init__(self, port: int) -> None:
-        self._connection = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=TIMEOUT_S,
-                                   close_timeout=1)
-        self.ws = self._connection.__enter__()
-        assert self.ws.subprotocol == SUBPROTOCOL
-        self.info: dict | None = None
-        self.channels: dict[str, dict] = {}
-        self.frames: list[tuple[int, int, bytes]] = []
-
-    def __enter__(self) -> FoxgloveClient:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._connection.__exit__(*exc)
-
-    def read(self, timeout: float) -> None:
-        message = self.ws.recv(timeout=timeout)
-        if isinstance(message, bytes):
-            assert message[0] == 0x01  # message data
-            sub, log_time = struct.unpack_from("<IQ", message, 1)
-            self.frames.append((sub, log_time, message[13:]))
-            return
-        data = json.loads(message)
-        if data["op"] == "serverInfo":
-            self.info = data
-        elif data["op"] == "advertise":
-            self.channels.update({c["topic"]: c for c in data["channels"]})
-
-    def wait(self, condition, what: str) -> None:
-        deadline = time.monotonic() + TIMEOUT_S
-        while not condition():
-            left = deadline - time.monotonic()
-            assert left > 0, f"timed out waiting for {what}"
-            try:
-                self.read(min(left, 1.0))
-            except TimeoutError:
-                continue
-
-    def subscribe(self, topic: str, sub_id: int) -> None:
-        self.wait(lambda: topic in self.channels, f"the advertisement of {topic}")
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": sub_id,
-                                                                        "channelId": self.channels[topic]["id"]}]}))
 
 
 @pytest.fixture
@@ -93,7 +37,7 @@ def states(n: int) -> np.ndarray:
 
 
 def test_client_sees_every_topic_with_its_ros2msg_schema_and_decodes_the_state_bytes(view):
-    with FoxgloveClient(view.port) as client:
+    with FoxgloveClient(view.port, timeout=TIMEOUT_S) as client:
         check_client(view, client)
 
 
@@ -127,7 +71,7 @@ def check_client(view, client) -> None:
 
 
 def test_a_stalled_client_never_blocks_the_logger(view):
-    with FoxgloveClient(view.port) as stalled, FoxgloveClient(view.port) as fresh:
+    with FoxgloveClient(view.port, timeout=TIMEOUT_S) as stalled, FoxgloveClient(view.port, timeout=TIMEOUT_S) as fresh:
         stalled.subscribe("/state", 1)  # ... and never reads again
         payload = cdr.encode_states(states(1))[0]
         for i in range(200_000):  # far more than the per-client backlog

@@ -13,11 +13,8 @@ and every state seen in Foxglove decodes to the bag's state of that stamp.
 from __future__ import annotations
 
 import json
-import socket
-import struct
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -32,11 +29,10 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool
-from websockets.sync.client import connect
 
 from bistable_sim.bag import cdr, conformance, reader, schemas
 from bistable_sim.cli.analyze_bag import main as analyze_main
-from bistable_sim.ros.testing import spin_until
+from bistable_sim.ros.testing import FoxgloveSubscriber, free_port, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -59,12 +55,6 @@ TOPICS = {"/state": (SliderState, schemas.SLIDER_STATE, RELIABLE),
           "/diagnostics": (DiagnosticArray, schemas.DIAGNOSTIC_ARRAY, RELIABLE),
           "/parameters": (RunParameters, schemas.RUN_PARAMETERS, LATCHED),
           "/clock": (Clock, schemas.CLOCK, RELIABLE)}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class ForeignRecorder:
@@ -102,54 +92,6 @@ class ForeignRecorder:
         rclpy.try_shutdown(context=self.context)
 
 
-class FoxgloveState(threading.Thread):
-    """A Foxglove WebSocket client in a thread: subscribes to /state and keeps every message data frame."""
-
-    def __init__(self, port: int) -> None:
-        super().__init__(daemon=True)
-        self.port = port
-        self.frames: list[tuple[int, bytes]] = []
-        self.subscribed = threading.Event()
-        self.stop = threading.Event()
-        self.channel: dict | None = None
-        self.error: BaseException | None = None
-
-    def run(self) -> None:
-        try:
-            deadline = time.monotonic() + TIMEOUT_S
-            while True:  # the node opens its server while starting: retry until it listens
-                try:
-                    ws_cm = connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1"],
-                                    close_timeout=1)
-                    break
-                except OSError:
-                    if time.monotonic() > deadline:
-                        raise
-                    time.sleep(0.2)
-            with ws_cm as ws:
-                assert ws.subprotocol == "foxglove.sdk.v1"
-                while not self.stop.is_set():
-                    try:
-                        message = ws.recv(timeout=0.5)
-                    except TimeoutError:
-                        continue
-                    if isinstance(message, bytes):
-                        _sub, log_time = struct.unpack_from("<IQ", message, 1)
-                        self.frames.append((log_time, message[13:]))
-                        continue
-                    data = json.loads(message)
-                    if data["op"] == "advertise":
-                        for channel in data["channels"]:
-                            if channel["topic"] == "/state":
-                                self.channel = channel
-                                ws.send(json.dumps({"op": "subscribe",
-                                                    "subscriptions": [{"id": 1, "channelId": channel["id"]}]}))
-                                self.subscribed.set()
-        except BaseException as err:  # reported by the test
-            self.error = err
-            self.subscribed.set()
-
-
 def start_node(folder: Path, scenario: Path, port: int) -> subprocess.Popen:
     script = Path(sys.prefix) / "bin" / "sim_node"
     args = [str(script), "--ros-args", "--params-file", str(REPO / "config" / "default.yaml"),
@@ -171,7 +113,7 @@ def test_foreign_recorder_and_foxglove_see_what_the_node_records(tmp_path, capsy
     port = free_port()
     proc = start_node(tmp_path, scenario, port)
     recorder = ForeignRecorder(tmp_path / "foreign")
-    viewer = FoxgloveState(port)
+    viewer = FoxgloveSubscriber(port, "/state", timeout=TIMEOUT_S)
     viewer.start()
     try:
         recorder.spin_until(lambda: all(s.get_publisher_count() > 0 for s in recorder.subscriptions)
@@ -203,8 +145,9 @@ def test_foreign_recorder_and_foxglove_see_what_the_node_records(tmp_path, capsy
     by_stamp = {int(s): i for i, s in enumerate(states["stamp_ns"])}
     assert viewer.channel["schemaName"] == schemas.SLIDER_STATE and viewer.channel["encoding"] == "cdr"
     assert len(viewer.frames) > 100
-    decoded = cdr.decode_states([payload for _, payload in viewer.frames])
-    for (log_time, _), row in zip(viewer.frames, decoded, strict=True):
+    assert {sub for sub, _, _ in viewer.frames} == {1}
+    decoded = cdr.decode_states([payload for _, _, payload in viewer.frames])
+    for (_, log_time, _), row in zip(viewer.frames, decoded, strict=True):
         i = by_stamp[int(row["stamp_ns"])]
         assert log_time == row["stamp_ns"]
         assert row == states[list(cdr.STATE_DTYPE.names)][i]
