@@ -300,6 +300,7 @@ def test_results_are_frozen_and_their_dicts_keep_the_keys(orbit_01):
     """The typed results: frozen, and ``as_dict`` gives the keys (and order) the CLIs print."""
     import dataclasses
 
+    assert tuple(f.name for f in dataclasses.fields(orbits.Orbit)) == orbits.ORBIT_KEYS
     details = orbits.attractor_details(PAPER)
     assert isinstance(details, orbits.AttractorDetails) and details.as_orbit() == orbit_01
     assert tuple(details.as_dict()) == (*orbits.ORBIT_KEYS, "stick_time", "slip_time", "events", "z0", "z_dot0",
