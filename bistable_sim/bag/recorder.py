@@ -633,6 +633,9 @@ class BagRecorder:
         False if ``timeout_s`` of wall time passed first.
         """
         deadline = time.monotonic() + max(0.0, timeout_s)
+        with self._count_lock:
+            if self._has_room() or self._fatal or self._stopping:
+                return True
         if self._lock.acquire(blocking=False):
             # The writer thread is not at work: do its work here (no hand-over between threads,
             # which would cost more than the writing when the producer runs flat out).

@@ -20,6 +20,8 @@ from pathlib import Path
 from bistable_sim.analysis.progress import ProgressBar
 from bistable_sim.bag import BagError
 from bistable_sim.cli.common import CliParser, parse_or_exit_code
+from bistable_sim.core import hybrid
+from bistable_sim.sim import blocks
 from bistable_sim.sim.headless import run_to_bag
 from bistable_sim.sim.parameters import PARAM_SPECS, check_parameter
 from bistable_sim.sim.scenario import ScenarioError, load_scenario
@@ -62,6 +64,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     sim = scenario.simulation(**overrides)
     bar = ProgressBar(enabled=sys.stderr.isatty())
     bar.stage(f"run_scenario {scenario.name}")
+    # The compiled kernel is loaded from numba's disk cache (or compiled) first, as the node does
+    # before its first tick: wall_s and real_time_factor are the run's, warm_up_s the loading.
+    warm = time.perf_counter()
+    hybrid.warm_up()
+    blocks.warm_up()
     start = time.perf_counter()
     try:
         status = run_to_bag(sim, args.out, progress=bar,
@@ -75,7 +82,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     topics = status.get("topics", {})
     summary = {
         "scenario": scenario.name, "bag": str(args.out), "simulated_s": simulated,
-        "wall_s": wall, "real_time_factor": simulated / wall if wall > 0 else None,
+        "wall_s": wall, "real_time_factor": simulated / wall if wall > 0 else None, "warm_up_s": start - warm,
         "messages": status.get("messages_written", 0), "topics": topics,
         "status": sim.status, "message": sim.message,
     }

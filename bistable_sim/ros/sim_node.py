@@ -490,11 +490,13 @@ class SimNode(Node):
         """
         now = time.monotonic_ns()
         if now >= self._next_tick_ns:
+            # the next tick a period on; one that is already due (this one ran late or long) runs
+            # at once, and the ticks after it fall on the same phase again
             self._next_tick_ns += TICK_PERIOD_NS
-            if self._next_tick_ns <= now:  # fell behind: the next tick a period from now, on the same phase
-                self._next_tick_ns += (now - self._next_tick_ns) // TICK_PERIOD_NS * TICK_PERIOD_NS + TICK_PERIOD_NS
             self._on_tick()
             now = time.monotonic_ns()
+            if self._next_tick_ns <= now:
+                self._next_tick_ns += (now - self._next_tick_ns) // TICK_PERIOD_NS * TICK_PERIOD_NS
         return max(0.0, (self._next_tick_ns - now) / NS_PER_S)
 
     def _anchor(self, wall_ns: int) -> None:

@@ -29,7 +29,8 @@ EVENT_TOPIC = "/events"
 # The node's publishers: states KEEP_LAST 200, events KEEP_LAST 1000, both reliable, volatile.
 STATE_QOS_YAML = qos_profile_yaml(depth=200)
 EVENT_QOS_YAML = qos_profile_yaml(depth=1000)
-CHUNK_NS = NS_PER_S
+# Simulated time per advance_to call (and progress update): the records do not depend on it.
+CHUNK_NS = 10 * NS_PER_S
 ROOM_CHECK = 4096
 
 Progress = Callable[[int, int], None]
