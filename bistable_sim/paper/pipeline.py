@@ -1,10 +1,10 @@
 """
 The paper's reproduction as one run: every figure, ``summary.json``, ``summary.md`` and ``gallery.md``.
 
-``reproduce(out, settings, jobs=...)`` computes the local analysis in this process and the heavy
-parts (the phase portraits, the Fig. 10 branches and the basin map in rows) on a pool of
-``jobs`` worker processes, merges the basin rows, writes the figures and the summaries into
-``out`` and returns the summary dict. ``FULL`` and ``QUICK`` are the two resolutions
+``reproduce(out, settings, jobs=...)`` computes the local analysis and Fig. 3 in this process and
+the rest (Figs. 2 and 9, the phase portraits, each drawn where it is computed, the Fig. 10
+branches and the basin map in rows) on a pool of ``jobs`` worker processes, merges the basin
+rows, writes the remaining figures and the summaries into ``out`` and returns the summary dict. ``FULL`` and ``QUICK`` are the two resolutions
 (``reproduce_paper`` and ``reproduce_paper --quick``). Jobs are top-level functions of plain
 arguments so that spawned workers can run them.
 """
@@ -54,9 +54,26 @@ BASIN_Z_DOT = (-1.6, 0.5)
 
 # Jobs run in worker processes: top-level functions of plain arguments.
 
-def _portrait_job(key: str, tau_end: float) -> tuple[str, dict[str, Any]]:
+def _portrait_job(key: str, tau_end: float, out: str) -> tuple[str, dict[str, Any], str]:
+    """Compute one case's phase portrait, draw its figure into ``out``; return the data and the figure's name."""
     case = next(c for c in paper_cases.CASES if c.key == key)
-    return key, paper_global.phase_portrait(case, case.params(), tau_end=tau_end)
+    data = paper_global.phase_portrait(case, case.params(), tau_end=tau_end)
+    return key, data, paper_plots.plot_portrait(data, Path(out) / f"{key}_portrait.png").name
+
+
+def _fig2_job(num: int, out: str) -> str:
+    """Compute and draw Fig. 2 (equilibria versus V, n, alpha) into ``out``; return the figure's name."""
+    base = paper_cases.PAPER_PARAMS
+    fig2 = paper.fig2_data(base, num=num)
+    return paper_plots.plot_fig2(fig2, base.as_dict(), Path(out) / "fig2_equilibria.png").name
+
+
+def _fig9_job(num: int, out: str) -> str:
+    """Compute and draw Fig. 9 (the stick-phase net forces) into ``out``; return the figure's name."""
+    base = paper_cases.PAPER_PARAMS
+    fig9 = paper.fig9_data(base, num=num)
+    eq_z = [row["z"] for row in paper.equilibria_table(base.replace(V=paper_cases.FIG9_V))]
+    return paper_plots.plot_fig9(fig9, eq_z, Path(out) / "fig9_net_force.png").name
 
 
 def _branch_job(around: str, num: int) -> tuple[str, dict[str, Any]]:
@@ -107,9 +124,12 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: ProgressBar
 
     executor: ProcessPoolExecutor | None = None
     pending: dict[str, list[Future[Any]]] = {}
+    portrait_args = [(c.key, settings.tau_end, str(out)) for c in paper_cases.CASES]
     if jobs > 1:
         executor = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
-        pending["portraits"] = [executor.submit(_portrait_job, c.key, settings.tau_end) for c in paper_cases.CASES]
+        pending["fig2"] = [executor.submit(_fig2_job, settings.fig2_num, str(out))]
+        pending["fig9"] = [executor.submit(_fig9_job, settings.fig9_num, str(out))]
+        pending["portraits"] = [executor.submit(_portrait_job, *a) for a in portrait_args]
         pending["branches"] = [executor.submit(_branch_job, name, settings.branch_num) for name in ("left", "right")]
         pending["basins"] = [executor.submit(_basin_job, i, basin_z.tolist(), v.tolist()) for i, v in chunks]
 
@@ -130,23 +150,18 @@ def reproduce(out: Path, settings: Settings, *, jobs: int, progress: ProgressBar
     try:
         local = paper.local_summary(base)
         advance("local analysis")
-        fig2 = paper.fig2_data(base, num=settings.fig2_num)
-        figures.append(paper_plots.plot_fig2(fig2, base.as_dict(), out / "fig2_equilibria.png").name)
-        advance("Fig. 2")
+        figures += collect("fig2", _fig2_job, [(settings.fig2_num, str(out))], lambda r: "Fig. 2")
         V, parts = paper.fig3_data(base, num=settings.fig3_num)
         figures.append(paper_plots.plot_fig3(V, parts, local["hopf"], out / "fig3_eigenvalues.png").name)
         advance("Fig. 3")
-        fig9 = paper.fig9_data(base, num=settings.fig9_num)
-        eq_z = [row["z"] for row in paper.equilibria_table(base.replace(V=paper_cases.FIG9_V))]
-        figures.append(paper_plots.plot_fig9(fig9, eq_z, out / "fig9_net_force.png").name)
-        advance("Fig. 9")
+        figures += collect("fig9", _fig9_job, [(settings.fig9_num, str(out))], lambda r: "Fig. 9")
 
-        portraits = dict(collect("portraits", _portrait_job, [(c.key, settings.tau_end) for c in paper_cases.CASES],
-                                 lambda r: f"portrait {r[0]}"))
+        drawn = collect("portraits", _portrait_job, portrait_args, lambda r: f"portrait {r[0]}")
+        portraits = {key: data for key, data, _name in drawn}
+        figures += [name for _key, _data, name in drawn]
         orbits, cycles, trajectories = {}, {}, {}
         for case in paper_cases.CASES:
             data = portraits[case.key]
-            figures.append(paper_plots.plot_portrait(data, out / f"{case.key}_portrait.png").name)
             orbits[case.key] = data["orbit_summary"]
             cycles[case.key] = data["cycle_summary"]
             trajectories[case.key] = paper_global.trajectory_stats(data)
