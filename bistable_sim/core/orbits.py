@@ -658,17 +658,27 @@ def find_slip_cycles(
     *,
     hints: Sequence[float | None] | None = None,
     width: float = 0.05,
+    chain: bool = False,
+    sinks: Sequence[tuple[float, float] | None] | None = None,
     workers: int | None = None,
 ) -> list[tuple[SlipCycle | None, str]]:
     """
     Return ``slip_cycle_or_reason(p, around)`` for each parameter set ``p``, computed in parallel.
 
     ``hints``: per parameter set, the amplitude ``z_max - equilibrium_z`` of a nearby set's cycle
-    (a grid neighbour's) or None: the scan first tries the bracket ``hint*(1 -+ width)``
-    (``slip_kernel.scan_near``) and falls back to the whole scan. Without hints the results
-    are ``slip_cycle_or_reason``'s to the bit; with them the amplitude agrees to Brent's
-    tolerance (1e-13), the finite-difference multiplier to ~1e-8 relative (it amplifies the
-    return map's rounding by 1/FD step). ``workers``: numba threads (default all cores).
+    (a grid neighbour's) or None: the scan goes on from a shrinking turn at ``hint*(1 - width)``
+    (``slip_kernel.scan_near``), else runs whole. ``chain``: ``params`` are in map order (each
+    next to its neighbour, e.g. along V): a set without a hint starts from the previous set's
+    amplitude (its cycle's, or where its turns stopped being slip-only); the sets are then split
+    into contiguous runs, one per parallel task. Without hints and ``chain`` the results are
+    ``slip_cycle_or_reason``'s to the bit; with them the amplitude agrees to the scan's
+    tolerances (1e-13; the no-cycle limit to 1e-10 relative), the finite-difference multiplier
+    to ~1e-8 relative (it amplifies the return map's rounding by 1/FD step), and a cycle below
+    the warm start's bracket would be missed. ``sinks``: per set, ``(equilibrium_z, fence)`` of
+    the sink when the caller has located it already (``fence``: the saddle's z, or ``z -+ 1e3``
+    with one equilibrium, as ``_fence``), None where there is no sink (reason ``"not a sink"``);
+    default: ``find_equilibria`` per set, the reasons as ``slip_cycle_or_reason``'s.
+    ``workers``: numba threads (default all cores).
     """
     from bistable_sim.core import slip_kernel as sk
 
@@ -683,11 +693,21 @@ def find_slip_cycles(
     fence = np.zeros(N)
     look = np.zeros(N, dtype=np.bool_)
     reasons = [""] * N
+    if sinks is not None and len(sinks) != N:
+        raise ValueError(f"sinks has {len(sinks)} entries for {N} parameter sets")
+    if around not in ("left", "right"):
+        raise ValueError(f"around must be 'left' or 'right', got {around!r}")
     for i, p in enumerate(plist):
-        eq, f, reasons[i] = _sink_setup(p, around)
         ks[i] = sk.param_vector(p)
-        if eq is not None:
-            z_eq[i], fence[i], look[i] = eq.z, f, True
+        if sinks is None:
+            eq, f, reasons[i] = _sink_setup(p, around)
+            if eq is not None:
+                z_eq[i], fence[i], look[i] = eq.z, f, True
+        elif sinks[i] is None:
+            reasons[i] = "not a sink"
+        else:
+            z_eq[i], fence[i] = sinks[i]
+            look[i] = True
     h = np.array([math.nan if v is None else float(v) for v in hints], dtype=float) if hints is not None else np.full(N, math.nan)
     grid = _amplitude_grid(None)
     codes = np.empty(N, dtype=np.int64)
@@ -700,7 +720,8 @@ def find_slip_cycles(
     if workers is not None:
         numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
     try:
-        sk.locate_many(ks, z_eq, fence, look, h, float(width), grid, sk.TAU_MAX, codes, amplitudes, turns, props)
+        runs = min(N, 8 * numba.get_num_threads()) if chain else 0
+        sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props)
     finally:
         numba.set_num_threads(threads)
     out: list[tuple[SlipCycle | None, str]] = []

@@ -248,19 +248,9 @@ def _gap_root(z_eq, fence, tau_max, k, lo, hi, segs, st):
 
 
 @jit
-def scan(z_eq, fence, grid, tau_max, k):
-    """
-    Scan the return map's gap over ``grid`` and bracket its first sign change (``orbits.slip_cycle_or_reason``).
-
-    Returns ``(code, amplitude, turn_code)``: ``SCAN_FOUND`` with the cycle's amplitude, or why
-    there is none (see the ``SCAN_*`` codes) with the amplitude and turn code the reason names.
-    """
-    segs = np.empty((1, SEGMENT_COLUMNS))
-    st = np.empty(kr.STATE_SIZE)
-    have_prev = False
-    prev_A = 0.0
-    prev_gap = 0.0
-    for i in range(grid.shape[0]):
+def _scan_from(z_eq, fence, grid, start, have_prev, prev_A, prev_gap, tau_max, k, segs, st):
+    # The loop of ``orbits.slip_cycle_or_reason`` over grid[start:], after the turn (prev_A, prev_gap).
+    for i in range(start, grid.shape[0]):
         A = grid[i]
         code, z1 = _z1(z_eq + A, fence, tau_max, k, segs)
         if code == TURN_ROOT_FAILED:
@@ -294,6 +284,19 @@ def scan(z_eq, fence, grid, tau_max, k):
         have_prev = True
         prev_A, prev_gap = A, g
     return SCAN_ONE_SIGN, grid[grid.shape[0] - 1], TURN_OK
+
+
+@jit
+def scan(z_eq, fence, grid, tau_max, k):
+    """
+    Scan the return map's gap over ``grid`` and bracket its first sign change (``orbits.slip_cycle_or_reason``).
+
+    Returns ``(code, amplitude, turn_code)``: ``SCAN_FOUND`` with the cycle's amplitude, or why
+    there is none (see the ``SCAN_*`` codes) with the amplitude and turn code the reason names.
+    """
+    segs = np.empty((1, SEGMENT_COLUMNS))
+    st = np.empty(kr.STATE_SIZE)
+    return _scan_from(z_eq, fence, grid, 0, False, 0.0, 0.0, tau_max, k, segs, st)
 
 
 @jit
@@ -380,48 +383,74 @@ def polygon(z_max, fence, tau_max, k, points):
 @jit
 def scan_near(z_eq, fence, hint, width, grid, tau_max, k):
     """
-    ``scan``, first trying the bracket ``hint*(1 -+ width)`` (a neighbouring parameter set's amplitude).
+    ``scan``, started from a neighbouring parameter set's amplitude ``hint`` (a warm start for maps).
 
-    When the gap changes sign from negative to positive across that bracket, its root is
-    returned (``SCAN_FOUND``); otherwise, or with a NaN ``hint``, the whole ``scan`` runs. The root
-    agrees with ``scan``'s to Brent's tolerance (1e-13 absolute): a warm start for maps, not the
-    oracle's bits, and it assumes no smaller cycle lies below the bracket.
+    ``hint``: the neighbour's cycle amplitude, or the amplitude up to which its turns still
+    shrank (``SCAN_STILL_SHRINKING``). When the turn at ``hint*(1 - width)`` is valid and shrinks,
+    the scan goes on from there: ``hint*(1 + width)``, then the grid's points above it, exactly as
+    ``scan`` would after that turn (root find, or bisection to where the turns stop being
+    slip-only). Otherwise, or with a NaN ``hint``, the whole ``scan`` runs. The amplitude agrees with
+    ``scan``'s to its tolerances (Brent's 1e-13, the bisection's 1e-10 relative), not to the bit,
+    and the warm start assumes no smaller cycle lies below the bracket.
     """
+    segs = np.empty((1, SEGMENT_COLUMNS))
+    st = np.empty(kr.STATE_SIZE)
     if math.isfinite(hint) and hint > 0.0:
-        segs = np.empty((1, SEGMENT_COLUMNS))
         lo = hint * (1.0 - width)
         hi = hint * (1.0 + width)
         c_lo, z_lo = _z1(z_eq + lo, fence, tau_max, k, segs)
-        if c_lo == TURN_OK and z_lo - z_eq - lo < 0.0:
-            c_hi, z_hi = _z1(z_eq + hi, fence, tau_max, k, segs)
-            if c_hi == TURN_OK and z_hi - z_eq - hi > 0.0:
-                st = np.empty(kr.STATE_SIZE)
-                ok, A_star = _gap_root(z_eq, fence, tau_max, k, lo, hi, segs, st)
-                if ok:
-                    return SCAN_FOUND, A_star, TURN_OK
-    return scan(z_eq, fence, grid, tau_max, k)
+        g_lo = z_lo - z_eq - lo
+        if c_lo == TURN_OK and g_lo < 0.0:
+            j = 0
+            while j < grid.shape[0] and grid[j] <= hi:
+                j += 1
+            rest = np.empty(grid.shape[0] - j + 1)
+            rest[0] = hi
+            rest[1:] = grid[j:]
+            return _scan_from(z_eq, fence, rest, 0, True, lo, g_lo, tau_max, k, segs, st)
+    return _scan_from(z_eq, fence, grid, 0, False, 0.0, 0.0, tau_max, k, segs, st)
 
 
 @njit_parallel
-def locate_many(ks, z_eq, fence, look, hints, width, grid, tau_max, codes, amplitudes, turns, props):
+def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes, amplitudes, turns, props):
     """
     ``scan_near`` and ``properties`` for many parameter sets in parallel: row ``i`` of each array.
 
     ``ks`` (N, K_SIZE), ``z_eq``/``fence``/``hints`` (N,), ``look`` (N,) bool (False: not a sink,
-    ``SCAN_NOT_A_SINK``), ``grid`` the amplitudes scanned (shared). Outputs: ``codes``,
-    ``amplitudes``, ``turns`` (N,), ``props`` (N, N_PROPERTIES; NaN unless found).
+    ``SCAN_NOT_A_SINK``), ``grid`` the amplitudes scanned (shared). ``runs`` > 0: the rows are in
+    map order, split into that many contiguous runs (parallel tasks), and in a run a row without
+    a hint takes the previous row's amplitude (found, or still shrinking) as its hint; 0: no
+    chaining, every row on its own. Outputs:
+    ``codes``, ``amplitudes``, ``turns`` (N,), ``props`` (N, N_PROPERTIES; NaN unless found).
     """
-    for i in prange(ks.shape[0]):
-        props[i, :] = math.nan
-        if not look[i]:
-            codes[i] = SCAN_NOT_A_SINK
-            amplitudes[i] = math.nan
-            turns[i] = TURN_OK
-            continue
-        code, A, tc = scan_near(z_eq[i], fence[i], hints[i], width, grid, tau_max, ks[i])
-        codes[i] = code
-        amplitudes[i] = A
-        turns[i] = tc
-        if code == SCAN_FOUND and not properties(z_eq[i], A, fence[i], tau_max, ks[i], props[i]):
-            codes[i] = SCAN_ROOT_FAILED
-            turns[i] = TURN_OK
+    N = ks.shape[0]
+    if runs > 0:
+        for r in prange(runs):
+            prev = math.nan
+            for i in range((N * r) // runs, (N * (r + 1)) // runs):
+                h = hints[i] if math.isfinite(hints[i]) else prev
+                prev = _locate_row(i, ks, z_eq, fence, look, h, width, grid, tau_max, codes, amplitudes, turns, props)
+    else:
+        for i in prange(N):
+            _locate_row(i, ks, z_eq, fence, look, hints[i], width, grid, tau_max, codes, amplitudes, turns, props)
+
+
+@jit
+def _locate_row(i, ks, z_eq, fence, look, hint, width, grid, tau_max, codes, amplitudes, turns, props):
+    # One row of locate_many; returns the amplitude a next row may start from (NaN: none).
+    props[i, :] = math.nan
+    if not look[i]:
+        codes[i] = SCAN_NOT_A_SINK
+        amplitudes[i] = math.nan
+        turns[i] = TURN_OK
+        return math.nan
+    code, A, tc = scan_near(z_eq[i], fence[i], hint, width, grid, tau_max, ks[i])
+    codes[i] = code
+    amplitudes[i] = A
+    turns[i] = tc
+    if code == SCAN_FOUND and not properties(z_eq[i], A, fence[i], tau_max, ks[i], props[i]):
+        codes[i] = SCAN_ROOT_FAILED
+        turns[i] = TURN_OK
+    if code == SCAN_FOUND or code == SCAN_STILL_SHRINKING:
+        return A
+    return math.nan

@@ -140,3 +140,35 @@ def test_segment_rows_round_trip_the_dense_solution():
     got = np.array([dense_eval(rows[i], t) for i, t in zip(idx.tolist(), taus.tolist(), strict=True)])
     np.testing.assert_array_equal(got, sol(taus))
     assert math.isclose(rows[-1, 1], sol.tau_end)
+
+
+def test_chained_scan_along_a_line_finds_the_same_cycles_and_limits():
+    # In map order along V (both sides of both Hopf points, and past where the left cycle stops
+    # being slip-only): each set starts from its neighbour's amplitude.
+    ps = [PAPER.replace(V=float(V), n=n) for n in (1.0, 2.0) for V in np.linspace(0.3, 1.4, 23)]
+    for around in ("left", "right"):
+        plain = orbits.find_slip_cycles(ps, around)
+        chained = orbits.find_slip_cycles(ps, around, chain=True, workers=2)
+        assert sum(c is not None for c, _ in plain) >= 10
+        assert any("still shrink" in r for _, r in plain) or around == "right"
+        for (c, reason), (c_chain, reason_chain) in zip(plain, chained, strict=True):
+            assert (c is None) == (c_chain is None)
+            if c is None:
+                assert reason_chain.split(" up to amplitude")[0] == reason.split(" up to amplitude")[0]
+                continue
+            assert c_chain.z_max == pytest.approx(c.z_max, rel=1e-12)
+            assert c_chain.period == pytest.approx(c.period, rel=1e-11)
+
+
+def test_sinks_located_by_the_caller_give_the_same_cycles():
+    ps = [PAPER.replace(V=V) for V in (0.1, 0.4, 0.5)]
+    sinks = []
+    for p in ps:
+        named = orbits._named_equilibria(p)
+        eq = named["right"]
+        sinks.append((eq.z, orbits._fence(named, "right")) if eq.kind.endswith("sink") else None)
+    given = orbits.find_slip_cycles(ps, "right", sinks=sinks)
+    assert given[0] == (None, "not a sink")
+    assert given[1:] == orbits.find_slip_cycles(ps[1:], "right")
+    with pytest.raises(ValueError, match="sinks"):
+        orbits.find_slip_cycles(ps, "right", sinks=sinks[:1])
