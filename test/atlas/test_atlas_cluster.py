@@ -7,8 +7,10 @@ Checked: the cluster's atlas equals a LocalCluster run and a serial run point fo
 worker mid-run still completes with the same result; interrupting the client (Ctrl-C) mid-run and
 rerunning with ``--resume`` completes with the same result and recomputes no finished chunk (every
 ``chunk_writes`` counter is exactly 1 and the finished chunks keep their ``chunk_written_at``).
-"Mid-run" is made certain without timing: once a chunk is written, both workers are frozen with
-SIGSTOP, so nothing else can finish until the test lets them go on.
+"Mid-run" is made certain without timing: one worker is frozen with SIGSTOP before the client
+starts, so the tasks the scheduler gives it cannot finish (a frozen worker cannot hand them to the
+other either); once the other has written a chunk it is frozen too, and nothing else finishes until
+the test lets them go on.
 """
 
 from __future__ import annotations
@@ -111,8 +113,8 @@ def start_client(*args: str) -> subprocess.Popen:
     )
 
 
-def freeze(cluster: Cluster) -> None:
-    for worker in cluster.workers:
+def freeze(cluster: Cluster, workers: slice = slice(None)) -> None:
+    for worker in cluster.workers[workers]:
         worker.send_signal(signal.SIGSTOP)
 
 
@@ -139,6 +141,7 @@ def test_cluster_equals_local_cluster_and_serial(cluster, tmp_path, serial_small
 
 def test_interrupted_client_resumes_without_recomputing(cluster, tmp_path, serial_small):
     out = tmp_path / "atlas.zarr"
+    freeze(cluster, slice(1, None))  # its tasks stay unfinished
     client = start_client("run", *SMALL_GRID, "--out", str(out), "--scheduler", cluster.address)
     try:
         wait_for(lambda: chunks_written(out) >= 1 or client.poll() is not None, "a first chunk")
@@ -182,10 +185,16 @@ def test_ctrl_c_to_the_process_group_stops_only_the_client(tmp_path):
     )
     children: list[psutil.Process] = []
     try:
+        # Once the store exists the workers have registered: freeze one (its tasks stay unfinished).
+        wait_for(lambda: out.exists() or client.poll() is not None, "the store")
+        workers = [c for c in psutil.Process(client.pid).children() if "resource_tracker" not in " ".join(c.cmdline())]
+        assert len(workers) == 2, workers
+        workers[1].send_signal(signal.SIGSTOP)
+        children = workers[1:]
         wait_for(lambda: chunks_written(out) >= 1 or client.poll() is not None, "a first chunk")
         children = psutil.Process(client.pid).children(recursive=True)
         for child in children:
-            child.send_signal(signal.SIGSTOP)  # mid-run for certain: nothing else finishes
+            child.send_signal(signal.SIGSTOP)  # nothing else finishes
         assert client.poll() is None, client.communicate()
         os.killpg(client.pid, signal.SIGINT)
         for child in children:
@@ -204,6 +213,7 @@ def test_ctrl_c_to_the_process_group_stops_only_the_client(tmp_path):
 
 def test_killing_a_worker_mid_run_still_completes(cluster, tmp_path, serial_small):
     out = tmp_path / "atlas.zarr"
+    freeze(cluster, slice(1, None))  # its tasks stay unfinished
     client = start_client("run", *SMALL_GRID, "--out", str(out), "--scheduler", cluster.address)
     try:
         wait_for(lambda: chunks_written(out) >= 1 or client.poll() is not None, "a first chunk")
