@@ -43,7 +43,7 @@ from bistable_sim.atlas.equilibria import KIND_CODES, SLOTS, find_block_equilibr
 from bistable_sim.atlas.regimes import Regime, classify_regimes
 from bistable_sim.core import batch, orbits
 from bistable_sim.core.attractors import Attractor
-from bistable_sim.core.params import Params
+from bistable_sim.core.params import Params, check_value
 
 STARTS = ("right", "left", "far")
 START_OFFSET = 0.05
@@ -136,9 +136,34 @@ VARIABLES: dict[str, tuple[str | None, str, dict[str, Any]]] = {
 
 
 def _params_list(points: Mapping[str, np.ndarray], base: Params) -> list[Params]:
+    """
+    Return ``[base.replace(name=points[name][i], ...) for each point i]``, validated once per distinct value.
+
+    ``Params.replace`` validates every field of every point (~65 us each, a fair part of the
+    per-point budget); here each distinct value of a column is checked (``check_value``) and
+    ``mu_k <= mu_s`` over the columns, then the instances are filled in directly: equal (and
+    hashing equal) to what ``replace`` makes.
+    """
     names = list(points)
     k = len(next(iter(points.values()))) if points else 0
-    return [base.replace(**{name: float(points[name][i]) for name in names}) for i in range(k)]
+    cols = {name: np.asarray(points[name], dtype=float).tolist() for name in names}
+    for name in names:
+        for value in set(cols[name]):
+            check_value(name, value)
+    mu_k = np.array(cols.get("mu_k", [base.mu_k] * k))
+    mu_s = np.array(cols.get("mu_s", [base.mu_s] * k))
+    bad = np.flatnonzero(mu_k > mu_s)
+    if bad.size:
+        i = int(bad[0])
+        base.replace(**{name: cols[name][i] for name in names})  # raises replace's error
+    fields = dict(base.__dict__)
+    out = []
+    for i in range(k):
+        p = object.__new__(Params)
+        p.__dict__.update(fields)
+        p.__dict__.update({name: cols[name][i] for name in names})
+        out.append(p)
+    return out
 
 
 def attractors_from_starts(params: Sequence[Params], starts: np.ndarray) -> dict[str, np.ndarray]:
@@ -217,8 +242,15 @@ def _hopf_columns(params: Sequence[Params], eqs_z: np.ndarray, count: np.ndarray
     k = len(params)
     hopf_V = np.full((k, 3), np.nan)
     crit = np.full((k, 3), -1, dtype=np.int8)
-    keys = [p.replace(V=0.0) for p in params]
-    found = dict(zip(keys, atlas_hopf.find_hopf_many(keys), strict=True))
+    # The Hopf points depend on every parameter but V: one key per distinct rest.
+    keys: list[Params] = []
+    unique: dict[tuple[float, ...], Params] = {}
+    for p in params:
+        rest = tuple(v for name, v in p.__dict__.items() if name != "V")
+        if rest not in unique:
+            unique[rest] = p.replace(V=0.0)
+        keys.append(unique[rest])
+    found = dict(zip(unique.values(), atlas_hopf.find_hopf_many(list(unique.values())), strict=True))
     for i, p in enumerate(params):
         for point in found[keys[i]]:
             if point.equilibrium == "single":
