@@ -110,6 +110,29 @@ def _sigint_ignored_by_children() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
+@contextlib.contextmanager
+def _interrupt_deferred() -> Iterator[None]:
+    """Let a block's write finish before Ctrl-C (or the CLI's SIGTERM) stops the run: no half-written chunk."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    handlers = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handlers[sig] = signal.signal(sig, lambda signum, _frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    if caught:
+        handler = handlers[caught[0]]
+        if callable(handler):  # Python's default_int_handler raises KeyboardInterrupt
+            handler(caught[0], None)
+        else:  # SIG_DFL / SIG_IGN, restored: its own action
+            signal.raise_signal(caught[0])
+
+
 def _probe(address: str) -> None:
     """Fail fast (one TCP connect) when nothing listens at a ``tcp://HOST:PORT`` address."""
     from urllib.parse import urlsplit
@@ -170,7 +193,9 @@ def run_blocks(
         progress(0, total)
     if client is None:
         for index in todo_run:
-            writer.write(index, block_task(spec.block_points(index), base, attractors))
+            result = block_task(spec.block_points(index), base, attractors)
+            with _interrupt_deferred():
+                writer.write(index, result)
             points_done += sizes[index]
             written += 1
             if progress:
@@ -190,7 +215,8 @@ def run_blocks(
             # exits 1.3-1.9 s after it, most of it closing a LocalCluster whose workers are busy).
             for future in as_completed([f for f, _ in futures.values()]):
                 index = futures[future.key][1]
-                writer.write(index, future.result())
+                with _interrupt_deferred():
+                    writer.write(index, future.result())
                 future.release()
                 points_done += sizes[index]
                 written += 1

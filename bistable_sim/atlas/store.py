@@ -6,9 +6,9 @@ Layout: one dimension per grid axis (its values as the coordinate), plus ``equil
 ``block.VARIABLES``; integer codes carry CF ``flag_values``/``flag_meanings`` and ``_FillValue``
 -1 (absent, or not yet computed), floats NaN. The store is created with all metadata first
 (``xarray.Dataset.to_zarr(compute=False)``), so it is readable while chunks are still missing;
-each finished block is then written into its own chunk of every variable, and only after its data,
-``chunk_writes`` (one int32 per block, dims ``block_<axis>``) is incremented and
-``chunk_written_at`` (Unix time) set. A block counts as finished when ``chunk_writes > 0``;
+each finished block is then written into its own chunk of every variable, and only after its data
+``chunk_written_at`` (Unix time) is set and, last, ``chunk_writes`` (one int32 per block, dims
+``block_<axis>``) incremented. A block counts as finished when ``chunk_writes > 0``;
 ``--resume`` skips those, so a chunk is computed more than once only if a crash came between its
 data and its counter (its counter then shows it).
 """
@@ -198,8 +198,9 @@ class StoreWriter:
             self.arrays[name][slices] = values.reshape(shape + ((3,) if extra else ()))
         where = tuple(slice(i, i + 1) for i in index)
         count = np.asarray(self.writes[where])
-        self.writes[where] = count + 1
+        # The counter last: it is what marks the block finished.
         self.written_at[where] = np.full(count.shape, time.time())
+        self.writes[where] = count + 1
 
 
 def open_atlas(path: Path) -> Any:
