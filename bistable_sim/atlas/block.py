@@ -8,7 +8,7 @@ Per point (dimensionless, as in ``core``):
 * the Hopf status of each spiral: the Hopf speed ``hopf_V`` of its branch nearest the point's
   ``V`` (``core.bifurcation.find_hopf`` over ``V`` in [0.01, 5] at the point's other parameters,
   its scan vectorised by ``atlas.hopf``; NaN if none) and its criticality;
-* the unstable slip cycle around each sink (``core.orbits.find_slip_cycle``): its amplitude, half
+* the unstable slip cycle around each sink (``core.orbits.find_slip_cycles``, compiled): its amplitude, half
   its z span (as in the paper's Fig. 10), NaN where there is none;
 * from each documented start (``STARTS``) the attractor reached and its figures.
 
@@ -30,9 +30,8 @@ without touching the rest.
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -166,7 +165,9 @@ def _params_list(points: Mapping[str, np.ndarray], base: Params) -> list[Params]
     return out
 
 
-def attractors_from_starts(params: Sequence[Params], starts: np.ndarray) -> dict[str, np.ndarray]:
+def attractors_from_starts(
+    params: Sequence[Params], starts: np.ndarray, cycles: Mapping[Params, Mapping[str, Any]] | None = None
+) -> dict[str, np.ndarray]:
     """
     Return the attractor reached from each start and its figures; the one call into the engine.
 
@@ -174,9 +175,10 @@ def attractors_from_starts(params: Sequence[Params], starts: np.ndarray) -> dict
     ``core.batch.find_attractors`` in this process (``workers=1``: the block is already one task
     of the cluster). Returns arrays of shape (m,): its fields, with ``overshoot`` and
     ``detachment`` as int8 1/0 (-1 where not converged), and ``at_rest`` (bool: an equilibrium
-    with stick fraction 1, the slider held by static friction with the belt stopped).
+    with stick fraction 1, the slider held by static friction with the belt stopped). ``cycles``:
+    the points' slip cycles (``_slip_cycles``), passed on so that the engine finds none itself.
     """
-    result = batch.find_attractors(list(params), np.asarray(starts, dtype=float), workers=1)
+    result = batch.find_attractors(list(params), np.asarray(starts, dtype=float), workers=1, cycles=cycles)
     out = result.as_dict()
     failed = out["attractor"] == Attractor.NOT_CONVERGED.code
     for key, value in out.items():
@@ -197,44 +199,35 @@ def _not_computed(k: int) -> dict[str, np.ndarray]:
     return out
 
 
-class _CycleMemo:
+def _slip_cycles(params: Sequence[Params], count: np.ndarray, sink: np.ndarray) -> dict[Params, dict[str, Any]]:
     """
-    ``core.orbits.find_slip_cycle`` computed once per ``(params, around)`` within a block.
+    Return ``{params: {"left": cycle | None, "right": ...}}``: the slip cycle around each sink of the block.
 
-    ``core.orbits.attractor_details`` looks up every sink's slip cycle on each call (three starts:
-    three times, plus the start offsets here): about 80 % of a point's time on today's core. The
-    function is pure and ``Params`` is frozen, so a cache keyed on its arguments returns exactly
-    what a fresh call would. While a block runs, ``orbits.find_slip_cycle`` is this memo (restored
-    afterwards); the clean fix is a ``cycles=`` argument of ``attractor_details`` in core (another
-    issue's file), or the batch kernel, which replaces this path.
+    ``core.orbits.find_slip_cycles`` (compiled, one call per side for the whole block, ``workers=1``:
+    the block is already one task of the cluster), without neighbour hints, so each cycle is
+    ``find_slip_cycle``'s to the bit. A single equilibrium is named ``left`` and ``right`` alike in
+    ``core.orbits``; both are computed (``core.batch``'s set-up looks up both). These are passed on
+    to ``batch.find_attractors(cycles=...)``, which therefore finds none itself.
     """
-
-    def __init__(self, function: Any) -> None:
-        self.function = function
-        self.cache: dict[tuple[Params, str], Any] = {}
-
-    def __call__(self, params: Params, around: str, **kwargs: Any) -> Any:
-        if kwargs:
-            return self.function(params, around, **kwargs)
-        key = (params, around)
-        if key not in self.cache:
-            self.cache[key] = self.function(params, around)
-        return self.cache[key]
-
-
-@contextlib.contextmanager
-def _slip_cycles_once() -> Iterator[_CycleMemo]:
-    """Install a :class:`_CycleMemo` as ``orbits.find_slip_cycle`` for the block (reuse one already there)."""
-    current = orbits.find_slip_cycle
-    if isinstance(current, _CycleMemo):
-        yield current
-        return
-    memo = _CycleMemo(current)
-    orbits.find_slip_cycle = memo
-    try:
-        yield memo
-    finally:
-        orbits.find_slip_cycle = current
+    wanted: dict[str, list[int]] = {"left": [], "right": []}
+    for i in range(len(params)):
+        if count[i] == 1:
+            if sink[i, 0] or sink[i, 2]:
+                wanted["left"].append(i)
+                wanted["right"].append(i)
+            continue
+        if sink[i, 0]:
+            wanted["left"].append(i)
+        if sink[i, 2]:
+            wanted["right"].append(i)
+    cycles: dict[Params, dict[str, Any]] = {p: {} for p in params}
+    for around, rows in wanted.items():
+        if not rows:
+            continue
+        found = orbits.find_slip_cycles([params[i] for i in rows], around, workers=1)
+        for i, (cycle, _reason) in zip(rows, found, strict=True):
+            cycles[params[i]][around] = cycle
+    return cycles
 
 
 def _hopf_columns(params: Sequence[Params], eqs_z: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -275,17 +268,17 @@ def compute_block(points: Mapping[str, np.ndarray], base: Params, *, attractors:
     points (C order); ``base``: the other parameters. ``attractors=False`` leaves the starts'
     figures undefined (regime ``not_computed``): equilibria, Hopf status and cycles only.
     """
-    with _slip_cycles_once() as find_slip_cycle:
-        return _compute(_params_list(points, base), attractors, find_slip_cycle)
+    return _compute(_params_list(points, base), attractors)
 
 
-def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo) -> BlockResult:
+def _compute(params: list[Params], attractors: bool) -> BlockResult:
     k = len(params)
     cols = {name: np.array([getattr(p, name) for p in params], dtype=float)
             for name in ("zeta", "alpha", "n", "V", "mu_s", "mu_k", "d")}
     eq = find_block_equilibria(**cols)
     hopf_V, hopf_crit = _hopf_columns(params, eq.z, eq.count)
     sink = np.isin(eq.kind, _SINKS)
+    cycles = _slip_cycles(params, eq.count, sink)
     cycle_amplitude = np.full((k, 3), np.nan)
     reach_right = np.zeros(k)
     reach_left = np.zeros(k)
@@ -294,8 +287,8 @@ def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo
             if not sink[i, slot]:
                 continue
             # core.orbits names a single equilibrium "right" and "left" alike.
-            around = "left" if slot == 0 and eq.count[i] == 3 else "right"
-            cycle = find_slip_cycle(p, around)
+            around = "left" if slot == 0 and eq.count[i] != 1 else "right"
+            cycle = cycles[p][around]
             if cycle is None:
                 continue
             cycle_amplitude[i, slot] = 0.5 * (cycle.z_max - cycle.z_min)
@@ -323,7 +316,7 @@ def _compute(params: list[Params], attractors: bool, find_slip_cycle: _CycleMemo
     figures: dict[str, np.ndarray]
     if attractors:
         flat = attractors_from_starts(
-            [p for p in params for _ in STARTS], np.stack([start_z.ravel(), start_z_dot.ravel()], axis=1)
+            [p for p in params for _ in STARTS], np.stack([start_z.ravel(), start_z_dot.ravel()], axis=1), cycles
         )
         figures = {key: value.reshape(k, len(STARTS)) for key, value in flat.items()}
         regime = classify_regimes(
