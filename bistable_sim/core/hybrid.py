@@ -18,8 +18,8 @@ Each phase integrates its own field with the Stribeck law continued smoothly pas
 not integrated: its end is the first point, along ``z = z0 + V*(tau - tau0)``, where
 ``net_force_slip`` (stick-to-slip), ``net_force_overshoot`` (overshoot) or ``-R`` (detachment)
 turns positive. These depend on ``z`` only, so their positive windows are found once per
-parameter set, exactly and with no scan step (``stick.exit_windows``); the end of stick is the
-nearest window start ahead, and the stick-entry test is the same window lookup.
+parameter set, exactly and with no scan step (``stick_windows.window_arrays``, compiled; its
+pure-Python oracle is ``stick.exit_windows``); the end of stick is the nearest window start ahead, and the stick-entry test is the same window lookup.
 A step that starts on a boundary, moves inside and is outside again at its end is retried ten
 times shorter, so that brief excursions (a short overshoot) are resolved, not skipped.
 
@@ -69,7 +69,6 @@ from bistable_sim.core.model import (
     net_force_slip,
 )
 from bistable_sim.core.params import Params
-from bistable_sim.core.stick import exit_windows
 
 RTOL = 1e-12
 ATOL = 1e-12
@@ -473,16 +472,16 @@ _WINDOW_KEYS = (
 @functools.lru_cache(maxsize=256)
 def _stick_windows(params: Params) -> _Windows:
     """
-    Return the exit windows of ``params`` (``stick.exit_windows``) as tuples.
+    Return the exit windows of ``params`` (``_window_arrays``) as tuples.
 
     A pure function of the frozen parameters, cached: a node ticking with unchanged parameters
     computes them once. Order (the priority when several functions turn positive at one point):
     detachment, stick-to-slip, overshoot, as in ``_phase_at_belt_speed``.
     """
-    windows = exit_windows(params)
+    ws, we, wn = _window_arrays(params)
     return tuple(
-        (tuple(a for a, _ in windows[key]), tuple(b for _, b in windows[key]), phase)
-        for key, phase in _WINDOW_KEYS
+        (tuple(ws[k, : wn[k]].tolist()), tuple(we[k, : wn[k]].tolist()), phase)
+        for k, (_key, phase) in enumerate(_WINDOW_KEYS)
     )
 
 
@@ -1144,17 +1143,15 @@ def _sample_times(sample_taus: Sequence[float] | np.ndarray | None) -> np.ndarra
 
 @functools.lru_cache(maxsize=256)
 def _window_arrays(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return the stick exit windows as the kernel's arrays ``(starts (3, m), ends (3, m), counts (3,))``."""
-    windows = _stick_windows(params)
-    m = max(1, *(len(starts) for starts, _, _ in windows))
-    ws = np.zeros((3, m))
-    we = np.zeros((3, m))
-    wn = np.zeros(3, dtype=np.int64)
-    for k, (starts, ends, _phase) in enumerate(windows):
-        ws[k, : len(starts)] = starts
-        we[k, : len(ends)] = ends
-        wn[k] = len(starts)
-    return ws, we, wn
+    """
+    Return the stick exit windows as the kernel's arrays ``(starts (3, m), ends (3, m), counts (3,))``.
+
+    Rows in ``_WINDOW_KEYS`` order. Compiled (``stick_windows.window_arrays``, ~10 us); the
+    pure-Python ``stick.exit_windows`` is its oracle (the same windows to ~1e-15).
+    """
+    from bistable_sim.core import stick_windows
+
+    return stick_windows.window_arrays(params)
 
 
 @functools.lru_cache(maxsize=256)

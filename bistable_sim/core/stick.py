@@ -305,6 +305,9 @@ def exit_windows(params: Params) -> dict[str, list[tuple[float, float]]]:
     each function times ``cos(theta)`` is a trigonometric polynomial, whose critical points are
     polynomial roots (``_critical_angles``); the zeros are found between them to ~1e-14.
     Unbounded ends are ``-inf``/``inf``.
+
+    This pure-Python version is the test oracle of the compiled ``stick_windows.window_arrays``
+    (~100 times faster), which the engine uses (``hybrid._window_arrays``, ``_stick_windows``).
     """
     in_z = {
         "stick_to_slip": lambda z: net_force_slip(z, params),

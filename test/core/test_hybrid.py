@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bistable_sim.core import hybrid, model, rk, stick
+from bistable_sim.core import hybrid, model, rk, stick, stick_windows
 from bistable_sim.core.hybrid import EventKind, State
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
@@ -493,7 +493,7 @@ def test_stick_exit_is_independent_of_the_horizon():
 
 def test_start_on_a_window_boundary_takes_the_side_ahead():
     p = Params(V=0.5, alpha=2.99986)
-    (a, b), _far = stick.exit_windows(p)["stick_to_slip"]
+    (a, b), _far = stick_windows.exit_windows(p)["stick_to_slip"]  # the engine's windows, to the bit
     fld = hybrid._Field(p)
     # At the window's start the slip side is just ahead: stick ends at once; an initial state
     # there is not stuck at all (the entry test and the exit agree).
