@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import collections
 import datetime
+import gc
 import signal
 import sys
 import time
@@ -63,12 +64,14 @@ from bistable_sim.ros.parameters import (
     descriptor,
     model_params,
 )
-from bistable_sim.sim.records import instant_record, ordered_payloads
+from bistable_sim.sim import blocks
+from bistable_sim.sim.records import EncodedOutput, encode_output, instant_record
 from bistable_sim.sim.runtime import INTEGRATOR_ERROR, RUN_PARAMETERS, Output, Simulation
 from bistable_sim.sim.scenario import Scenario, ScenarioError, load_scenario
 
 NODE_NAME = "bistable_sim"
 TICK_PERIOD_S = 0.01
+TICK_PERIOD_NS = round(TICK_PERIOD_S * 1e9)
 # Computing time one tick may take while catching up or running as fast as possible.
 TICK_BUDGET_S = 0.02
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -113,7 +116,7 @@ class SimNode(Node):
     simulated time; a scenario's actions it applies at their exact times.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, paced_by_caller: bool = False, **kwargs: Any) -> None:
         super().__init__(kwargs.pop("node_name", NODE_NAME), **kwargs)
         self._rejected_parameters = 0
         self._rejected_commands = 0
@@ -153,6 +156,11 @@ class SimNode(Node):
         self._halt_reported = False
         self._published_states = 0
         self._published_events = 0
+        self._published_ns = 0
+        self._clock_ns = 0
+        # A tick's output queued in the recorder, published once the file has it: (Output, EncodedOutput).
+        self._held: tuple[Output, EncodedOutput] | None = None
+        self._held_mark = 0
         self._recorder: BagRecorder | None = None
         self._recorder_final: dict[str, Any] | None = None
         if self._values["publish_clock"]:
@@ -169,6 +177,7 @@ class SimNode(Node):
         # tick, so that no JIT compile lands inside the real-time loop.
         warm_start = time.monotonic()
         hybrid.warm_up()
+        blocks.warm_up()
         self.get_logger().info(f"integrator kernel ready in {time.monotonic() - warm_start:.3f} s")
         self._publish_parameters(0)
         if not self._paused:
@@ -179,8 +188,13 @@ class SimNode(Node):
         now = time.monotonic_ns()
         self._pacer.anchor(now, self.sim.t_ns)
         self._diag_wall_ns = now
-        self.create_timer(TICK_PERIOD_S, self._on_tick, clock=steady)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._on_diagnostics, clock=steady)
+        self._next_tick_ns = now + TICK_PERIOD_NS
+        # Ticks come from a timer of the executor, or, with paced_by_caller, from the caller's
+        # loop (``run_due_tick``: main()). Diagnostics go out after a tick (never in its way),
+        # or from their own timer while no tick runs (paused, finished).
+        self._tick_timer = None if paced_by_caller else self.create_timer(TICK_PERIOD_S, self._on_tick, clock=steady)
+        self._last_tick_ns = now
+        self.create_timer(DIAGNOSTICS_PERIOD_S / 4, self._on_diagnostics_timer, clock=steady)
         scenario = f", scenario {self.scenario.name!r} ({self.scenario.duration_s:g} s)" if self.scenario else ""
         p = self.sim.params
         self.get_logger().info(
@@ -260,7 +274,9 @@ class SimNode(Node):
         if "omega" in changed or "sample_rate" in changed:
             self._pacer.set_sample_period(self._sample_period_ns())
         if "real_time_factor" in changed:
-            self._pacer.set_real_time_factor(changed["real_time_factor"], time.monotonic_ns(), self.sim.t_ns)
+            now = time.monotonic_ns()
+            self._pacer.set_real_time_factor(changed["real_time_factor"], now, self.sim.t_ns)
+            self._anchor(now)
         if "publish_clock" in changed:
             if changed["publish_clock"]:
                 self._start_clock()
@@ -394,26 +410,68 @@ class SimNode(Node):
     # -- messages out -----------------------------------------------------------------------
 
     def _publish_output(self, out: Output) -> None:
-        """Publish and record what the run produced, in stamp order (``sim.records.ordered_payloads``)."""
-        if not out:
-            return
+        """Publish and record what the run produced, in stamp order (``sim.records.encode_output``)."""
+        self._publish_held()
+        if out:
+            self._send(out, encode_output(out.states, out.events), record=True)
+
+    def _publish_held(self) -> None:
+        """Publish a tick's output held back until the file had it (``_advance_with_backpressure``), if any."""
+        if self._held is not None:
+            out, encoded = self._held
+            self._held = None
+            self._send(out, encoded, record=False)
+
+    def _send(self, out: Output, encoded: EncodedOutput, *, record: bool) -> None:
+        """
+        Publish ``encoded`` (``out`` encoded), and with ``record`` hand the same bytes to the recorder.
+
+        The states are one buffer; each payload published is a slice of it and the recorder
+        gets the same bytes as blocks (``BagRecorder.write_block``). States are published
+        through the publisher's handle (``publish_raw``, what ``Publisher.publish`` does with
+        bytes) inside one handle guard per run of states.
+        """
         state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
-        publish_state, publish_event, record = self._state_pub.publish, self._event_pub.publish, self._record
-        for is_event, payload, stamp in ordered_payloads(out.states, out.events):
-            if is_event:
-                publish_event(payload)
-                record(event_topic, payload, stamp)
-            else:
-                publish_state(payload)
-                record(state_topic, payload, stamp)
+        buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
+        recorder = self._recorder if record else None
+        view, handle = self._view, self._state_pub.handle
+        for lo, hi, payload, stamp in encoded.pieces():
+            if payload is not None:
+                self._event_pub.publish(payload)
+                if recorder is not None:
+                    recorder.write(event_topic, payload, stamp)
+                if view is not None:
+                    view.log(event_topic, payload, stamp)
+                continue
+            payloads = np.frombuffer(buffer, dtype=f"V{size}", count=hi - lo, offset=lo * size).tolist()
+            with handle:
+                collections.deque(map(handle.publish_raw, payloads), maxlen=0)
+            if recorder is not None:
+                recorder.write_block(state_topic, memoryview(buffer)[lo * size:hi * size], size, stamps[lo:hi])
+            if view is not None:
+                for payload, stamp in zip(payloads, stamps[lo:hi].tolist(), strict=True):
+                    view.log(state_topic, payload, stamp)
         self._published_states += len(out.states)
         self._published_events += len(out.events)
+        if len(out.states):
+            self._published_ns = int(stamps[-1])
         changes = [e.stamp_ns for e in out.events if e.kind in _PARAMETER_KINDS]
         if changes:
             self._publish_parameters(max(changes))
         if self.sim.halted and not self._halt_reported:
             self._halt_reported = True
             self.get_logger().error(f"integrator: {self.sim.message}")
+
+    def _record_encoded(self, encoded: EncodedOutput) -> None:
+        """Queue ``encoded`` in the recorder (before it is published: ``_advance_with_backpressure``)."""
+        recorder, size, stamps = self._recorder, encoded.size, encoded.stamps_ns
+        state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
+        for lo, hi, payload, stamp in encoded.pieces():
+            if payload is not None:
+                recorder.write(event_topic, payload, stamp)
+            else:
+                recorder.write_block(state_topic, memoryview(encoded.states)[lo * size:hi * size], size,
+                                     stamps[lo:hi])
 
     def _publish_message(self, publisher: Any, msg: Any, stamp: int) -> None:
         data = serialize_message(msg)
@@ -422,24 +480,54 @@ class SimNode(Node):
 
     # -- the tick ---------------------------------------------------------------------------
 
+    def run_due_tick(self) -> float:
+        """
+        Run the tick if it is due (``paced_by_caller``); return the seconds until the next one is due.
+
+        Ticks are due every ``TICK_PERIOD_S`` on the steady clock from the anchor of the pacing
+        (start, resume, factor change), so at real time each is due when a sample is: a caller
+        that waits that long (e.g. ``spin_once(timeout_sec=...)``) runs it on time.
+        """
+        now = time.monotonic_ns()
+        if now >= self._next_tick_ns:
+            self._next_tick_ns += TICK_PERIOD_NS
+            if self._next_tick_ns <= now:  # fell behind: the next tick a period from now, on the same phase
+                self._next_tick_ns += (now - self._next_tick_ns) // TICK_PERIOD_NS * TICK_PERIOD_NS + TICK_PERIOD_NS
+            self._on_tick()
+            now = time.monotonic_ns()
+        return max(0.0, (self._next_tick_ns - now) / NS_PER_S)
+
+    def _anchor(self, wall_ns: int) -> None:
+        """Anchor the pacing at ``wall_ns`` and the ticks with it (a tick a period later, on the sample grid)."""
+        self._pacer.anchor(wall_ns, self.sim.t_ns)
+        self._next_tick_ns = wall_ns + TICK_PERIOD_NS
+        if self._tick_timer is not None:
+            self._tick_timer.reset()
+
     def _on_tick(self) -> None:
         start = time.monotonic_ns()
         if self._paused or self.done:
             return
+        self._last_tick_ns = start
         was = self.sim.t_ns
         target = self._pacer.target(start, was)
-        if target <= was:
+        if target <= was and self._held is None:
             return
         newest, events = self._advance_with_backpressure(target, start)
         if self.sim.status != hybrid.STATUS_OK and self.sim.message:
             self.get_logger().warning(f"integrator: {self.sim.message}", throttle_duration_sec=5.0)
-        if self._clock_pub is not None and self.sim.t_ns > was:
-            self._publish_message(self._clock_pub, Clock(clock=ros_time(self.sim.t_ns)), self.sim.t_ns)
+        # /clock never runs ahead of the states published (a tick's output may be held for the file)
+        clock_ns = self.sim.t_ns if self._held is None else self._published_ns
+        if self._clock_pub is not None and clock_ns > self._clock_ns:
+            self._clock_ns = clock_ns
+            self._publish_message(self._clock_pub, Clock(clock=ros_time(clock_ns)), clock_ns)
         end = time.monotonic_ns()
         lateness = self._pacer.record_tick(
             start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
             newest_sample_ns=newest, events=events)
         self._lateness.append(lateness)
+        if end - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S:
+            self._on_diagnostics()
         if self.sim.finished and self._values["exit_at_end"]:
             self.done = True
             self.get_logger().info(f"scenario finished at t = {self.sim.t_ns / NS_PER_S:.9f} s: stopping")
@@ -448,32 +536,48 @@ class SimNode(Node):
         """
         Advance the run towards ``target`` and publish; return the newest sample's stamp and the event count.
 
-        Without recording: in one piece. With recording: in pieces of half the recorder's time
-        bound (``recording_queue_s``), each only once the recorder has room, within the tick's
-        budget; so the run never outruns the recorder's bounded queue and nothing is dropped
-        (the backpressure). When the recorder has no room after ``RECORDER_WAIT_S`` the tick
-        ends where the run stands (counted in ``recording_backpressure_waits``).
+        Without recording: in one piece. With recording, nothing is published that the file
+        could lose beyond ``recording_queue_s`` of simulated time (what a SIGKILL may lose), and
+        the run never outruns the recorder's bounded queue (the backpressure; nothing dropped).
+        A tick shorter than half that bound publishes, then queues its messages for the
+        recorder's thread. A longer one (faster than real time) queues its messages and holds
+        them: they are published by the next tick, once the file has them (the recorder's
+        thread writes them meanwhile, ``BagRecorder.in_file``; if it has not, the next tick
+        has them written, ``BagRecorder.sync``). When the recorder has no room, or the file
+        not the held messages, after ``RECORDER_WAIT_S`` the tick ends there (counted in
+        ``recording_backpressure_waits``) and the run stands.
         """
-        if self._recorder is None:
+        recorder = self._recorder
+        if recorder is None:
             out = self.sim.advance_to(target)
             self._publish_output(out)
             return (int(out.states["stamp_ns"][-1]) if len(out.states) else None), len(out.events)
-        piece = max(1, round(self._values["recording_queue_s"] * NS_PER_S) // 2)
-        deadline = start_wall_ns + round(TICK_BUDGET_S * NS_PER_S)
         newest, events = None, 0
-        while self.sim.t_ns < target and not self.sim.halted:
-            recorder = self._recorder
-            if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
+        if self._held is not None:
+            held, mark = self._held[0], self._held_mark
+            if not recorder.in_file(mark) and not recorder.sync(RECORDER_WAIT_S):
                 self._backpressure_waits += 1
-                break
-            before = self.sim.t_ns
-            out = self.sim.advance_to(min(target, before + piece))
+                return None, 0
+            self._publish_held()
+            newest = int(held.states["stamp_ns"][-1]) if len(held.states) else None
+            events = len(held.events)
+        if target <= self.sim.t_ns:
+            return newest, events
+        if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
+            self._backpressure_waits += 1
+            return newest, events
+        piece = max(1, round(self._values["recording_queue_s"] * NS_PER_S) // 2)
+        short = target - self.sim.t_ns < piece
+        out = self.sim.advance_to(target)
+        if short:
             self._publish_output(out)
-            if len(out.states):
-                newest = int(out.states["stamp_ns"][-1])
-            events += len(out.events)
-            if self.sim.t_ns <= before or time.monotonic_ns() >= deadline:
-                break
+            newest = int(out.states["stamp_ns"][-1]) if len(out.states) else newest
+            return newest, events + len(out.events)
+        if out:
+            encoded = encode_output(out.states, out.events)
+            self._record_encoded(encoded)
+            self._held, self._held_mark = (out, encoded), recorder.mark()
+            recorder.wake()
         return newest, events
 
     # -- commands and services --------------------------------------------------------------
@@ -513,7 +617,7 @@ class SimNode(Node):
         t_ns = self.sim.frontier_ns
         self.sim.reset()
         if halted:  # it stood still: pace from where it stands
-            self._pacer.anchor(time.monotonic_ns(), self.sim.t_ns)
+            self._anchor(time.monotonic_ns())
         if self._paused or halted:
             self._publish_output(self.sim.flush())
         response.success = True
@@ -528,13 +632,19 @@ class SimNode(Node):
             if self._paused:
                 self._publish_output(self.sim.flush())
             else:
-                self._pacer.anchor(time.monotonic_ns(), self.sim.t_ns)
+                self._anchor(time.monotonic_ns())
         response.success = True
         response.message = f"{'paused' if self._paused else 'running'} at t={self.sim.t_ns / NS_PER_S:.9f} s"
         self.get_logger().info(response.message)
         return response
 
     # -- diagnostics ------------------------------------------------------------------------
+
+    def _on_diagnostics_timer(self) -> None:
+        """Publish diagnostics when due and no tick has run for a while (paused, finished, halted)."""
+        now = time.monotonic_ns()
+        if now - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S and now - self._last_tick_ns > 2 * TICK_PERIOD_NS:
+            self._on_diagnostics()
 
     def _on_diagnostics(self) -> None:
         now = time.monotonic_ns()
@@ -642,6 +752,7 @@ class SimNode(Node):
 
         Closing the bag writes metadata.yaml with the true counts; call this once spinning stopped.
         """
+        self._publish_held()
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()
@@ -700,14 +811,19 @@ def main(args: Sequence[str] | None = None) -> int:
     node = None
     try:
         try:
-            node = SimNode()
+            node = SimNode(paced_by_caller=True)
         except ScenarioError as err:
             print(f"error: {err}", file=sys.stderr)
             return 1
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # What start-up made (rclpy, the kernel, schemas) stays: the collector no longer walks it
+        # on every full collection (a pause of milliseconds in the real-time loop otherwise).
+        gc.collect()
+        gc.freeze()
         while not stop and not node.done and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+            # ticks on their deadline; commands, services and parameters in between
+            executor.spin_once(timeout_sec=min(node.run_due_tick(), 0.05))
     finally:
         if node is not None:
             node.close()
