@@ -8,29 +8,20 @@ same for a stretch of blocks with no action inside, calling ``core.kernel.run`` 
 re-evaluated at each start), so the numbers are the same to the bit; ``test/sim/test_runtime``
 compares it with the block-by-block path on whole scenarios. It stops before the first block
 that does not end cleanly (an event bound, a stall, missing samples): that block is left to the
-block-by-block path, which reports it. It releases the GIL: the node's recorder thread writes the
-previous tick's messages meanwhile.
+block-by-block path, which reports it.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from bistable_sim.core import kernel
+from bistable_sim.core.kernel_field import jit
 
 _OK = kernel.STATUS_OK
 
 
-def _jit_nogil(fn):
-    """Compile ``fn`` as ``core.kernel_field.jit`` does, releasing the GIL while it runs (it touches arrays only)."""
-    try:
-        return njit(cache=True, nogil=True)(fn)
-    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-        return njit(nogil=True)(fn)
-
-
-@_jit_nogil
+@jit
 def run_blocks(
     t, z, v, phase, h, first_step, rtol, atol, max_events,
     zeta, alpha, n, V, mu_s, mu_k, d, ws, we, wn,
