@@ -362,9 +362,11 @@ def test_sigint_closes_the_bag_with_all_messages_and_replay_agrees(scenario):
         np.testing.assert_allclose(rows[:, 1], seg_states["z"], rtol=0, atol=1e-9)
         np.testing.assert_allclose(rows[:, 2], seg_states["z_dot"], rtol=0, atol=1e-9)
         np.testing.assert_array_equal(rows[:, 3].astype(int), seg_states["phase"])
+        # The replay ends at the segment's last sample; the node's run went on to its stop (events
+        # after that sample are in the bag: the stop is not on the sample grid).
         phase_events = [e for e in seg_events if e.kind not in (
             EventKind.COMMAND_APPLIED, EventKind.STATUS, EventKind.RESET, EventKind.COMMAND_REJECTED,
-            EventKind.PARAMETERS_CHANGED)]
+            EventKind.PARAMETERS_CHANGED) and e.tau <= seg_states["tau"][-1]]
         assert [e.kind for e in events] == [e.kind for e in phase_events]
         np.testing.assert_allclose([e.tau for e in events], [e.tau for e in phase_events], rtol=0, atol=1e-9)
         detached = detached or any(e.kind == EventKind.DETACHMENT for e in events)
