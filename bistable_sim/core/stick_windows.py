@@ -142,9 +142,11 @@ def _horner(coef, t):
 
 
 @jit
-def _critical_angles(which, zv, alpha, n, mu_s, out):
+def _critical_angles(which, zv, alpha, n, mu_s, out, start):
     """
-    Write into ``out`` the angles in ``(-pi/2, pi/2)`` where ``g'`` changes sign (or is 0 at a node); return how many.
+    Write from ``out[start]`` on the angles in ``(-pi/2, pi/2)`` where ``g'`` changes sign (or is 0 at a node).
+
+    Returns ``start`` plus how many.
 
     ``g'*(1+t^2)^3`` is a real polynomial ``P`` of degree <= 6 in ``t = tan(theta/2)``, ``|t| < 1``.
     Its real roots are isolated from the bottom up: each derivative ``P^(j)`` is monotone between
@@ -166,7 +168,7 @@ def _critical_angles(which, zv, alpha, n, mu_s, out):
             if chain[j, i] != 0.0:
                 top = j
     if top <= 0:  # P constant: g has no critical point
-        return 0
+        return start
     st = np.zeros(kr.STATE_SIZE)
     roots = np.empty(width + 1)
     found = 0  # the roots of chain[top] (a nonzero constant): none
@@ -174,7 +176,8 @@ def _critical_angles(which, zv, alpha, n, mu_s, out):
     values = np.empty(width + 2)
     for j in range(top - 1, -1, -1):
         nodes[0] = -1.0
-        nodes[1 : found + 1] = roots[:found]
+        for i in range(found):
+            nodes[i + 1] = roots[i]
         nodes[found + 1] = 1.0
         count = found + 2
         coef = chain[j]
@@ -191,13 +194,26 @@ def _critical_angles(which, zv, alpha, n, mu_s, out):
                     status = kr.brent_feed(st, _horner(coef, st[kr.X]))
                 roots[found] = st[kr.X]
                 found += 1
-    count = 0
+    count = start
     for i in range(found):
         t = 2.0 * math.atan(roots[i])
         if -_HALF < t < _HALF:
             out[count] = t
             count += 1
     return count
+
+
+@jit
+def _sort(x, count):
+    # Sort x[:count] in place (insertion sort: at most MAX_NODES values; numba's np.sort takes
+    # seconds to compile).
+    for i in range(1, count):
+        v = x[i]
+        j = i - 1
+        while j >= 0 and x[j] > v:
+            x[j + 1] = x[j]
+            j -= 1
+        x[j + 1] = v
 
 
 @jit
@@ -242,8 +258,8 @@ def _positive_windows(which, zeta, alpha, n, V, mu_s, starts, ends):
     nodes[0] = -_HALF
     nodes[1] = 0.0
     nodes[2] = _HALF
-    count = 3 + _critical_angles(which, zv, alpha, n, mu_s, nodes[3:])
-    nodes = np.sort(nodes[:count])
+    count = _critical_angles(which, zv, alpha, n, mu_s, nodes, 3)
+    _sort(nodes, count)
     ts = np.empty(count)
     vs = np.empty(count)
     m = 0
@@ -305,16 +321,6 @@ def _fill(zeta, alpha, n, V, mu_s, ws, we, wn):
 
 
 @jit
-def windows_one(zeta, alpha, n, V, mu_s):
-    """Return ``(status, ws (3, MAX_WINDOWS), we (3, MAX_WINDOWS), wn (3,))`` of one parameter set."""
-    ws = np.zeros((3, MAX_WINDOWS))
-    we = np.zeros((3, MAX_WINDOWS))
-    wn = np.zeros(3, dtype=np.int64)
-    status = _fill(zeta, alpha, n, V, mu_s, ws, we, wn)
-    return status, ws, we, wn
-
-
-@jit
 def windows_many(prms):
     """
     Return ``(status (N,), ws (N, 3, MAX_WINDOWS), we (N, 3, MAX_WINDOWS), wn (N, 3))`` for ``prms (N, >= 5)``.
@@ -357,11 +363,11 @@ def window_arrays(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     overshoot; ``m = max(1, most windows of one row)``, zero-padded. Compiled; where a Brent
     search does not converge the pure-Python ``stick.exit_windows`` decides (and raises).
     """
-    status, ws, we, wn = windows_one(params.zeta, params.alpha, params.n, params.V, params.mu_s)
-    if status != OK:
+    status, ws, we, wn = windows_many(np.array([[params.zeta, params.alpha, params.n, params.V, params.mu_s]]))
+    if status[0] != OK:
         return _oracle_arrays(params)
     m = max(1, int(wn.max()))
-    return ws[:, :m].copy(), we[:, :m].copy(), wn
+    return ws[0, :, :m].copy(), we[0, :, :m].copy(), wn[0]
 
 
 def window_arrays_many(prms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -97,7 +97,7 @@ def test_critical_angles_are_every_sign_change_of_the_derivative():
                 return np.sum(ks * (b[1:] * np.cos(ks * t) - a[1:] * np.sin(ks * t)), axis=-1)
 
             out = np.empty(sw.MAX_NODES)
-            angles = np.sort(out[: sw._critical_angles(which, zv, p.alpha, p.n, p.mu_s, out)])
+            angles = np.sort(out[: sw._critical_angles(which, zv, p.alpha, p.n, p.mu_s, out, 0)])
             scale = np.abs(np.concatenate([a, b])).sum()
             assert np.all(np.abs(slope(angles)) <= 1e-12 * scale)
             values = slope(grid)
@@ -212,6 +212,20 @@ def test_hybrid_uses_the_compiled_windows():
 def test_a_failed_search_falls_back_to_the_oracle(monkeypatch):
     p = Params(n=0.0)
     want = sw._oracle_arrays(p)
-    monkeypatch.setattr(sw, "windows_one", lambda *args: (sw.NOT_CONVERGED, None, None, None))
+    compiled = sw.windows_many
+
+    def failing(prms):
+        status, ws, we, wn = compiled(prms)
+        status[0] = sw.NOT_CONVERGED
+        ws[0] = we[0] = 1.0  # garbage the fallback must not keep
+        return status, ws, we, wn
+
+    monkeypatch.setattr(sw, "windows_many", failing)
     for got, w in zip(sw.window_arrays(p), want, strict=True):
         np.testing.assert_array_equal(got, w)
+    prms = np.array([[p.zeta, p.alpha, p.n, p.V, p.mu_s], [0.01, 3.0, 1.0, 0.1, 0.6]])
+    ws, we, wn = sw.window_arrays_many(prms)
+    np.testing.assert_array_equal(wn[0], want[2])
+    np.testing.assert_array_equal(ws[0, :, : want[0].shape[1]], want[0])
+    np.testing.assert_array_equal(we[0, :, : want[1].shape[1]], want[1])
+    assert not ws[0, :, want[0].shape[1] :].any()
