@@ -1,26 +1,41 @@
 """
-Throughput of the parameter atlas (``bistable_atlas run``) with 1 and 2 Dask workers.
+Throughput of the parameter atlas (``bistable_atlas run``) with 1 and 2 Dask workers, and where a point's time goes.
 
 The map of the issue is 256 x 256 points, V in [0.05, 2.0] x n in [0.2, 4.0], at alpha = 3,
 zeta = 0.01. It is measured on its stride-``STRIDE`` subsample (every ``STRIDE``-th V and n of
-that grid, so the mix of cheap and costly points is the map's), once on a LocalCluster of 1
-worker process and once of 2; the rate counts the compute phase only (cluster start-up and store
-creation excluded; both are printed), and the workers' CPU time per point (equal for 1 and 2 workers
-when the work divides cleanly: then a scaling below 2 means the cores were not free; the load
-average is printed). ``seconds_256x256`` is 65,536 points at the 2-worker rate
-unless ``--full`` computes the whole map (then it is that run's measured time). Also timed: the
-equilibria of a 4,096-point block, vectorised (``atlas.equilibria``) vs a loop over
-``core.equilibria.find_equilibria``. The last line is a JSON object.
+that grid, so the mix of cheap and costly points is the map's), in blocks of ``CHUNK`` points
+(``TASKS`` tasks: enough for two workers to stay busy to the end), on LocalClusters of
+
+* 1 worker process (1 thread),
+* 2 worker processes (1 thread each: the atlas's default, one per core),
+* 1 worker process with 2 threads (the block computation is Python holding the GIL, apart from
+  the compiled kernels, so threads are compared here rather than assumed slower).
+
+Each worker has imported the package and loaded the compiled kernels before the clock starts
+(``warm_up``); the rate counts the compute phase (cluster start-up and store creation excluded,
+both printed), and the workers' CPU time per point (equal for 1 and 2 workers when the cores are
+free: a scaling below 2 then means the cores were not free; the load average is printed).
+``seconds_256x256`` is 65,536 points at the 2-worker rate unless ``--full`` computes the whole map
+(then it is that run's measured time).
+
+Also printed: the CPU time per point of each part of ``atlas.block.compute_block`` on one block of
+the subsample in this process (``profile_block``), the client's CPU per block (store writes), the
+Dask round trip of an empty task, and the equilibria of a 4,096-point block, vectorised
+(``atlas.equilibria``) vs a loop over ``core.equilibria.find_equilibria``. The last line is a JSON object.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import logging
 import os
 import sys
 import tempfile
 import time
+from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -34,26 +49,132 @@ from bistable_sim.core.params import Params
 V_AXIS = np.linspace(0.05, 2.0, 256)
 N_AXIS = np.linspace(0.2, 4.0, 256)
 FIXED = {"alpha": 3.0, "zeta": 0.01}
-STRIDE = 32
+STRIDE = 4
+CHUNK = [8, 8]  # 64 tasks of 64 points on the 64 x 64 subsample: both workers busy to the end
+FULL_CHUNK = [16, 16]
 
 
-def time_run(axes: list[Axis], workers: int, chunk: list[int]) -> dict:
+def warm_up() -> float:
+    """Import the atlas and load the compiled kernels in this process (a worker); return the seconds."""
+    start = time.perf_counter()
+    from bistable_sim.core import batch, hybrid
+
+    batch.warm_up()
+    hybrid.warm_up()
+    block.compute_block({"V": np.array([0.5]), "n": np.array([1.0])}, Params(alpha=3.0, zeta=0.01), attractors=False)
+    return time.perf_counter() - start
+
+
+def _noop() -> None:
+    return None
+
+
+def _client(workers: int, threads: int):
+    if threads == 1:
+        return engine.connect(None, workers)
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True, host="127.0.0.1",
+                           dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                           silence_logs=logging.ERROR)
+    return Client(cluster)
+
+
+def time_run(axes: list[Axis], workers: int, chunk: list[int], threads: int = 1) -> dict:
     spec = make_grid(axes, FIXED, chunk)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "atlas.zarr"
         start = time.perf_counter()
-        client = engine.connect(None, workers)
+        client = _client(workers, threads)
         started = time.perf_counter() - start
         try:
+            warm = client.run(warm_up)
+            rounds = 100
+            start = time.perf_counter()
+            for _ in range(rounds):
+                client.submit(_noop, pure=False).result()
+            task_ms = 1e3 * (time.perf_counter() - start) / rounds
             store.create_store(out, spec, attractors=True)
             cpu_before = sum(client.run(time.process_time).values())
+            client_cpu = time.process_time()
             summary = engine.run_blocks(spec, out, client=client)
+            client_cpu = time.process_time() - client_cpu
             cpu = sum(client.run(time.process_time).values()) - cpu_before
         finally:
             engine.close(client)
-    return {"workers": workers, "points": summary.points_computed, "seconds": summary.seconds,
-            "points_per_second": summary.points_per_second, "cluster_start_s": started,
-            "worker_cpu_s_per_point": cpu / summary.points_computed}
+    blocks = summary.blocks_computed
+    return {"workers": workers, "threads": threads, "points": summary.points_computed, "blocks": blocks,
+            "seconds": summary.seconds, "points_per_second": summary.points_per_second,
+            "cluster_start_s": started, "warm_up_s": max(warm.values()),
+            "worker_cpu_s_per_point": cpu / summary.points_computed,
+            "client_cpu_ms_per_block": 1e3 * client_cpu / blocks, "task_round_trip_ms": task_ms}
+
+
+def profile_block(V: np.ndarray, n: np.ndarray) -> dict:
+    """Return the CPU ms per point of each part of ``compute_block`` on the grid ``V`` x ``n`` (this process)."""
+    from bistable_sim.atlas import hopf
+    from bistable_sim.core import batch, batch_kernel, hybrid, orbits
+
+    warm_up()
+    spent: Counter[str] = Counter()
+    calls: Counter[str] = Counter()
+    patched: list[tuple[object, str, Callable]] = []
+
+    def wrap(module: object, name: str, label: str) -> None:
+        original = getattr(module, name)
+
+        @functools.wraps(original)
+        def timed(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                spent[label] += time.process_time() - start
+                calls[label] += 1
+
+        patched.append((module, name, original))
+        setattr(module, name, timed)
+
+    parts = [
+        (block, "find_block_equilibria", "equilibria (vectorised)"),
+        (block, "_hopf_columns", "hopf columns (atlas.hopf, per V-line)"),
+        (orbits, "find_slip_cycles", "slip cycles (orbits.find_slip_cycles, compiled)"),
+        (orbits, "find_slip_cycle", "slip cycles found one by one (should be 0 calls)"),
+        (block, "attractors_from_starts", "attractors_from_starts (batch.find_attractors), all of it:"),
+        (batch, "_context", "  batch._context: per parameter set set-up, of which"),
+        (orbits, "cycle_polygon", "    cycle_polygon (compiled)"),
+        (batch_kernel, "classify", "  batch_kernel.classify (compiled, 3 starts per point)"),
+        (orbits, "stick_slip_orbit", "  orbits.stick_slip_orbit (per orbit found)"),
+        (hybrid, "_window_arrays", "hybrid._window_arrays (stick exit windows; all callers)"),
+        (orbits, "_named_equilibria", "orbits._named_equilibria (all callers)"),
+    ]
+    for module, name, label in parts:
+        wrap(module, name, label)
+    vv, nn = np.meshgrid(V, n, indexing="ij")
+    hopf._CACHE.clear()
+    batch._cached_context.cache_clear()
+    hybrid._stick_windows.cache_clear()
+    hybrid._kernel_constants.cache_clear()
+    k = vv.size
+    try:
+        start = time.process_time()
+        result = block.compute_block({"V": vv.ravel(), "n": nn.ravel()}, Params(**FIXED))
+        total = time.process_time() - start
+    finally:
+        for module, name, original in reversed(patched):
+            setattr(module, name, original)
+    spec = make_grid([Axis("V", tuple(V.tolist())), Axis("n", tuple(n.tolist()))], FIXED, [len(V), len(n)])
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "atlas.zarr"
+        store.create_store(out, spec, attractors=True)
+        writer = store.StoreWriter(out, spec)
+        start = time.process_time()
+        writer.write((0, 0), result)
+        write = time.process_time() - start
+    per_point = {label: 1e3 * spent[label] / k for _, _, label in parts}
+    per_point["store write (one block)"] = 1e3 * write / k
+    per_point["total compute_block"] = 1e3 * total / k
+    return {"points": k, "ms_per_point": per_point, "calls": {label: calls[label] for _, _, label in parts}}
 
 
 def time_equilibria(k: int = 4096) -> dict:
@@ -61,52 +182,66 @@ def time_equilibria(k: int = 4096) -> dict:
     V, n = rng.uniform(0.05, 2.0, k), rng.uniform(0.2, 4.0, k)
     start = time.perf_counter()
     find_block_equilibria(0.01, 3.0, n, V, 0.6, 0.3, 20.0)
-    block = time.perf_counter() - start
+    block_s = time.perf_counter() - start
     start = time.perf_counter()
     for i in range(k):
         find_equilibria(Params(V=float(V[i]), n=float(n[i])))
     loop = time.perf_counter() - start
-    return {"us_per_point_vectorised": 1e6 * block / k, "us_per_point_core_loop": 1e6 * loop / k,
-            "speedup": loop / block}
+    return {"us_per_point_vectorised": 1e6 * block_s / k, "us_per_point_core_loop": 1e6 * loop / k,
+            "speedup": loop / block_s}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--full", action="store_true", help="also compute the whole 256 x 256 map on 2 workers")
+    parser.add_argument("--no-threads", action="store_true", help="skip the 1-process, 2-thread run")
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()[0]
     eq = time_equilibria()
     print(f"equilibria of 4096 points: {eq['us_per_point_vectorised']:.1f} us/point vectorised, "
           f"{eq['us_per_point_core_loop']:.1f} us/point looping core ({eq['speedup']:.1f}x)")
+    prof = profile_block(V_AXIS[4::32], N_AXIS[4::32])
+    print(f"CPU per point of compute_block, one block of {prof['points']} points spread over the map (this process):")
+    for label, ms in prof["ms_per_point"].items():
+        calls = prof["calls"].get(label)
+        print(f"  {label:<62} {ms:8.2f} ms" + (f"  ({calls} calls)" if calls is not None else ""))
     sub = [Axis("V", tuple(V_AXIS[::STRIDE].tolist())), Axis("n", tuple(N_AXIS[::STRIDE].tolist()))]
-    load_before = os.getloadavg()[0]
-    # One point per block: the points' costs differ by 10x, small tasks keep both workers busy.
-    runs = [time_run(sub, w, [1]) for w in (1, 2)]
+    configs = [(1, 1), (2, 1)] + ([] if args.no_threads else [(1, 2)])
+    runs = [time_run(sub, w, CHUNK, t) for w, t in configs]
     load_after = os.getloadavg()[0]
-    print(f"{'workers':>8} {'points':>7} {'seconds':>8} {'points/s':>9} {'worker CPU s/point':>19} "
-          f"{'cluster start s':>16}")
+    print(f"{'processes':>9} {'threads':>7} {'points':>6} {'tasks':>5} {'seconds':>8} {'points/s':>9} "
+          f"{'worker CPU ms/point':>19} {'client CPU ms/task':>18} {'task trip ms':>12} {'start s':>7}")
     for r in runs:
-        print(f"{r['workers']:>8} {r['points']:>7} {r['seconds']:>8.2f} {r['points_per_second']:>9.3f} "
-              f"{r['worker_cpu_s_per_point']:>19.3f} {r['cluster_start_s']:>16.2f}")
-    scaling = runs[1]["points_per_second"] / runs[0]["points_per_second"]
+        print(f"{r['workers']:>9} {r['threads']:>7} {r['points']:>6} {r['blocks']:>5} {r['seconds']:>8.2f} "
+              f"{r['points_per_second']:>9.2f} {1e3 * r['worker_cpu_s_per_point']:>19.2f} "
+              f"{r['client_cpu_ms_per_block']:>18.2f} {r['task_round_trip_ms']:>12.2f} {r['cluster_start_s']:>7.2f}")
+    one, two = runs[0], runs[1]
+    scaling = two["points_per_second"] / one["points_per_second"]
     result = {
         "grid": "V=0.05:2.0:256 n=0.2:4.0:256, alpha=3, zeta=0.01",
-        "subsample": f"V and n of every {STRIDE}-th grid line ({len(sub[0].values)} x {len(sub[1].values)} points)",
+        "subsample": f"V and n of every {STRIDE}-th grid line ({len(sub[0].values)} x {len(sub[1].values)} points), "
+                     f"chunk {CHUNK}",
         "load_average_before_after": [load_before, load_after],
         "engine": block.ENGINE,
-        "points_per_second_1_worker": runs[0]["points_per_second"],
-        "points_per_second_2_workers": runs[1]["points_per_second"],
+        "points_per_second_1_worker": one["points_per_second"],
+        "points_per_second_2_workers": two["points_per_second"],
         "scaling_2_workers": scaling,
-        "worker_cpu_s_per_point_1_2": [runs[0]["worker_cpu_s_per_point"], runs[1]["worker_cpu_s_per_point"]],
+        "worker_cpu_s_per_point_1_2": [one["worker_cpu_s_per_point"], two["worker_cpu_s_per_point"]],
         # what 2 workers would give on 2 free cores: twice the points per worker CPU second
-        "cpu_bound_scaling_2_workers": 2.0 * runs[0]["worker_cpu_s_per_point"] / runs[1]["worker_cpu_s_per_point"],
-        "seconds_256x256": 256 * 256 / runs[1]["points_per_second"],
-        "seconds_256x256_basis": "extrapolated from the 2-worker rate on the subsample",
+        "cpu_bound_scaling_2_workers": 2.0 * one["worker_cpu_s_per_point"] / two["worker_cpu_s_per_point"],
+        "seconds_256x256": 256 * 256 / two["points_per_second"],
+        "seconds_256x256_basis": "extrapolated: 65,536 points at the 2-worker rate on the subsample",
+        "runs": runs,
+        "profile_ms_per_point": prof["ms_per_point"],
         "equilibria": eq,
     }
+    if not args.no_threads:
+        result["points_per_second_1_process_2_threads"] = runs[2]["points_per_second"]
     if args.full:
-        full = time_run([Axis("V", tuple(V_AXIS.tolist())), Axis("n", tuple(N_AXIS.tolist()))], 2, [16])
+        full = time_run([Axis("V", tuple(V_AXIS.tolist())), Axis("n", tuple(N_AXIS.tolist()))], 2, FULL_CHUNK)
         result["seconds_256x256"] = full["seconds"]
         result["seconds_256x256_basis"] = "measured: the whole map on 2 workers"
+        result["full"] = full
     print(f"1-minute load average {load_before:.2f} before, {load_after:.2f} after (2 cores: above 2, other "
           "processes compete with the workers)")
     print(f"scaling with 2 workers: {scaling:.2f}x; 256 x 256 map: {result['seconds_256x256']:.0f} s "

@@ -191,11 +191,22 @@ class StoreWriter:
 
     def write(self, index: Sequence[int], result: atlas_block.BlockResult) -> None:
         """Write block ``index``'s results, then count the write (``chunk_writes += 1``)."""
+        import asyncio
+
+        from zarr.core.sync import sync
+
         slices = self.spec.block_slices(index)
         shape = tuple(s.stop - s.start for s in slices)
-        for name, (extra, _dtype, _attrs) in atlas_block.VARIABLES.items():
-            values = getattr(result, name)
-            self.arrays[name][slices] = values.reshape(shape + ((3,) if extra else ()))
+        writes = [
+            self.arrays[name].async_array.setitem(slices, getattr(result, name).reshape(shape + ((3,) if extra else ())))
+            for name, (extra, _dtype, _attrs) in atlas_block.VARIABLES.items()
+        ]
+
+        async def write_all() -> None:
+            # One trip through zarr's event loop for all the variables (one at a time: ~2x the CPU).
+            await asyncio.gather(*writes)
+
+        sync(write_all())
         where = tuple(slice(i, i + 1) for i in index)
         count = np.asarray(self.writes[where])
         # The counter last: it is what marks the block finished.
