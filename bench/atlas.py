@@ -231,6 +231,10 @@ def main(argv: list[str] | None = None) -> int:
         "cpu_bound_scaling_2_workers": 2.0 * one["worker_cpu_s_per_point"] / two["worker_cpu_s_per_point"],
         "seconds_256x256": 256 * 256 / two["points_per_second"],
         "seconds_256x256_basis": "extrapolated: 65,536 points at the 2-worker rate on the subsample",
+        # the same map if the 2 cores were free: the workers' CPU per point, two at a time, plus the
+        # client's CPU per task (store writes, Dask) on 16 x 16 = 256-point tasks
+        "seconds_256x256_free_cores": 256 * 256 * two["worker_cpu_s_per_point"] / 2
+        + 256 * two["client_cpu_ms_per_block"] / 1e3 / 2,
         "runs": runs,
         "profile_ms_per_point": prof["ms_per_point"],
         "equilibria": eq,

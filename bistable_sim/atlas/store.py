@@ -184,6 +184,8 @@ class StoreWriter:
         self.arrays = {name: self.group[name] for name in atlas_block.VARIABLES}
         self.writes = self.group["chunk_writes"]
         self.written_at = self.group["chunk_written_at"]
+        # The client is the only writer: the counters are read once and kept here.
+        self._counts = np.array(self.writes[...])
 
     def done(self) -> np.ndarray:
         """Return the finished-block mask, shape ``spec.block_shape``."""
@@ -202,16 +204,18 @@ class StoreWriter:
             for name, (extra, _dtype, _attrs) in atlas_block.VARIABLES.items()
         ]
 
+        where = tuple(slice(i, i + 1) for i in index)
+        count = self._counts[where] + 1
+        writes.append(self.written_at.async_array.setitem(where, np.full(count.shape, time.time())))
+
         async def write_all() -> None:
             # One trip through zarr's event loop for all the variables (one at a time: ~2x the CPU).
             await asyncio.gather(*writes)
 
         sync(write_all())
-        where = tuple(slice(i, i + 1) for i in index)
-        count = np.asarray(self.writes[where])
         # The counter last: it is what marks the block finished.
-        self.written_at[where] = np.full(count.shape, time.time())
-        self.writes[where] = count + 1
+        self.writes[where] = count
+        self._counts[where] = count
 
 
 def open_atlas(path: Path) -> Any:
