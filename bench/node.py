@@ -473,64 +473,64 @@ def main(argv: list[str] | None = None) -> int:
     sim_seconds = 120.0 if options.quick else 1800.0
     results: dict[str, object] = {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp:
-        folder = Path(tmp)
         t0 = time.monotonic()
-        if options.foxglove_only:
-            results.update(bench_foxglove(folder, window_s))
-            print_foxglove(results)
-            results["bench_wall_s"] = time.monotonic() - t0
-            print(json.dumps(results, sort_keys=True))
-            return 0
-        if not options.node_only:
-            results.update(bench_headless(folder))
-            print(f"headless (run_scenario paper_regimes, sample_rate 200): {results['headless_real_time_factor']:.1f} "
-                  f"simulated s per wall s (best of 3: "
-                  f"{', '.join(f'{f:.1f}' for f in results['headless_real_time_factor_runs'])})", flush=True)
-        if options.headless_only:
-            results["bench_wall_s"] = time.monotonic() - t0
-            print(json.dumps(results, sort_keys=True))
-            return 0
-        results.update(bench_real_time(folder, window_s))
-        print(f"real time, sample_rate 500: achieved factor {results['real_time_achieved_rtf']:.4f}, tick lateness "
-              f"p50 {results['real_time_tick_lateness_p50_ms']:.2f} ms, p99 "
-              f"{results['real_time_tick_lateness_p99_ms']:.2f} ms, CPU {results['real_time_cpu_s_per_sim_s'] * 1e3:.1f} ms "
-              f"per simulated s", flush=True)
-        capacity, capacity_cpu = bench_capacity(folder, window_s, record=True)
-        results["capacity_rtf_sample_rate_200_recording"] = capacity
-        results["capacity_cpu_s_per_sim_s_recording"] = capacity_cpu
-        bare, bare_cpu = bench_capacity(folder, window_s, record=False)
-        results["capacity_rtf_sample_rate_200_no_recording"] = bare
-        results["capacity_cpu_s_per_sim_s_no_recording"] = bare_cpu
-        print(f"as fast as possible, sample_rate 200: factor {capacity:.1f} recording ({capacity_cpu * 1e3:.3f} ms CPU "
-              f"per simulated s), {bare:.1f} not recording ({bare_cpu * 1e3:.3f} ms)", flush=True)
-        factor, sustained, tried = highest_sustained(folder, capacity, sim_seconds)
-        results["sustained_rtf_sample_rate_200_recording"] = factor
-        results["sustained_factors_tried"] = tried
-        results["sustained_run"] = sustained
-        series = sustained["rss_series_sim_s_mib"]
-        results["rss_after_10min_sim_mib"] = next((mib for sim_s, mib in series if sim_s >= 600.0), None)
-        results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_first_window_mib"]
-        print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
-              f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
-              f"{sustained['states_in_bag']:g} states in the bag, recorder backlog max "
-              f"{sustained['recorder_queue_max']:g}, CPU {sustained['cpu_s_per_sim_s'] * 1e3:.3f} ms per simulated s); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
-              f"{sustained['rss_first_window_sim_s']:.0f} s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
-        results.update(bench_latency(folder, 10 if options.quick else 20))
-        print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
-              f"{results['command_to_event_max_ms']:.1f}), to state p50 {results['command_to_state_p50_ms']:.1f} ms "
-              f"(max {results['command_to_state_max_ms']:.1f})", flush=True)
-        if options.node_only:
-            results["bench_wall_s"] = time.monotonic() - t0
-            print(json.dumps(results, sort_keys=True))
-            return 0
-        flat = bench_flat_out_recording(folder, 600.0 if options.quick else 3600.0, 120.0)
-        results.update(flat)
-        print_flat_out(flat)
-        results.update(bench_foxglove(folder, window_s))
-        print_foxglove(results)
+        run_parts(options, Path(tmp), results, window_s, sim_seconds)
         results["bench_wall_s"] = time.monotonic() - t0
     print(json.dumps(results, sort_keys=True))
     return 0
+
+
+def run_parts(
+    options: argparse.Namespace, folder: Path, results: dict[str, object], window_s: float, sim_seconds: float
+) -> None:
+    """Run the parts of the benchmark that ``options`` select, adding their figures to ``results``."""
+    if options.foxglove_only:
+        results.update(bench_foxglove(folder, window_s))
+        print_foxglove(results)
+        return
+    if not options.node_only:
+        results.update(bench_headless(folder))
+        print(f"headless (run_scenario paper_regimes, sample_rate 200): {results['headless_real_time_factor']:.1f} "
+              f"simulated s per wall s (best of 3: "
+              f"{', '.join(f'{f:.1f}' for f in results['headless_real_time_factor_runs'])})", flush=True)
+    if options.headless_only:
+        return
+    results.update(bench_real_time(folder, window_s))
+    print(f"real time, sample_rate 500: achieved factor {results['real_time_achieved_rtf']:.4f}, tick lateness "
+          f"p50 {results['real_time_tick_lateness_p50_ms']:.2f} ms, p99 "
+          f"{results['real_time_tick_lateness_p99_ms']:.2f} ms, CPU {results['real_time_cpu_s_per_sim_s'] * 1e3:.1f} ms "
+          f"per simulated s", flush=True)
+    capacity, capacity_cpu = bench_capacity(folder, window_s, record=True)
+    results["capacity_rtf_sample_rate_200_recording"] = capacity
+    results["capacity_cpu_s_per_sim_s_recording"] = capacity_cpu
+    bare, bare_cpu = bench_capacity(folder, window_s, record=False)
+    results["capacity_rtf_sample_rate_200_no_recording"] = bare
+    results["capacity_cpu_s_per_sim_s_no_recording"] = bare_cpu
+    print(f"as fast as possible, sample_rate 200: factor {capacity:.1f} recording ({capacity_cpu * 1e3:.3f} ms CPU "
+          f"per simulated s), {bare:.1f} not recording ({bare_cpu * 1e3:.3f} ms)", flush=True)
+    factor, sustained, tried = highest_sustained(folder, capacity, sim_seconds)
+    results["sustained_rtf_sample_rate_200_recording"] = factor
+    results["sustained_factors_tried"] = tried
+    results["sustained_run"] = sustained
+    series = sustained["rss_series_sim_s_mib"]
+    results["rss_after_10min_sim_mib"] = next((mib for sim_s, mib in series if sim_s >= 600.0), None)
+    results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_first_window_mib"]
+    print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
+          f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
+          f"{sustained['states_in_bag']:g} states in the bag, recorder backlog max "
+          f"{sustained['recorder_queue_max']:g}, CPU {sustained['cpu_s_per_sim_s'] * 1e3:.3f} ms per simulated s); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
+          f"{sustained['rss_first_window_sim_s']:.0f} s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
+    results.update(bench_latency(folder, 10 if options.quick else 20))
+    print(f"command to event p50 {results['command_to_event_p50_ms']:.1f} ms (max "
+          f"{results['command_to_event_max_ms']:.1f}), to state p50 {results['command_to_state_p50_ms']:.1f} ms "
+          f"(max {results['command_to_state_max_ms']:.1f})", flush=True)
+    if options.node_only:
+        return
+    flat = bench_flat_out_recording(folder, 600.0 if options.quick else 3600.0, 120.0)
+    results.update(flat)
+    print_flat_out(flat)
+    results.update(bench_foxglove(folder, window_s))
+    print_foxglove(results)
 
 
 def print_foxglove(results: dict[str, object]) -> None:

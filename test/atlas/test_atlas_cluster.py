@@ -124,6 +124,27 @@ def thaw(cluster: Cluster) -> None:
             worker.send_signal(signal.SIGCONT)
 
 
+def start_mid_run(cluster: Cluster, out: Path) -> subprocess.Popen:
+    """
+    Start a client on ``cluster`` and return it frozen mid-run: one chunk written, not all.
+
+    Every worker but the first is frozen before the client starts, so its tasks stay unfinished;
+    once a first chunk is in the store, the first worker is frozen too. The caller thaws.
+    """
+    freeze(cluster, slice(1, None))
+    client = start_client("run", *SMALL_GRID, "--out", str(out), "--scheduler", cluster.address)
+    try:
+        wait_for(lambda: chunks_written(out) >= 1 or client.poll() is not None, "a first chunk")
+        freeze(cluster)
+        assert client.poll() is None, client.communicate()
+    except BaseException:
+        thaw(cluster)
+        if client.poll() is None:
+            client.kill()
+        raise
+    return client
+
+
 def test_cluster_equals_local_cluster_and_serial(cluster, tmp_path, serial_small):
     out = tmp_path / "cluster.zarr"
     done = run_cli("run", *SMALL_GRID, "--out", str(out), "--scheduler", cluster.address, "--json")
@@ -141,12 +162,8 @@ def test_cluster_equals_local_cluster_and_serial(cluster, tmp_path, serial_small
 
 def test_interrupted_client_resumes_without_recomputing(cluster, tmp_path, serial_small):
     out = tmp_path / "atlas.zarr"
-    freeze(cluster, slice(1, None))  # its tasks stay unfinished
-    client = start_client("run", *SMALL_GRID, "--out", str(out), "--scheduler", cluster.address)
+    client = start_mid_run(cluster, out)
     try:
-        wait_for(lambda: chunks_written(out) >= 1 or client.poll() is not None, "a first chunk")
-        freeze(cluster)
-        assert client.poll() is None, client.communicate()
         client.send_signal(signal.SIGINT)
         # Thawed at once: the client stops writing at the interrupt, but cancelling its tasks and
         # closing its connection talk to the workers, which must not wait on frozen processes
@@ -214,12 +231,8 @@ def test_ctrl_c_to_the_process_group_stops_only_the_client(tmp_path):
 
 def test_killing_a_worker_mid_run_still_completes(cluster, tmp_path, serial_small):
     out = tmp_path / "atlas.zarr"
-    freeze(cluster, slice(1, None))  # its tasks stay unfinished
-    client = start_client("run", *SMALL_GRID, "--out", str(out), "--scheduler", cluster.address)
+    client = start_mid_run(cluster, out)
     try:
-        wait_for(lambda: chunks_written(out) >= 1 or client.poll() is not None, "a first chunk")
-        freeze(cluster)
-        assert client.poll() is None, client.communicate()
         assert chunks_written(out) < 6
         cluster.workers[0].kill()
         cluster.workers[0].wait(timeout=60)
