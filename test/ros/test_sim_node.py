@@ -8,6 +8,7 @@ received and against an offline replay with ``core.hybrid``.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import math
@@ -105,6 +106,19 @@ class Probe:
         return values.get(key)
 
     def close(self) -> None:
+        """
+        Destroy the probe once DDS has seen the sim node's writers go (call after the node exited).
+
+        Fast DDS handles a remote participant's departure on its own threads; destroying this
+        participant while that runs crashed the test process in destroy_node (twice in loaded
+        full-suite runs). Waiting for no matched publisher takes that off the teardown; a node
+        killed outright is only dropped at its lease's end, hence the long bound, and a probe
+        that still sees publishers then is destroyed all the same.
+        """
+        subscriptions = list(self.node.subscriptions)
+        with contextlib.suppress(TimeoutError):
+            self.spin_until(lambda: all(s.get_publisher_count() == 0 for s in subscriptions), 30.0,
+                            "the sim node's writers to go")
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
