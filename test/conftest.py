@@ -8,11 +8,18 @@ share a domain (and never see each other's nodes).
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import tempfile
 from pathlib import Path
 
 from bistable_sim.ros.testing import claim_domain
+
+# A suite started in the background of a non-interactive shell (`cmd &` in a script) gets SIGINT
+# ignored (POSIX), every child inherits that, and Python then installs no KeyboardInterrupt
+# handler: the Ctrl-C tests (atlas interrupt, sim_node SIGINT) need the ordinary disposition.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 REPO = Path(__file__).resolve().parent.parent
 
