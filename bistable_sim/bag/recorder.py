@@ -641,9 +641,7 @@ class BagRecorder:
             # which would cost more than the writing when the producer runs flat out).
             try:
                 if not (self._closed or self._stopping):
-                    self._drain()
-                    if self._flushed != self._written:
-                        self._flush()
+                    self._write_out()
             finally:
                 self._lock.release()
             with self._count_lock:
@@ -685,9 +683,7 @@ class BagRecorder:
             return False
         try:
             if not self._closed:
-                self._drain()
-                if self._flushed != self._written:
-                    self._flush()
+                self._write_out()
         finally:
             self._lock.release()
         return True
@@ -852,6 +848,12 @@ class BagRecorder:
             return False
         newest = self._newest_queued_ns if self._newest_queued_ns is not None else self._end_ns
         return newest - self._unflushed_from_ns >= self.max_unflushed_ns // 2
+
+    def _write_out(self) -> None:
+        """Move the whole queue into the file and flush it, in the calling thread (call with ``_lock``)."""
+        self._drain()
+        if self._flushed != self._written:
+            self._flush()
 
     def _flush(self) -> None:
         try:

@@ -221,16 +221,3 @@ def encode_output(states: np.ndarray, events: Sequence[EventRecord]) -> EncodedO
     positions = np.searchsorted(stamps, [event_stamps[i] for i in order], side="left").tolist()
     return EncodedOutput(buffer, size, stamps,
                          [(position, payloads[i], event_stamps[i]) for position, i in zip(positions, order, strict=True)])
-
-
-def ordered_payloads(states: np.ndarray, events: Sequence[EventRecord]) -> list[tuple[bool, bytes, int]]:
-    """Return ``(is_event, payload, stamp_ns)`` for every state row and event, in ``encode_output``'s order."""
-    encoded = encode_output(states, events)
-    size, buffer, stamps = encoded.size, encoded.states, encoded.stamps_ns.tolist()
-    out: list[tuple[bool, bytes, int]] = []
-    for lo, hi, payload, stamp in encoded.pieces():
-        if payload is not None:
-            out.append((True, payload, stamp))
-        else:
-            out.extend((False, buffer[i * size:(i + 1) * size], stamps[i]) for i in range(lo, hi))
-    return out
