@@ -153,6 +153,7 @@ def profile_block(V: np.ndarray, n: np.ndarray) -> dict:
     vv, nn = np.meshgrid(V, n, indexing="ij")
     hopf._CACHE.clear()
     batch._cached_context.cache_clear()
+    orbits._named_equilibria.__wrapped__.cache_clear()  # wrapped by `wrap` above: its lru_cache beneath
     hybrid._stick_windows.cache_clear()
     hybrid._kernel_constants.cache_clear()
     k = vv.size

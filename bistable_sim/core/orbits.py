@@ -31,7 +31,9 @@ result (``Attractor.NOT_CONVERGED``, no figures, a ``message``), not an exceptio
 
 from __future__ import annotations
 
+import functools
 import math
+import types
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
@@ -541,14 +543,21 @@ def slip_return(
     return out
 
 
-def _named_equilibria(params: Params) -> dict[str, equilibria.Equilibrium]:
+@functools.lru_cache(maxsize=1024)
+def _named_equilibria(params: Params) -> Mapping[str, equilibria.Equilibrium]:
+    """
+    Return the equilibria of ``params`` by name (``left``, ``saddle``, ``right``; one alone is both sides).
+
+    Cached per parameter set (read-only): the set-up of a slip cycle, an attractor search, the
+    kernel's context and the cycle polygon of one parameter set all ask for it.
+    """
     named = equilibria.label_equilibria(equilibria.find_equilibria(params))
     if "single" in named:
         named = {"left": named["single"], "right": named["single"]}
-    return named
+    return types.MappingProxyType(named)
 
 
-def _fence(named: dict[str, equilibria.Equilibrium], around: str) -> float:
+def _fence(named: Mapping[str, equilibria.Equilibrium], around: str) -> float:
     """Return the z a turn around ``around`` must not cross: the saddle, or far away."""
     if "saddle" in named and named["left"] is not named["right"]:
         return named["saddle"].z
