@@ -56,6 +56,9 @@ STARTS_DOC = (
 )
 HOPF_CRITICALITY = ("subcritical", "supercritical", "degenerate")  # codes 0, 1, 2; -1: no Hopf point
 _SINKS = (KIND_CODES["spiral_sink"], KIND_CODES["node_sink"])
+_COLUMNS = ("zeta", "alpha", "n", "V", "mu_s", "mu_k", "d")
+# V-grid points per slip-cycle chain (``_slip_cycles``), counted from grid indices that are multiples of it.
+CHAIN_LENGTH = 16
 
 # The engine's per-start fields (``core.batch.BatchResult``) under their store names.
 _STORE_NAMES = {"equilibrium_z": "attractor_equilibrium_z"}
@@ -199,35 +202,98 @@ def _not_computed(k: int) -> dict[str, np.ndarray]:
     return out
 
 
-def _slip_cycles(params: Sequence[Params], count: np.ndarray, sink: np.ndarray) -> dict[Params, dict[str, Any]]:
+def chain_lead(V_values: Sequence[float], start: int) -> tuple[float, ...]:
+    """
+    Return the grid's ``V`` values from the chain anchor before grid index ``start`` up to it (excluded).
+
+    Slip-cycle chains (``_slip_cycles``) run along ``V`` in runs of ``CHAIN_LENGTH`` grid points
+    from indices that are multiples of it; a block that starts between two anchors computes the
+    cycles of these points too (and drops them), so each chain is the one a block holding the whole
+    ``V`` axis would run: the results do not depend on how the grid is cut into blocks.
+    """
+    return tuple(float(v) for v in V_values[start - start % CHAIN_LENGTH:start])
+
+
+def _wanted(count: np.ndarray, sink: np.ndarray) -> dict[str, np.ndarray]:
+    """Return, per side, which points have a sink there (a single equilibrium counts as both sides, as in core)."""
+    single = count == 1
+    any_sink = sink[:, 0] | sink[:, 2]
+    return {"left": np.where(single, any_sink, sink[:, 0]), "right": np.where(single, any_sink, sink[:, 2])}
+
+
+def _slip_cycles(
+    params: Sequence[Params], count: np.ndarray, sink: np.ndarray, lead: Sequence[float] = ()
+) -> dict[Params, dict[str, Any]]:
     """
     Return ``{params: {"left": cycle | None, "right": ...}}``: the slip cycle around each sink of the block.
 
     ``core.orbits.find_slip_cycles`` (compiled, one call per side for the whole block, ``workers=1``:
-    the block is already one task of the cluster), without neighbour hints, so each cycle is
-    ``find_slip_cycle``'s to the bit. A single equilibrium is named ``left`` and ``right`` alike in
-    ``core.orbits``; both are computed (``core.batch``'s set-up looks up both). These are passed on
-    to ``batch.find_attractors(cycles=...)``, which therefore finds none itself.
+    the block is already one task of the cluster), chained along ``V``: the points that share every
+    other parameter form a ``V``-line (in increasing ``V``, after the ``lead`` points, see
+    ``chain_lead``); it is cut into runs of ``CHAIN_LENGTH`` points from its start, and at each
+    point without a sink on that side; in a run each cycle search starts from the previous point's
+    amplitude (``chain``). Each run's first cycle is ``find_slip_cycle``'s to the bit, the others
+    agree with it to the scan's tolerances (amplitude 1e-13 absolute, the no-cycle limit 1e-10
+    relative, the finite-difference multiplier ~1e-8 relative); the results depend on the grid
+    only, not on the block or the worker. A single equilibrium is named ``left`` and ``right``
+    alike in ``core.orbits``; both are computed (``core.batch``'s set-up looks up both). These are
+    passed on to ``batch.find_attractors(cycles=...)``, which therefore finds none itself.
     """
-    wanted: dict[str, list[int]] = {"left": [], "right": []}
-    for i in range(len(params)):
-        if count[i] == 1:
-            if sink[i, 0] or sink[i, 2]:
-                wanted["left"].append(i)
-                wanted["right"].append(i)
-            continue
-        if sink[i, 0]:
-            wanted["left"].append(i)
-        if sink[i, 2]:
-            wanted["right"].append(i)
+    k = len(params)
+    everyone = list(params)
+    wanted = _wanted(count, sink)
+    if lead:
+        lead_params = _lead_params(params, lead)
+        if lead_params:
+            cols = {name: np.array([getattr(p, name) for p in lead_params], dtype=float) for name in _COLUMNS}
+            eq = find_block_equilibria(**cols)
+            lead_wanted = _wanted(eq.count, np.isin(eq.kind, _SINKS))
+            everyone += lead_params
+            wanted = {side: np.concatenate([wanted[side], lead_wanted[side]]) for side in wanted}
+    lines: dict[tuple[float, ...], list[int]] = {}
+    for i, p in enumerate(everyone):
+        lines.setdefault(tuple(v for name, v in p.__dict__.items() if name != "V"), []).append(i)
     cycles: dict[Params, dict[str, Any]] = {p: {} for p in params}
-    for around, rows in wanted.items():
+    for around, mask in wanted.items():
+        rows: list[int] = []
+        runs: list[int] = []
+        for members in lines.values():
+            members.sort(key=lambda i: everyone[i].V)
+            previous = False
+            for position, i in enumerate(members):
+                if not mask[i]:
+                    previous = False
+                    continue
+                if previous and position % CHAIN_LENGTH:
+                    runs[-1] += 1
+                else:
+                    runs.append(1)
+                rows.append(i)
+                previous = True
         if not rows:
             continue
-        found = orbits.find_slip_cycles([params[i] for i in rows], around, workers=1)
+        found = orbits.find_slip_cycles([everyone[i] for i in rows], around, chain=runs, workers=1)
         for i, (cycle, _reason) in zip(rows, found, strict=True):
-            cycles[params[i]][around] = cycle
+            if i < k:
+                cycles[everyone[i]][around] = cycle
     return cycles
+
+
+def _lead_params(params: Sequence[Params], lead: Sequence[float]) -> list[Params]:
+    """Return the points of every ``V``-line of ``params`` at the ``lead`` speeds (validated once each)."""
+    for v in lead:
+        check_value("V", v)
+    lines = {}
+    for p in params:
+        lines.setdefault(tuple(v for name, v in p.__dict__.items() if name != "V"), p)
+    out = []
+    for p in lines.values():
+        for v in lead:
+            q = object.__new__(Params)
+            q.__dict__.update(p.__dict__)
+            q.__dict__["V"] = float(v)
+            out.append(q)
+    return out
 
 
 def _hopf_columns(params: Sequence[Params], eqs_z: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -260,25 +326,28 @@ def _hopf_columns(params: Sequence[Params], eqs_z: np.ndarray, count: np.ndarray
     return hopf_V, crit
 
 
-def compute_block(points: Mapping[str, np.ndarray], base: Params, *, attractors: bool = True) -> BlockResult:
+def compute_block(
+    points: Mapping[str, np.ndarray], base: Params, *, attractors: bool = True, lead: Sequence[float] = ()
+) -> BlockResult:
     """
     Compute every figure of a block of grid points.
 
     ``points``: ``{parameter name: values}``, each shape (k,), the grid coordinates of the block's
     points (C order); ``base``: the other parameters. ``attractors=False`` leaves the starts'
     figures undefined (regime ``not_computed``): equilibria, Hopf status and cycles only.
+    ``lead``: the grid's ``V`` values before the block's back to a slip-cycle chain's start
+    (``chain_lead``; empty: the block's ``V``-lines start chains).
     """
-    return _compute(_params_list(points, base), attractors)
+    return _compute(_params_list(points, base), attractors, lead)
 
 
-def _compute(params: list[Params], attractors: bool) -> BlockResult:
+def _compute(params: list[Params], attractors: bool, lead: Sequence[float] = ()) -> BlockResult:
     k = len(params)
-    cols = {name: np.array([getattr(p, name) for p in params], dtype=float)
-            for name in ("zeta", "alpha", "n", "V", "mu_s", "mu_k", "d")}
+    cols = {name: np.array([getattr(p, name) for p in params], dtype=float) for name in _COLUMNS}
     eq = find_block_equilibria(**cols)
     hopf_V, hopf_crit = _hopf_columns(params, eq.z, eq.count)
     sink = np.isin(eq.kind, _SINKS)
-    cycles = _slip_cycles(params, eq.count, sink)
+    cycles = _slip_cycles(params, eq.count, sink, lead)
     cycle_amplitude = np.full((k, 3), np.nan)
     reach_right = np.zeros(k)
     reach_left = np.zeros(k)

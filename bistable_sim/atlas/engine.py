@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from bistable_sim.atlas import store as atlas_store
-from bistable_sim.atlas.block import BlockResult, compute_block
+from bistable_sim.atlas.block import BlockResult, chain_lead, compute_block
 from bistable_sim.atlas.errors import AtlasError
 from bistable_sim.atlas.grid import GridSpec
 from bistable_sim.core.params import Params
@@ -65,9 +65,17 @@ class RunSummary:
         }
 
 
-def block_task(points: dict[str, np.ndarray], base: Params, attractors: bool) -> BlockResult:
+def block_task(points: dict[str, np.ndarray], base: Params, attractors: bool, lead: tuple[float, ...] = ()) -> BlockResult:
     """Compute one block: the Dask task (a module-level function, so workers import it by name)."""
-    return compute_block(points, base, attractors=attractors)
+    return compute_block(points, base, attractors=attractors, lead=lead)
+
+
+def block_lead(spec: GridSpec, index: Sequence[int]) -> tuple[float, ...]:
+    """Return the ``V`` values block ``index`` needs before its own to start its slip-cycle chains (``block.chain_lead``)."""
+    if "V" not in spec.names:
+        return ()
+    axis = spec.names.index("V")
+    return chain_lead(spec.axes[axis].values, spec.block_slices(index)[axis].start)
 
 
 def connect(scheduler: str | None, workers: int | None) -> Any:
@@ -193,7 +201,7 @@ def run_blocks(
         progress(0, total)
     if client is None:
         for index in todo_run:
-            result = block_task(spec.block_points(index), base, attractors)
+            result = block_task(spec.block_points(index), base, attractors, block_lead(spec, index))
             with _interrupt_deferred():
                 writer.write(index, result)
             points_done += sizes[index]
@@ -208,7 +216,9 @@ def run_blocks(
         futures = {}
         for index in todo_run:
             key = f"atlas-block-{token}-{'-'.join(map(str, index))}"
-            future = client.submit(block_task, spec.block_points(index), base, attractors, key=key, pure=False)
+            future = client.submit(
+                block_task, spec.block_points(index), base, attractors, block_lead(spec, index), key=key, pure=False
+            )
             futures[future.key] = (future, index)
         try:
             # as_completed waits in 0.1 s slices, so Ctrl-C is raised here at once (checked: the CLI

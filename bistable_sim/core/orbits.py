@@ -667,7 +667,7 @@ def find_slip_cycles(
     *,
     hints: Sequence[float | None] | None = None,
     width: float = 0.05,
-    chain: bool = False,
+    chain: bool | Sequence[int] = False,
     sinks: Sequence[tuple[float, float] | None] | None = None,
     workers: int | None = None,
 ) -> list[tuple[SlipCycle | None, str]]:
@@ -679,7 +679,10 @@ def find_slip_cycles(
     (``slip_kernel.scan_near``), else runs whole. ``chain``: ``params`` are in map order (each
     next to its neighbour, e.g. along V): a set without a hint starts from the previous set's
     amplitude (its cycle's, or where its turns stopped being slip-only); the sets are then split
-    into contiguous runs, one per parallel task. Without hints and ``chain`` the results are
+    into contiguous runs, one per parallel task; or ``chain`` = the lengths of those runs (summing
+    to ``len(params)``), each chained on its own in order (so a result depends on its run's sets
+    only, not on the thread count or on what else is in the call; the runs then go one after
+    another). Without hints and ``chain`` the results are
     ``slip_cycle_or_reason``'s to the bit; with them the amplitude agrees to the scan's
     tolerances (1e-13; the no-cycle limit to 1e-10 relative), the finite-difference multiplier
     to ~1e-8 relative (it amplifies the return map's rounding by 1/FD step), and a cycle below
@@ -729,8 +732,13 @@ def find_slip_cycles(
     if workers is not None:
         numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
     try:
-        runs = min(N, 8 * numba.get_num_threads()) if chain else 0
-        sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props)
+        if isinstance(chain, bool):
+            runs = min(N, 8 * numba.get_num_threads()) if chain else 0
+            sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props)
+        else:
+            for run in _runs(chain, N):
+                sk.locate_many(ks[run], z_eq[run], fence[run], look[run], h[run], float(width), 1, grid, sk.TAU_MAX,
+                               codes[run], amplitudes[run], turns[run], props[run])
     finally:
         numba.set_num_threads(threads)
     out: list[tuple[SlipCycle | None, str]] = []
@@ -739,6 +747,20 @@ def find_slip_cycles(
             out.append((None, reasons[i]))
         else:
             out.append(_scan_outcome(int(codes[i]), float(amplitudes[i]), int(turns[i]), props[i], around, grid))
+    return out
+
+
+def _runs(lengths: Sequence[int], N: int) -> list[slice]:
+    """Return the contiguous runs of ``find_slip_cycles``'s ``chain`` lengths (each >= 1, summing to ``N``)."""
+    out = []
+    start = 0
+    for length in lengths:
+        if int(length) != length or length < 1:
+            raise ValueError(f"chain run lengths must be integers >= 1, got {length!r}")
+        out.append(slice(start, start + int(length)))
+        start += int(length)
+    if start != N:
+        raise ValueError(f"chain run lengths sum to {start} for {N} parameter sets")
     return out
 
 

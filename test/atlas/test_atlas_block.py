@@ -42,3 +42,50 @@ def test_engine_fields_are_batch_results():
         dtype = np.dtype(block.VARIABLES[block._STORE_NAMES.get(name, name)][1])
         assert empty[name].dtype == dtype and empty[name].shape == (2, len(block.STARTS))
         assert (np.isnan(empty[name]) if dtype.kind == "f" else empty[name] == -1).all()
+
+
+def _whole(spec):
+    """Every figure of the grid ``spec``, block by block as the engine computes them."""
+    from bistable_sim.atlas import engine
+
+    out = {}
+    for index in spec.blocks():
+        result = engine.block_task(spec.block_points(index), spec.base_params(), False, engine.block_lead(spec, index))
+        where = spec.block_slices(index)
+        shape = tuple(s.stop - s.start for s in where)
+        for name, value in result.as_dict().items():
+            if name not in out:
+                out[name] = np.zeros(spec.shape + value.shape[1:], dtype=value.dtype)
+            out[name][where] = value.reshape(shape + value.shape[1:])
+    return out
+
+
+def test_slip_cycles_do_not_depend_on_the_blocks_and_agree_with_find_slip_cycle():
+    from bistable_sim.atlas.grid import parse_grid
+    from bistable_sim.core import orbits
+
+    grid = ["V=0.05:2.0:40", "n=0.6,3.0"]
+    fixed = ["alpha=3", "zeta=0.01"]
+    whole = _whole(parse_grid(grid, fixed, [40, 2]))
+    # blocks starting between chain anchors (7, 14, ...: CHAIN_LENGTH is 16) run the same chains
+    cut = _whole(parse_grid(grid, fixed, [7, 1]))
+    for name, value in whole.items():
+        assert np.array_equal(value, cut[name], equal_nan=True), name
+    # each chained cycle is find_slip_cycle's to the scan's tolerance
+    found = 0
+    for j, n in enumerate((0.6, 3.0)):
+        for i, V in enumerate(np.linspace(0.05, 2.0, 40)):
+            p = Params(alpha=3.0, zeta=0.01, V=float(V), n=n)
+            for slot, around in ((0, "left"), (2, "right")):
+                if whole["equilibrium_count"][i, j] == 1 and not np.isfinite(whole["equilibrium_z"][i, j, slot]):
+                    continue
+                cycle = orbits.find_slip_cycle(p, around)
+                amplitude = whole["cycle_amplitude"][i, j, slot]
+                if cycle is None:
+                    assert np.isnan(amplitude), (V, n, around)
+                    continue
+                found += 1
+                assert abs(amplitude - 0.5 * (cycle.z_max - cycle.z_min)) < 1e-12, (V, n, around)
+            z0, _ = orbits.default_start(p)
+            assert abs(whole["start_z"][i, j, 0] - z0) < 1e-12, (V, n)
+    assert found >= 30

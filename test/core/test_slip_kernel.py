@@ -172,3 +172,15 @@ def test_sinks_located_by_the_caller_give_the_same_cycles():
     assert given[1:] == orbits.find_slip_cycles(ps[1:], "right")
     with pytest.raises(ValueError, match="sinks"):
         orbits.find_slip_cycles(ps, "right", sinks=sinks[:1])
+
+
+def test_chain_run_lengths_chain_each_run_on_its_own():
+    ps = [PAPER.replace(V=float(V)) for V in np.linspace(0.3, 0.9, 7)]
+    runs = orbits.find_slip_cycles(ps, "right", chain=[4, 3])
+    assert runs == orbits.find_slip_cycles(ps[:4], "right", chain=[4]) + orbits.find_slip_cycles(ps[4:], "right", chain=[3])
+    assert orbits.find_slip_cycles(ps, "right", chain=[1] * 7) == orbits.find_slip_cycles(ps, "right")
+    # a run's first set has no neighbour before it: find_slip_cycle's result to the bit
+    assert runs[4] == orbits.find_slip_cycles(ps[4:5], "right")[0]
+    for bad, fragment in (([4, 2], "sum to 6"), ([7, 0], ">= 1"), ([3.5, 3.5], "integers")):
+        with pytest.raises(ValueError, match=fragment):
+            orbits.find_slip_cycles(ps, "right", chain=bad)
