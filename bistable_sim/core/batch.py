@@ -11,7 +11,8 @@ trajectory is followed in chunks of ``tau = 200`` until its stick episodes settl
 consecutive ones leave the belt at the same point: the stick-slip orbit), it enters the unstable
 slip cycle around a sink or comes within the sink's radius (the equilibrium), or the horizon
 ``tau_max`` passes (not converged). The orbit of each parameter set is measured once
-(``orbits.stick_slip_orbit``) and shared by all starts that reach it.
+(``orbits.stick_slip_orbit``'s figures, compiled: ``batch_kernel.measure_orbits``, the same bits)
+and shared by all starts that reach it.
 
 Result arrays (``BatchResult``), one element per start:
 
@@ -339,7 +340,7 @@ def find_attractors(
     from the first start that reached it). Raises ``ValueError`` for bad shapes or values;
     numerical trouble is ``status``, never an exception.
     """
-    from bistable_sim.core import batch_kernel, orbits
+    from bistable_sim.core import batch_kernel
     from bistable_sim.core.model import stick_contact_force
 
     arr = np.ascontiguousarray(_as_starts(starts))
@@ -377,19 +378,39 @@ def find_attractors(
     for i in np.flatnonzero(outcome == batch_kernel.STUCK).tolist():
         z = float(onset_z[i])
         _fill_rest(out, i, eq_code, z, 1.0, stick_contact_force(z, unique[pidx[i]]))
-    for group in _orbit_groups(pidx, exit_z, np.flatnonzero(outcome == batch_kernel.ORBIT)):
-        first = int(group[0])
-        p = unique[pidx[first]]
-        try:
-            orbit = orbits.stick_slip_orbit(float(onset_z[first]), p)
-        except orbits.OrbitError:
+    groups = _orbit_groups(pidx, exit_z, np.flatnonzero(outcome == batch_kernel.ORBIT))
+    firsts = np.array([int(g[0]) for g in groups], dtype=np.int64)
+    prms, wss, wes, wns = packed[:4]
+    figures, orbit_status, overshoot, detachment, events = batch_kernel.measure_orbits(
+        onset_z[firsts], pidx[firsts], prms, wss, wes, wns
+    )
+    for g, group in enumerate(groups):
+        if orbit_status[g] == batch_kernel.ORBIT_FAILED:
             status[group] = BatchStatus.ORBIT
             continue
-        row = _row_from_details(orbit, p)
-        for key, value in row.items():
-            out[key][group] = value
+        if orbit_status[g] == batch_kernel.ORBIT_FALLBACK:
+            _measure_in_python(out, group, float(onset_z[firsts[g]]), unique[pidx[firsts[g]]])
+            continue
+        for k, name in enumerate(batch_kernel.FIGURES):
+            out[name][group] = figures[g, k]
+        out["overshoot"][group] = overshoot[g]
+        out["detachment"][group] = detachment[g]
+        out["events"][group] = events[g]
         out["attractor"][group] = orbit_code
     return BatchResult(**out)
+
+
+def _measure_in_python(out: dict[str, np.ndarray], group: np.ndarray, onset_z: float, p: Params) -> None:
+    """Fill ``group``'s rows from ``orbits.stick_slip_orbit`` (where the compiled measurement cannot)."""
+    from bistable_sim.core import orbits
+
+    try:
+        orbit = orbits.stick_slip_orbit(onset_z, p)
+    except orbits.OrbitError:
+        out["status"][group] = BatchStatus.ORBIT
+        return
+    for key, value in _row_from_details(orbit, p).items():
+        out[key][group] = value
 
 
 _PILOT = 64

@@ -7,8 +7,9 @@ reclassifies its start, begins with the first trial step and stops at the first 
 applies the same tests in the same order after each chunk: settled stick episodes (the last exit
 equals the one before: the stick-slip orbit; an earlier one: a multi-stick cycle), the belt
 stopped with the slider stuck, a slip row inside the unstable cycle around a sink, the chunk's
-end within the sink's radius. ``core.batch`` prepares the per-parameter-set arrays and measures
-the orbits found.
+end within the sink's radius. ``core.batch`` prepares the per-parameter-set arrays;
+``measure_orbits`` measures the orbits found (``orbits.stick_slip_orbit`` compiled, to the bit,
+less its Floquet multiplier).
 
 Outcome codes (``classify``'s ``outcome``): ``ORBIT`` (``onset_z`` the last stick onset, ``exit_z``
 its hold interval's end), ``SINK`` (``sink`` the index of the sink), ``STUCK`` (belt stopped;
@@ -22,7 +23,7 @@ import math
 import numpy as np
 from numba import prange
 
-from bistable_sim.core import kernel
+from bistable_sim.core import kernel, kernel_extremes
 from bistable_sim.core.kernel_field import jit, njit_parallel
 
 ORBIT = 0
@@ -157,3 +158,138 @@ def classify(starts, pidx, prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys
         onset_z[i] = zo
         exit_z[i] = ze
     return outcome, sink, onset_z, exit_z
+
+
+# ``orbits.stick_slip_orbit``'s constants: the onset map's horizon and fixed-point tolerance, the
+# overshoot margin of the dense output, the secant's iteration limit.
+ONSET_HORIZON = 2000.0
+FIXED_POINT_TOL = 1e-11
+OVERSHOOT_TOL = 1e-9
+MAX_ITER = 50
+_DETACHMENT = 4  # EventKind.DETACHMENT
+
+# ``measure_orbits`` status codes.
+ORBIT_OK = 0
+ORBIT_FAILED = 1  # orbits.OrbitError: no onset within the horizon, or the fixed point not converged
+ORBIT_FALLBACK = 2  # an extremum's root did not converge: measure it with orbits.stick_slip_orbit
+
+# ``measure_orbits`` figure columns (``core.batch.FLOAT_FIELDS`` names, the orbit's own subset).
+FIGURES = ("period", "stick_fraction", "z_min", "z_max", "z_dot_min", "z_dot_max", "min_contact_force")
+N_FIGURES = len(FIGURES)
+
+
+@jit
+def _onset_return(z_onset, prm, ws, we, wn):
+    """
+    ``orbits.onset_return(z_onset, params, dense=True)`` as ``(ok, events, segments)``.
+
+    The very ``kernel.run`` call of ``hybrid.simulate`` from ``State(0, z_onset, V, STICK)`` (first
+    trial step, reclassified, stopping at the next stick onset), without the step rows (they take
+    no part in the integration); ``ok`` as ``onset_return``'s check (status ok, the last event a
+    stick onset).
+    """
+    zeta, alpha, n, V, mu_s, mu_k, d = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6]
+    out = kernel.run(
+        0.0, z_onset, V, kernel.STICK, kernel.FIRST_STEP, ONSET_HORIZON, 1e-12, 1e-12,
+        zeta, alpha, n, V, mu_s, mu_k, d, ws, we, wn, np.empty(0), 0, np.empty((0, 4)), 0,
+        False, True, 100000, 0, _STOP_ONSET, True,
+    )
+    status, ev, segs = out[5], out[8], out[10]
+    n_ev = ev.shape[0]
+    ok = status == kernel.STATUS_OK and n_ev > 0 and ev[n_ev - 1, 0] == 0
+    return ok, ev, segs
+
+
+@jit
+def measure_orbit(z_guess, prm, ws, we, wn, figures):
+    """
+    Locate and measure the stick-slip orbit near the stick onset ``z_guess``; return ``(status, overshoot, detachment, events)``.
+
+    ``orbits.stick_slip_orbit`` operation for operation (``locate_stick_slip_orbit``'s safeguarded
+    secant on the onset map, then the period, stick time, extremes of the dense return from the
+    fixed point: the same figures to the bit), less what ``core.batch`` does not report (the
+    Floquet multiplier's two onset maps). Every onset map is run dense, so the fixed point's own
+    run is the measured one (dense output takes no part in the integration). ``figures`` (7,)
+    receives ``FIGURES``.
+    """
+    V = prm[3]
+    z0 = z_guess
+    ok, ev, segs = _onset_return(z0, prm, ws, we, wn)
+    if not ok:
+        return ORBIT_FAILED, False, False, 0
+    p0 = ev[ev.shape[0] - 1, 2]
+    exit0 = ev[0, 2]
+    f0 = p0 - z0
+    found = abs(f0) <= FIXED_POINT_TOL * (1.0 + abs(z0))
+    if not found:
+        z1 = p0
+        for _ in range(MAX_ITER):
+            ok, ev, segs = _onset_return(z1, prm, ws, we, wn)
+            if not ok:
+                return ORBIT_FAILED, False, False, 0
+            p1 = ev[ev.shape[0] - 1, 2]
+            exit1 = ev[0, 2]
+            f1 = p1 - z1
+            if abs(f1) <= FIXED_POINT_TOL * (1.0 + abs(z1)):
+                found = True
+                break
+            if _same_point(exit0, exit1) and abs(f1) < abs(f0) and f1 != f0:
+                z2 = z1 - f1 * (z1 - z0) / (f1 - f0)
+            else:
+                z2 = p1
+            z0 = z1
+            f0 = f1
+            exit0 = exit1
+            z1 = z2
+    if not found:
+        return ORBIT_FAILED, False, False, 0
+    n_ev = ev.shape[0]
+    period = ev[n_ev - 1, 1]
+    stick_time = 0.0
+    t_on = 0.0
+    overshoot = False
+    detachment = False
+    for k in range(n_ev):
+        if ev[k, 5] == kernel.STICK:
+            stick_time += ev[k, 1] - t_on
+        if ev[k, 6] == kernel.STICK:
+            t_on = ev[k, 1]
+        if ev[k, 6] == kernel.OVERSHOOT:
+            overshoot = True
+        if ev[k, 0] == _DETACHMENT:
+            detachment = True
+    ext, ok = kernel_extremes.extremes(segs, V, prm[0], prm[1], prm[2], prm[4], prm[5], prm[6])
+    if not ok:
+        return ORBIT_FALLBACK, False, False, 0
+    figures[0] = period
+    figures[1] = stick_time / period
+    for k in range(5):
+        figures[2 + k] = ext[k]
+    overshoot = overshoot or ext[3] > V + OVERSHOOT_TOL
+    detachment = ext[4] <= 0.0 or detachment
+    return ORBIT_OK, overshoot, detachment, n_ev
+
+
+@jit
+def measure_orbits(onset_zs, sets, prms, wss, wes, wns):
+    """
+    ``measure_orbit`` for each ``onset_zs[g]`` with parameter set ``sets[g]`` (indexing ``prms`` etc.).
+
+    Returns ``figures`` (G, 7) (``FIGURES``, NaN unless ok), ``status`` (G,) int8, ``overshoot``,
+    ``detachment`` (G,) bool, ``events`` (G,) int64.
+    """
+    G = onset_zs.shape[0]
+    figures = np.full((G, N_FIGURES), np.nan)
+    status = np.empty(G, dtype=np.int8)
+    overshoot = np.zeros(G, dtype=np.bool_)
+    detachment = np.zeros(G, dtype=np.bool_)
+    events = np.full(G, -1, dtype=np.int64)
+    for g in range(G):
+        j = sets[g]
+        s, o, dt, ne = measure_orbit(onset_zs[g], prms[j], wss[j], wes[j], wns[j], figures[g])
+        status[g] = s
+        if s == ORBIT_OK:
+            overshoot[g] = o
+            detachment[g] = dt
+            events[g] = ne
+    return figures, status, overshoot, detachment, events

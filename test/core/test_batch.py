@@ -138,3 +138,49 @@ def test_belt_stopped_slider_at_rest_and_detachment_flags():
         if ref.attractor == "equilibrium":
             assert r.z_min[k] == pytest.approx(ref.z_min, abs=1e-12)
             assert r.stick_fraction[k] == ref.stick_fraction
+
+
+def _python_orbit_measurement(onset_zs, sets, prms, wss, wes, wns):
+    """``batch_kernel.measure_orbits`` that hands every orbit to ``orbits.stick_slip_orbit`` (today's path)."""
+    from bistable_sim.core import batch_kernel
+
+    G = onset_zs.shape[0]
+    return (np.full((G, batch_kernel.N_FIGURES), np.nan), np.full(G, batch_kernel.ORBIT_FALLBACK, dtype=np.int8),
+            np.zeros(G, dtype=bool), np.zeros(G, dtype=bool), np.full(G, -1, dtype=np.int64))
+
+
+def test_compiled_orbit_measurement_is_stick_slip_orbits_to_the_bit(monkeypatch):
+    """Over random atlas points (alpha = 3, zeta = 0.01) and V = 0.5 starts: every array equals orbits.stick_slip_orbit's path."""
+    from bistable_sim.core import batch_kernel
+
+    rng = np.random.default_rng(13)
+    k = 40
+    plist = [Params(alpha=3.0, zeta=0.01, V=float(v), n=float(n))
+             for v, n in zip(rng.uniform(0.05, 2.0, k), rng.uniform(0.2, 4.0, k), strict=True)]
+    plist = [p for p in plist for _ in range(3)] + [V05] * 40
+    starts = np.column_stack([rng.uniform(-4.0, 4.5, len(plist)), rng.uniform(-0.5, 0.2, len(plist))])
+    compiled = batch.find_attractors(plist, starts, workers=1)
+    monkeypatch.setattr(batch_kernel, "measure_orbits", _python_orbit_measurement)
+    batch._cached_context.cache_clear()
+    python = batch.find_attractors(plist, starts, workers=1)
+    assert np.count_nonzero(compiled.attractor == Attractor.STICK_SLIP_ORBIT.code) > 50
+    for name, x in compiled.as_dict().items():
+        np.testing.assert_array_equal(x, getattr(python, name), err_msg=name)  # NaN == NaN here
+
+
+def test_measure_orbit_figures_equal_stick_slip_orbit():
+    from bistable_sim.core import batch_kernel, hybrid
+
+    for p in (Params(V=0.1), V05, Params(alpha=3.0, zeta=0.01, V=1.2, n=2.5)):
+        r = orbits.attractor_details(p)
+        assert r.attractor == "stick_slip_orbit"
+        ref = orbits.stick_slip_orbit(r.stick_onset_z, p)
+        prm = np.array([p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d])
+        figures = np.empty(batch_kernel.N_FIGURES)
+        status, overshoot, detachment, events = batch_kernel.measure_orbit(
+            r.stick_onset_z, prm, *hybrid._window_arrays(p), figures
+        )
+        assert status == batch_kernel.ORBIT_OK
+        assert figures.tolist() == [getattr(ref, name) for name in batch_kernel.FIGURES]
+        assert (overshoot, events) == (ref.overshoot, len(ref.events))
+        assert detachment == (ref.min_contact_force <= 0.0 or "DETACHMENT" in ref.events)
