@@ -34,6 +34,19 @@ from bistable_sim.core.params import Params
 # progress(points done, points in this run) after each block written
 Progress = Callable[[int, int], None]
 CONNECT_TIMEOUT_S = 10.0
+# Dask's housekeeping turned down for the processes this module starts (the LocalCluster's
+# scheduler, nannies and workers) and its client: on a 2-core machine the defaults (the workers'
+# statistical profiler every 10 ms, event-loop ticks every 20 ms, the system and memory monitors
+# every 0.1-0.5 s) cost ~80 ms CPU per second of an idle 2-worker cluster, ~13 ms with these.
+QUIET_DASK = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.deploy.cluster-repr-interval": "10s",
+}
 
 
 @dataclass(frozen=True)
@@ -80,21 +93,23 @@ def block_lead(spec: GridSpec, index: Sequence[int]) -> tuple[float, ...]:
 
 def connect(scheduler: str | None, workers: int | None) -> Any:
     """Return a ``distributed.Client``: to ``scheduler``, or to a new ``LocalCluster`` of ``workers`` processes."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is None:
         count = workers if workers is not None else (os.cpu_count() or 1)
         # No dashboard; the scheduler's HTTP routes on a free loopback port (not 8787, which
-        # another cluster on this machine may hold).
-        with _sigint_ignored_by_children():
+        # another cluster on this machine may hold). The nannies hand the config to their workers.
+        with _sigint_ignored_by_children(), dask.config.set(QUIET_DASK):
             cluster = LocalCluster(
                 n_workers=count, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
                 scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, silence_logs=logging.ERROR,
             )
-        return Client(cluster)
+            return Client(cluster)
     _probe(scheduler)
     try:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        with dask.config.set(QUIET_DASK):
+            return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as err:
         raise AtlasError(f"cannot reach the scheduler {scheduler!r}: {' '.join(str(err).split())}") from None
 

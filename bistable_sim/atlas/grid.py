@@ -5,7 +5,7 @@ Grid parameters are the dimensionless fields of ``core.params.Params`` (``GRID_P
 value is checked against ``PARAM_RANGES`` where it enters, and ``mu_k <= mu_s`` at every grid
 corner (the constraint is linear, so the corners decide). The grid is the outer product of the
 axes in the order given; it is cut into blocks of ``chunk`` points per axis, which are both the
-Dask tasks and the Zarr chunks.
+Dask tasks and the Zarr chunks (by default whole V-lines, ``default_chunks``).
 """
 
 from __future__ import annotations
@@ -26,8 +26,11 @@ from bistable_sim.core.params import Params, check_value, describe_range
 GRID_PARAMS = ("zeta", "alpha", "n", "V", "mu_s", "mu_k", "d")
 MAX_AXIS_POINTS = 100_000
 MAX_POINTS = 100_000_000
-# Points per block when --chunk is not given: about this many (the Dask task size).
+# Points per block when --chunk is not given: about this many (the Dask task size) ...
 BLOCK_POINTS = 256
+# ... or, with V on an axis, whole V-lines (up to this many points) and about this many points: a
+# block's points along V share their Hopf scan and chain their slip-cycle searches (atlas.block).
+V_BLOCK_POINTS = 512
 
 _NAME = re.compile(r"^\s*([A-Za-z_]\w*)\s*=\s*(.*?)\s*$")
 
@@ -108,8 +111,31 @@ def parse_fixed(text: str) -> tuple[str, float]:
 
 
 def default_chunk(ndim: int) -> int:
-    """Return the block length per axis when none is given: about ``BLOCK_POINTS`` points a block."""
+    """Return the block length per axis when none is given and V is not an axis: about ``BLOCK_POINTS`` points a block."""
     return max(1, round(BLOCK_POINTS ** (1.0 / max(ndim, 1))))
+
+
+def default_chunks(axes: Sequence[Axis]) -> list[int]:
+    """
+    Return the block lengths when none are given.
+
+    With ``V`` on an axis: the whole ``V`` axis (at most ``V_BLOCK_POINTS`` values), then the
+    other axes in order as long as the block stays within ``V_BLOCK_POINTS`` points; otherwise
+    ``default_chunk`` on every axis.
+    """
+    names = [a.name for a in axes]
+    if "V" not in names:
+        return [default_chunk(len(axes))] * len(axes)
+    budget = V_BLOCK_POINTS
+    chunk = [1] * len(axes)
+    v = names.index("V")
+    chunk[v] = min(len(axes[v].values), budget)
+    budget //= chunk[v]
+    for i, axis in enumerate(axes):
+        if i != v:
+            chunk[i] = max(1, min(len(axis.values), budget))
+            budget //= chunk[i]
+    return chunk
 
 
 @dataclass(frozen=True)
@@ -219,7 +245,7 @@ def make_grid(axes: Sequence[Axis], fixed: Mapping[str, float], chunk: Sequence[
             where = ", ".join(f"{k}={v:g}" for k, v in zip(names, corner, strict=True))
             raise AtlasError(f"{err} at the grid corner {where}") from None
     if chunk is None or len(chunk) == 0:
-        chunk = [default_chunk(len(axes))] * len(axes)
+        chunk = default_chunks(axes)
     elif len(chunk) == 1:
         chunk = list(chunk) * len(axes)
     if len(chunk) != len(axes):

@@ -32,9 +32,16 @@ def test_grid_blocks_cover_every_point_once():
     assert (seen == 1).all()
 
 
-def test_default_chunk_is_about_256_points():
-    assert parse_grid(["V=0.1:1:300", "n=1:2:300"]).chunk == (16, 16)
+def test_default_chunk_is_about_256_points_or_whole_V_lines():
+    assert parse_grid(["n=1:2:300", "alpha=2:3:300"]).chunk == (16, 16)
+    assert parse_grid(["n=1:2:3"]).chunk == (3,)
+    # with V: whole V-lines, about 512 points a block
     assert parse_grid(["V=0.1:1:3"]).chunk == (3,)
+    assert parse_grid(["V=0.1:1:256", "n=1:2:256"]).chunk == (256, 2)
+    assert parse_grid(["n=1:2:256", "V=0.1:1:256"]).chunk == (2, 256)
+    assert parse_grid(["V=0.1:1:48", "n=1:2:36", "alpha=2:3:5"]).chunk == (48, 10, 1)
+    assert parse_grid(["V=0.1:1:2000", "n=1:2:3"]).chunk == (512, 1)
+    assert parse_grid(["V=0.1:1:20", "n=1:2:3", "alpha=2:3:40"]).chunk == (20, 3, 8)
 
 
 @pytest.mark.parametrize(
