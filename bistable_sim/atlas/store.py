@@ -173,6 +173,67 @@ def create_store(path: Path, spec: GridSpec, *, attractors: bool, command: Seque
         raise AtlasError(f"cannot create {str(path)!r}: {err}") from None
 
 
+class _ChunkFiles:
+    """
+    Whole chunks of one zarr 3 array written as zarr writes them, without its event loop.
+
+    For arrays whose codecs are ``bytes`` (little-endian, or one-byte types) then ``zstd`` (what ``create_store``
+    makes): a chunk is padded with the fill value to the chunk shape, encoded with numcodecs'
+    ``Zstd`` at the array's level (the codec zarr's ``ZstdCodec`` runs), and written to a temporary
+    file renamed onto its key (as zarr's ``LocalStore``); a chunk equal to the fill value everywhere
+    is not stored (zarr's default ``write_empty_chunks=False``). The files are zarr's byte for byte
+    (a test compares them). zarr's own path costs ~20 ms of CPU for an atlas block's 27 chunks,
+    most of it its event loop; this ~2 ms.
+    """
+
+    def __init__(self, root: Path, array: Any) -> None:
+        from numcodecs import Zstd
+
+        meta = array.metadata
+        self.root = root
+        self.meta = meta
+        self.shape = tuple(meta.chunk_grid.chunk_shape)
+        self.dtype = np.dtype(array.dtype).newbyteorder("<")
+        self.fill = meta.fill_value
+        zstd_codec = meta.codecs[1]
+        self.codec = Zstd(level=zstd_codec.level, checksum=zstd_codec.checksum)
+
+    @staticmethod
+    def supports(array: Any) -> bool:
+        """Tell whether ``array``'s chunks can be written here: codecs ``bytes`` (little-endian), ``zstd``."""
+        from zarr.codecs import BytesCodec, ZstdCodec
+
+        codecs = array.metadata.codecs
+        if len(codecs) != 2 or not isinstance(codecs[0], BytesCodec) or not isinstance(codecs[1], ZstdCodec):
+            return False
+        endian = codecs[0].endian
+        # one-byte types have no byte order
+        return endian.value == "little" if endian is not None else np.dtype(array.dtype).itemsize == 1
+
+    def write(self, chunk: Sequence[int], data: np.ndarray) -> None:
+        """Write ``data`` (at most the chunk shape; the rest is fill) as chunk ``chunk``."""
+        if data.shape == self.shape:
+            full = np.ascontiguousarray(data, dtype=self.dtype)
+        else:
+            full = np.full(self.shape, self.fill, dtype=self.dtype)
+            full[tuple(slice(0, n) for n in data.shape)] = data
+        path = self.root / self.meta.encode_chunk_key(tuple(chunk))
+        fill = np.asarray(self.fill)
+        empty = np.isnan(full).all() if fill.dtype.kind == "f" and np.isnan(fill) else bool((full == fill).all())
+        if empty:
+            path.unlink(missing_ok=True)
+            return
+        blob = self.codec.encode(full.tobytes())
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+        try:
+            tmp.write_bytes(blob)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+
 class StoreWriter:
     """Write finished blocks into an existing atlas store (the client is the only writer)."""
 
@@ -186,6 +247,10 @@ class StoreWriter:
         self.written_at = self.group["chunk_written_at"]
         # The client is the only writer: the counters are read once and kept here.
         self._counts = np.array(self.writes[...])
+        every = [*self.arrays.values(), self.writes, self.written_at]
+        self._files: dict[str, _ChunkFiles] | None = None
+        if all(_ChunkFiles.supports(a) for a in every):
+            self._files = {a.basename: _ChunkFiles(Path(path) / a.basename, a) for a in every}
 
     def done(self) -> np.ndarray:
         """Return the finished-block mask, shape ``spec.block_shape``."""
@@ -193,29 +258,45 @@ class StoreWriter:
 
     def write(self, index: Sequence[int], result: atlas_block.BlockResult) -> None:
         """Write block ``index``'s results, then count the write (``chunk_writes += 1``)."""
+        slices = self.spec.block_slices(index)
+        shape = tuple(s.stop - s.start for s in slices)
+        where = tuple(slice(i, i + 1) for i in index)
+        count = self._counts[where] + 1
+        stamp = np.full(count.shape, time.time())
+        if self._files is None:
+            self._write_with_zarr(result, slices, shape, where, stamp)
+        else:
+            for name, (extra, _dtype, _attrs) in atlas_block.VARIABLES.items():
+                data = getattr(result, name).reshape(shape + ((3,) if extra else ()))
+                self._files[name].write(tuple(index) + ((0,) if extra else ()), data)
+            self._files["chunk_written_at"].write(index, stamp)
+        # The counter last: it is what marks the block finished.
+        if self._files is None:
+            self.writes[where] = count
+        else:
+            self._files["chunk_writes"].write(index, count)
+        self._counts[where] = count
+
+    def _write_with_zarr(
+        self, result: atlas_block.BlockResult, slices: tuple[slice, ...], shape: tuple[int, ...],
+        where: tuple[slice, ...], stamp: np.ndarray,
+    ) -> None:
+        """Write the block's data and time stamp through zarr (stores whose codecs ``_ChunkFiles`` does not know)."""
         import asyncio
 
         from zarr.core.sync import sync
 
-        slices = self.spec.block_slices(index)
-        shape = tuple(s.stop - s.start for s in slices)
         writes = [
             self.arrays[name].async_array.setitem(slices, getattr(result, name).reshape(shape + ((3,) if extra else ())))
             for name, (extra, _dtype, _attrs) in atlas_block.VARIABLES.items()
         ]
-
-        where = tuple(slice(i, i + 1) for i in index)
-        count = self._counts[where] + 1
-        writes.append(self.written_at.async_array.setitem(where, np.full(count.shape, time.time())))
+        writes.append(self.written_at.async_array.setitem(where, stamp))
 
         async def write_all() -> None:
             # One trip through zarr's event loop for all the variables (one at a time: ~2x the CPU).
             await asyncio.gather(*writes)
 
         sync(write_all())
-        # The counter last: it is what marks the block finished.
-        self.writes[where] = count
-        self._counts[where] = count
 
 
 def open_atlas(path: Path) -> Any:
