@@ -222,82 +222,95 @@ def _check_tau_max(tau_max: float) -> None:
 
 
 @dataclass(frozen=True)
-class _Context:
-    """What the kernel needs of one parameter set, found once (``orbits.attractor_details``'s set-up)."""
+class _Sink:
+    """A sink of one parameter set as the kernel sees it (``orbits.attractor_details``'s set-up)."""
 
-    prm: np.ndarray  # (7,) zeta, alpha, n, V, mu_s, mu_k, d
-    windows: tuple[np.ndarray, np.ndarray, np.ndarray]
-    sinks: tuple[tuple[float, float, float], ...]  # (z, radius, contact force)
-    polygons: tuple[np.ndarray | None, ...]
+    z: float
+    radius: float  # within this distance the linearisation decides
+    contact_force: float
+    cycle_z_max: float  # of the unstable slip cycle around it; NaN: none
+    fence: float  # the z its cycle's turn must not cross (``orbits._fence``)
 
 
 @functools.lru_cache(maxsize=64)
-def _cached_context(p: Params) -> _Context:
-    return _make_context(p, None)
+def _cached_sinks(p: Params) -> tuple[_Sink, ...]:
+    return _locate_sinks(p, None)
 
 
-def _context(p: Params, cycles: Mapping[str, Any] | None = None) -> _Context:
+def _sinks(p: Params, cycles: Mapping[str, Any] | None = None) -> tuple[_Sink, ...]:
     """
-    Return the kernel's context of ``p``; ``cycles``: its slip cycles by sink name, precomputed.
+    Return the sinks of ``p`` (``orbits._named_equilibria`` order); ``cycles``: its slip cycles by name, precomputed.
 
-    Without ``cycles`` the context is cached per parameter set (the last 64); with them it is
-    built from them (``orbits.attractor_details``'s ``cycles``).
+    Without ``cycles`` they are located here (``orbits.find_slip_cycle``) and the sinks cached per
+    parameter set (the last 64); with them they are built from them (``orbits.attractor_details``'s
+    ``cycles``).
     """
     if cycles is None:
-        return _cached_context(p)
-    return _make_context(p, cycles)
+        return _cached_sinks(p)
+    return _locate_sinks(p, cycles)
 
 
-def _make_context(p: Params, cycles: Mapping[str, Any] | None) -> _Context:
-    from bistable_sim.core import hybrid, orbits
+def _locate_sinks(p: Params, cycles: Mapping[str, Any] | None) -> tuple[_Sink, ...]:
+    from bistable_sim.core import orbits
 
     named = orbits._named_equilibria(p)
-    sinks, polygons = [], []
+    out = []
     for name, eq in named.items():
         if eq.kind not in ("spiral_sink", "node_sink"):
             continue
         cycle = orbits._cycle_of(p, name, cycles)
         radius = orbits._SINK_RADIUS
-        poly = None
+        z_max = math.nan
         if cycle is not None:
-            poly = orbits.cycle_polygon(p, name, cycle)
+            z_max = cycle.z_max
             radius = min(orbits._SINK_RADIUS, 0.1 * (cycle.z_max - eq.z))
-        sinks.append((eq.z, radius, eq.contact_force))
-        polygons.append(poly)
-    prm = np.array([p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d])
-    return _Context(prm, hybrid._window_arrays(p), tuple(sinks), tuple(polygons))
+        out.append(_Sink(eq.z, radius, eq.contact_force, z_max, orbits._fence(named, name)))
+    return tuple(out)
 
 
-def _pack(contexts: list[_Context]) -> tuple[np.ndarray, ...]:
-    """Return the per-parameter-set arrays of ``batch_kernel.classify``, padded to common sizes."""
-    M = len(contexts)
-    m = max(c.windows[0].shape[1] for c in contexts)
-    K = 2 + max([0] + [poly.shape[0] for c in contexts for poly in c.polygons if poly is not None])
-    S = max([1] + [len(c.sinks) for c in contexts])
-    prms = np.array([c.prm for c in contexts])
-    wss = np.zeros((M, 3, m))
-    wes = np.zeros((M, 3, m))
-    wns = np.zeros((M, 3), dtype=np.int64)
+POLYGON_POINTS = 400  # orbits.cycle_polygon's
+
+
+def _block_arrays(unique: Sequence[Params], sinks: Sequence[tuple[_Sink, ...]]) -> tuple[np.ndarray, ...]:
+    """
+    Return the per-parameter-set arrays of ``batch_kernel.classify`` for ``unique``, padded to common sizes.
+
+    One compiled call each for the stick exit windows of all sets (``stick_windows.window_arrays_many``,
+    row for row ``hybrid._window_arrays``) and for the cycle polygons of all their sinks
+    (``slip_kernel.polygons``, each ``orbits.cycle_polygon``), each polygon followed by its bounding box
+    (``batch_kernel.inside_polygon``).
+    """
+    from bistable_sim.core import slip_kernel, stick_windows
+
+    M = len(unique)
+    prms = np.array([[p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d] for p in unique], dtype=float)
+    wss, wes, wns = stick_windows.window_arrays_many(prms)
+    S = max([1] + [len(s) for s in sinks])
     sink_zs = np.zeros((M, S))
     sink_rs = np.zeros((M, S))
-    n_sinks = np.zeros(M, dtype=np.int64)
-    polys = np.zeros((M, S, K, 2))
+    n_sinks = np.array([len(s) for s in sinks], dtype=np.int64)
+    where = []
+    for j, set_sinks in enumerate(sinks):
+        for k, sink in enumerate(set_sinks):
+            sink_zs[j, k] = sink.z
+            sink_rs[j, k] = sink.radius
+            if not math.isnan(sink.cycle_z_max):
+                where.append((j, k))
+    points = POLYGON_POINTS if where else 0
+    polys = np.zeros((M, S, points + 2, 2))
     poly_ns = np.zeros((M, S), dtype=np.int64)
-    for j, c in enumerate(contexts):
-        ws, we, wn = c.windows
-        wss[j, :, : ws.shape[1]] = ws
-        wes[j, :, : we.shape[1]] = we
-        wns[j] = wn
-        n_sinks[j] = len(c.sinks)
-        for k, ((z, r, _R), poly) in enumerate(zip(c.sinks, c.polygons, strict=True)):
-            sink_zs[j, k] = z
-            sink_rs[j, k] = r
-            if poly is not None:
-                m = poly.shape[0]
-                polys[j, k, :m] = poly
-                polys[j, k, m] = (poly[:, 0].min(), poly[:, 0].max())
-                polys[j, k, m + 1] = (poly[:, 1].min(), poly[:, 1].max())
-                poly_ns[j, k] = m
+    if where:
+        jj, kk = (np.array(c, dtype=np.int64) for c in zip(*where, strict=True))
+        z_maxs = np.array([sinks[j][k].cycle_z_max for j, k in where])
+        fences = np.array([sinks[j][k].fence for j, k in where])
+        ks = np.array([slip_kernel.param_vector(unique[j]) for j in jj.tolist()])
+        shapes = slip_kernel.polygons(z_maxs, fences, slip_kernel.TAU_MAX, ks, points)
+        polys[jj, kk, :points] = shapes
+        polys[jj, kk, points, 0] = shapes[:, :, 0].min(axis=1)
+        polys[jj, kk, points, 1] = shapes[:, :, 0].max(axis=1)
+        polys[jj, kk, points + 1, 0] = shapes[:, :, 1].min(axis=1)
+        polys[jj, kk, points + 1, 1] = shapes[:, :, 1].max(axis=1)
+        poly_ns[jj, kk] = points
     return prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns
 
 
@@ -355,8 +368,8 @@ def find_attractors(
     index: dict[Params, int] = {}
     pidx = np.array([index.setdefault(p, len(index)) for p in plist], dtype=np.int64)
     unique = list(index)
-    contexts = [_context(p, None if cycles is None else cycles.get(p)) for p in unique]
-    packed = _pack(contexts)
+    sinks = [_sinks(p, None if cycles is None else cycles.get(p)) for p in unique]
+    packed = _block_arrays(unique, sinks)
     import numba
 
     threads = numba.get_num_threads()
@@ -373,8 +386,8 @@ def find_attractors(
     status[outcome == batch_kernel.MULTI_STICK] = BatchStatus.MULTI_STICK
     eq_code, orbit_code = Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code
     for i in np.flatnonzero(outcome == batch_kernel.SINK).tolist():
-        z, _r, R = contexts[pidx[i]].sinks[sink[i]]
-        _fill_rest(out, i, eq_code, z, 0.0, R)
+        reached = sinks[pidx[i]][sink[i]]
+        _fill_rest(out, i, eq_code, reached.z, 0.0, reached.contact_force)
     for i in np.flatnonzero(outcome == batch_kernel.STUCK).tolist():
         z = float(onset_z[i])
         _fill_rest(out, i, eq_code, z, 1.0, stick_contact_force(z, unique[pidx[i]]))
@@ -473,4 +486,7 @@ def _fill_rest(out: dict[str, np.ndarray], i: int, code: int, z: float, stick_fr
 
 def warm_up() -> None:
     """Compile the batch kernel, or load it from numba's disk cache, before it is needed."""
+    from bistable_sim.core import slip_kernel
+
     find_attractors(Params(), np.array([[2.0, 0.0]]), tau_max=1.0, workers=1)
+    slip_kernel.polygons(np.empty(0), np.empty(0), slip_kernel.TAU_MAX, np.empty((0, slip_kernel.K_SIZE)), POLYGON_POINTS)

@@ -381,6 +381,19 @@ def polygon(z_max, fence, tau_max, k, points):
 
 
 @jit
+def polygons(z_maxs, fences, tau_max, ks, points):
+    """Return ``polygon`` of each cycle ``z_maxs[i]`` (fence ``fences[i]``, field ``ks[i]``), shape (P, points, 2)."""
+    P = z_maxs.shape[0]
+    out = np.empty((P, points, 2))
+    for i in range(P):
+        shape = polygon(z_maxs[i], fences[i], tau_max, ks[i], points)
+        for r in range(points):
+            out[i, r, 0] = shape[r, 0]
+            out[i, r, 1] = shape[r, 1]
+    return out
+
+
+@jit
 def scan_near(z_eq, fence, hint, width, grid, tau_max, k):
     """
     ``scan``, started from a neighbouring parameter set's amplitude ``hint`` (a warm start for maps).

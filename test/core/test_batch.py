@@ -161,7 +161,7 @@ def test_compiled_orbit_measurement_is_stick_slip_orbits_to_the_bit(monkeypatch)
     starts = np.column_stack([rng.uniform(-4.0, 4.5, len(plist)), rng.uniform(-0.5, 0.2, len(plist))])
     compiled = batch.find_attractors(plist, starts, workers=1)
     monkeypatch.setattr(batch_kernel, "measure_orbits", _python_orbit_measurement)
-    batch._cached_context.cache_clear()
+    batch._cached_sinks.cache_clear()
     python = batch.find_attractors(plist, starts, workers=1)
     assert np.count_nonzero(compiled.attractor == Attractor.STICK_SLIP_ORBIT.code) > 50
     for name, x in compiled.as_dict().items():
@@ -184,3 +184,37 @@ def test_measure_orbit_figures_equal_stick_slip_orbit():
         assert figures.tolist() == [getattr(ref, name) for name in batch_kernel.FIGURES]
         assert (overshoot, events) == (ref.overshoot, len(ref.events))
         assert detachment == (ref.min_contact_force <= 0.0 or "DETACHMENT" in ref.events)
+
+
+def test_block_arrays_are_the_per_set_windows_and_cycle_polygons():
+    """One compiled call per kind over the block: row for row hybrid._window_arrays and orbits.cycle_polygon."""
+    from bistable_sim.core import hybrid
+
+    rng = np.random.default_rng(17)
+    unique = [Params(alpha=3.0, zeta=0.01, V=float(v), n=float(n))
+              for v, n in zip(rng.uniform(0.05, 2.0, 12), rng.uniform(0.2, 4.0, 12), strict=True)]
+    unique += [V05, Params(V=0.1), Params(V=1.5, n=3.0)]
+    sinks = [batch._sinks(p) for p in unique]
+    prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns = batch._block_arrays(unique, sinks)
+    assert any(len(s) == 2 for s in sinks) and any(n > 0 for n in poly_ns.ravel())
+    for j, p in enumerate(unique):
+        assert prms[j].tolist() == [p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d]
+        ws, we, wn = hybrid._window_arrays(p)
+        np.testing.assert_array_equal(wns[j], wn)
+        for row in range(3):
+            np.testing.assert_array_equal(wss[j, row, : wn[row]], ws[row, : wn[row]])
+            np.testing.assert_array_equal(wes[j, row, : wn[row]], we[row, : wn[row]])
+        named = orbits._named_equilibria(p)
+        names = [name for name, eq in named.items() if eq.kind in ("spiral_sink", "node_sink")]
+        assert n_sinks[j] == len(names)
+        for k, name in enumerate(names):
+            assert sink_zs[j, k] == named[name].z
+            cycle = orbits.find_slip_cycle(p, name)
+            if cycle is None:
+                assert poly_ns[j, k] == 0 and sink_rs[j, k] == orbits._SINK_RADIUS
+                continue
+            poly = orbits.cycle_polygon(p, name, cycle)
+            m = poly_ns[j, k]
+            np.testing.assert_array_equal(polys[j, k, :m], poly)
+            assert polys[j, k, m].tolist() == [poly[:, 0].min(), poly[:, 0].max()]
+            assert polys[j, k, m + 1].tolist() == [poly[:, 1].min(), poly[:, 1].max()]
