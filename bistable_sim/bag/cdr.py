@@ -14,6 +14,7 @@ segment`` aligned to 4, ten ``float64`` aligned to 8 (``tau`` ... ``normal_load`
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Sequence
 from functools import cache
 
@@ -153,6 +154,62 @@ def encode_states(states: np.ndarray, frame_id: str = "belt") -> list[bytes]:
     view = memoryview(buffer)
     return [bytes(view[i : i + size]) for i in range(0, len(buffer), size)]
 
+
+@cache
+def _event_head(frame_id_size: int) -> struct.Struct:
+    """
+    Return the struct of a StickSlipEvent payload up to its ``command`` string (frame_id of ``frame_id_size`` bytes).
+
+    Encapsulation, ``sec``, ``nanosec``, frame_id length, frame_id and NUL, ``segment``,
+    ``kind``, four float64, ``phase_before``, ``phase_after``, two float64 and the command's
+    length; alignment counted from the end of the encapsulation, padding zero (``x``).
+    """
+    pos = 12 + frame_id_size + 1
+    fmt = f"<4siII{frame_id_size + 1}s{_align(pos, 4) - pos}x"
+    pos = _align(pos, 4) + 5  # segment, kind
+    fmt += f"IB{_align(pos, 8) - pos}x"
+    pos = _align(pos, 8) + 32 + 2  # tau, z, z_dot, contact_force, the two phases
+    fmt += f"ddddBB{_align(pos, 8) - pos}x"
+    pos = _align(pos, 8) + 16  # belt_speed, normal_load, then the command's length (aligned: pos % 8 == 0)
+    return struct.Struct(fmt + "ddI")
+
+
+@cache
+def _event_tail(command_size: int, offset: int) -> struct.Struct:
+    """Return the struct of the command bytes, NUL, padding and ``value`` after a command length ending at ``offset``."""
+    pos = offset + command_size + 1
+    return struct.Struct(f"<{command_size + 1}s{_align(pos, 8) - pos}xd")
+
+
+def encode_event(stamp_ns: int, frame_id: str, segment: int, kind: int, tau: float, z: float, z_dot: float,
+                 contact_force: float, phase_before: int, phase_after: int, belt_speed: float, normal_load: float,
+                 command: str, value: float) -> bytes:
+    """
+    Return the CDR payload (little-endian) of one ``bistable_sim_msgs/msg/StickSlipEvent``, field by field.
+
+    Byte for byte what rosbags' ``serialize_cdr`` gives (a test holds them together), in a few
+    microseconds instead of some tens. The stamp must be within int32 seconds (``BagError``).
+    """
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    if not _INT32[0] <= sec <= _INT32[1]:
+        raise BagError(f"stamp_ns must be within int32 seconds, got {stamp_ns} ns")
+    raw_id = _frame_id_bytes(frame_id)
+    text = command.encode("utf-8")
+    head = _event_head(len(raw_id))
+    return (head.pack(ENCAPSULATION_LE, sec, nanosec, len(raw_id) + 1, raw_id, segment, kind, tau, z, z_dot,
+                      contact_force, phase_before, phase_after, belt_speed, normal_load, len(text) + 1)
+            + _event_tail(len(text), head.size - 4).pack(text, value))
+
+
+def encode_time(stamp_ns: int) -> bytes:
+    """Return the CDR payload of a message that is one ``builtin_interfaces/Time`` (``rosgraph_msgs/Clock``)."""
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    if not _INT32[0] <= sec <= _INT32[1]:
+        raise BagError(f"stamp_ns must be within int32 seconds, got {stamp_ns} ns")
+    return _TIME.pack(ENCAPSULATION_LE, sec, nanosec)
+
+
+_TIME = struct.Struct("<4siI")
 
 _BLOCK_FIELDS = (*FLOAT_FIELDS, "phase", "stick")
 _BLOCK_SIZE = 8 * len(FLOAT_FIELDS) + 2

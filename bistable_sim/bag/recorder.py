@@ -485,6 +485,7 @@ class BagRecorder:
         self._queued_bytes = 0
         self._newest_queued_ns: int | None = None
         self._unflushed_from_ns: int | None = None
+        self._last_flush = time.monotonic()
         self._thread = threading.Thread(
             target=self._run, name=f"BagRecorder({self.folder.name})", daemon=True
         )
@@ -866,20 +867,43 @@ class BagRecorder:
             self._settled = self._taken
             self._unflushed_from_ns = None
             self._room.notify_all()
+        self._last_flush = time.monotonic()
+
+    def _write_due(self) -> int:
+        """Move up to a batch of the queue into the writer and flush when due (call with ``_lock``); return how many moved."""
+        moved = self._drain(_BATCH)
+        now = time.monotonic()
+        if self._flushed != self._written and (
+                now - self._last_flush >= self.flush_interval_s or self._flush_due()):
+            self._flush()
+            self._last_flush = now
+        return moved
+
+    def write_queued(self) -> bool:
+        """
+        Do the writer thread's work now, in the calling thread: the queue into the file, flushed when due.
+
+        The same work and flush policy as the thread's (``flush_interval_s``, ``max_unflushed_ns``); a
+        producer that calls this after each of its steps writes with no hand-over to the thread (whose
+        wake-ups then find nothing to do). Returns False, doing nothing, when the thread is at work.
+        """
+        if not self._lock.acquire(blocking=False):
+            return False
+        try:
+            if not self._closed:
+                while self._write_due() and self._queue:
+                    pass
+        finally:
+            self._lock.release()
+        return True
 
     def _run(self) -> None:
-        last_flush = time.monotonic()
         while True:
             self._wake.wait(_WAKE_S)
             self._wake.clear()
             while True:
                 with self._lock:
-                    moved = self._drain(_BATCH)
-                    now = time.monotonic()
-                    if self._flushed != self._written and (
-                            now - last_flush >= self.flush_interval_s or self._flush_due()):
-                        self._flush()
-                        last_flush = now
+                    moved = self._write_due()
                     if self._stopping and not self._queue:
                         return
                 if not moved or not self._queue:

@@ -90,17 +90,19 @@ class Pacer:
         return self.wall_anchor_ns + round((sim_ns - self.sim_anchor_ns) / self.real_time_factor)
 
     def record_tick(self, *, start_wall_ns: int, end_wall_ns: int, sim_advanced_ns: int,
-                    newest_sample_ns: int | None, events: int) -> int:
+                    newest_sample_ns: int | None, events: int, published_wall_ns: int | None = None) -> int:
         """
         Account one tick, update the chunk size from the measured throughput, return the tick's lateness [ns].
 
         Lateness is the wall time from the instant the tick's newest sample was due to the
-        instant it was published (``end_wall_ns``); at ``real_time_factor = 0`` nothing is
-        due, and lateness is the tick's computing time.
+        instant it was published (``published_wall_ns``, by default ``end_wall_ns``: the tick
+        may go on after publishing, e.g. handing the messages to the recorder); at
+        ``real_time_factor = 0`` nothing is due, and lateness is the tick's computing time.
         """
         compute = max(1, end_wall_ns - start_wall_ns)
         if self.real_time_factor > 0.0 and newest_sample_ns is not None:
-            lateness = max(0, end_wall_ns - self.wall_due(newest_sample_ns))
+            published = end_wall_ns if published_wall_ns is None else published_wall_ns
+            lateness = max(0, published - self.wall_due(newest_sample_ns))
         else:
             lateness = compute
         w = self.window

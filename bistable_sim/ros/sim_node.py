@@ -48,7 +48,7 @@ from std_msgs.msg import Float64, Header
 from std_srvs.srv import SetBool, Trigger
 
 from bistable_sim import __version__
-from bistable_sim.bag import schemas
+from bistable_sim.bag import cdr, schemas
 from bistable_sim.bag.errors import BagError
 from bistable_sim.bag.recorder import BagRecorder, params_custom_data, qos_profile_yaml
 from bistable_sim.core import hybrid
@@ -75,6 +75,8 @@ TICK_PERIOD_NS = round(TICK_PERIOD_S * 1e9)
 # Computing time one tick may take while catching up or running as fast as possible.
 TICK_BUDGET_S = 0.02
 DIAGNOSTICS_PERIOD_S = 1.0
+# main() hands the last this much before a tick's deadline to time.sleep rather than the executor [s].
+SPIN_MARGIN_S = 0.002
 DIAGNOSTIC_NAME = "bistable_sim: simulation"
 # Falling behind the wall clock by more than this (wall time) turns diagnostics to WARN.
 LAG_WARN_S = 0.1
@@ -157,6 +159,7 @@ class SimNode(Node):
         self._published_states = 0
         self._published_events = 0
         self._published_ns = 0
+        self._sent_wall_ns = 0
         self._clock_ns = 0
         # A tick's output queued in the recorder, published once the file has it: (Output, EncodedOutput).
         self._held: tuple[Output, EncodedOutput] | None = None
@@ -194,6 +197,7 @@ class SimNode(Node):
         # or from their own timer while no tick runs (paused, finished).
         self._tick_timer = None if paced_by_caller else self.create_timer(TICK_PERIOD_S, self._on_tick, clock=steady)
         self._last_tick_ns = now
+        self.ticks = 0  # ticks run_due_tick ran
         self.create_timer(DIAGNOSTICS_PERIOD_S / 4, self._on_diagnostics_timer, clock=steady)
         scenario = f", scenario {self.scenario.name!r} ({self.scenario.duration_s:g} s)" if self.scenario else ""
         p = self.sim.params
@@ -424,32 +428,37 @@ class SimNode(Node):
 
     def _send(self, out: Output, encoded: EncodedOutput, *, record: bool) -> None:
         """
-        Publish ``encoded`` (``out`` encoded), and with ``record`` hand the same bytes to the recorder.
+        Publish ``encoded`` (``out`` encoded), and with ``record`` then hand the same bytes to the recorder.
 
         The states are one buffer; each payload published is a slice of it and the recorder
         gets the same bytes as blocks (``BagRecorder.write_block``). States are published
         through the publisher's handle (``publish_raw``, what ``Publisher.publish`` does with
-        bytes) inside one handle guard per run of states.
+        bytes) inside one handle guard per run of states. Everything is published before
+        anything is handed on (``_sent_wall_ns``: the instant the last went out).
         """
         state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
         buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
-        recorder = self._recorder if record else None
         view, handle = self._view, self._state_pub.handle
-        for lo, hi, payload, stamp in encoded.pieces():
+        pieces = encoded.pieces()
+        runs = []
+        for lo, hi, payload, _stamp in pieces:
             if payload is not None:
                 self._event_pub.publish(payload)
-                if recorder is not None:
-                    recorder.write(event_topic, payload, stamp)
-                if view is not None:
-                    view.log(event_topic, payload, stamp)
                 continue
             payloads = np.frombuffer(buffer, dtype=f"V{size}", count=hi - lo, offset=lo * size).tolist()
             with handle:
                 collections.deque(map(handle.publish_raw, payloads), maxlen=0)
-            if recorder is not None:
-                recorder.write_block(state_topic, memoryview(buffer)[lo * size:hi * size], size, stamps[lo:hi])
-            if view is not None:
-                for payload, stamp in zip(payloads, stamps[lo:hi].tolist(), strict=True):
+            runs.append(payloads)
+        self._sent_wall_ns = time.monotonic_ns()
+        if record and self._recorder is not None:
+            self._record_encoded(encoded)
+        if view is not None:
+            states = iter(runs)
+            for lo, hi, payload, stamp in pieces:
+                if payload is not None:
+                    view.log(event_topic, payload, stamp)
+                    continue
+                for payload, stamp in zip(next(states), stamps[lo:hi].tolist(), strict=True):
                     view.log(state_topic, payload, stamp)
         self._published_states += len(out.states)
         self._published_events += len(out.events)
@@ -490,6 +499,7 @@ class SimNode(Node):
         """
         now = time.monotonic_ns()
         if now >= self._next_tick_ns:
+            self.ticks += 1
             # the next tick a period on; one that is already due (this one ran late or long) runs
             # at once, and the ticks after it fall on the same phase again
             self._next_tick_ns += TICK_PERIOD_NS
@@ -522,14 +532,18 @@ class SimNode(Node):
         clock_ns = self.sim.t_ns if self._held is None else self._published_ns
         if self._clock_pub is not None and clock_ns > self._clock_ns:
             self._clock_ns = clock_ns
-            self._publish_message(self._clock_pub, Clock(clock=ros_time(clock_ns)), clock_ns)
+            data = cdr.encode_time(clock_ns)  # = serialize_message(Clock(clock=ros_time(clock_ns)))
+            self._clock_pub.publish(data)
+            self._record(self._clock_pub.topic_name, data, clock_ns)
         end = time.monotonic_ns()
         lateness = self._pacer.record_tick(
             start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
-            newest_sample_ns=newest, events=events)
+            newest_sample_ns=newest, events=events, published_wall_ns=self._sent_wall_ns if newest is not None else None)
         self._lateness.append(lateness)
         if end - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S:
             self._on_diagnostics()
+        if self._recorder is not None:
+            self._recorder.write_queued()
         if self.sim.finished and self._values["exit_at_end"]:
             self.done = True
             self.get_logger().info(f"scenario finished at t = {self.sim.t_ns / NS_PER_S:.9f} s: stopping")
@@ -541,13 +555,15 @@ class SimNode(Node):
         Without recording: in one piece. With recording, nothing is published that the file
         could lose beyond ``recording_queue_s`` of simulated time (what a SIGKILL may lose), and
         the run never outruns the recorder's bounded queue (the backpressure; nothing dropped).
-        A tick shorter than half that bound publishes, then queues its messages for the
-        recorder's thread. A longer one (faster than real time) queues its messages and holds
-        them: they are published by the next tick, once the file has them (the recorder's
-        thread writes them meanwhile, ``BagRecorder.in_file``; if it has not, the next tick
-        has them written, ``BagRecorder.sync``). When the recorder has no room, or the file
-        not the held messages, after ``RECORDER_WAIT_S`` the tick ends there (counted in
-        ``recording_backpressure_waits``) and the run stands.
+        A tick shorter than half that bound publishes, then queues its messages; the tick has
+        them written after it (``BagRecorder.write_queued``, in this thread: no hand-over to the
+        recorder's thread, whose wake-ups would contend for the GIL with the next tick). A
+        longer one (faster than real time) queues its messages, has them written and flushed
+        (``BagRecorder.sync``) and then publishes them. If the recorder's thread holds the file
+        longer than ``RECORDER_WAIT_S``, they are held and published by the next tick, once the
+        file has them (``BagRecorder.in_file``, or ``sync`` again). When the recorder has no
+        room, or the file not the held messages, after ``RECORDER_WAIT_S`` the tick ends there
+        (counted in ``recording_backpressure_waits``) and the run stands.
         """
         recorder = self._recorder
         if recorder is None:
@@ -578,6 +594,10 @@ class SimNode(Node):
         if out:
             encoded = encode_output(out.states, out.events)
             self._record_encoded(encoded)
+            if recorder.sync(RECORDER_WAIT_S):
+                self._send(out, encoded, record=False)
+                newest = int(out.states["stamp_ns"][-1]) if len(out.states) else newest
+                return newest, events + len(out.events)
             self._held, self._held_mark = (out, encoded), recorder.mark()
             recorder.wake()
         return newest, events
@@ -823,9 +843,17 @@ def main(args: Sequence[str] | None = None) -> int:
         # on every full collection (a pause of milliseconds in the real-time loop otherwise).
         gc.collect()
         gc.freeze()
+        served = node.ticks
         while not stop and not node.done and rclpy.ok():
-            # ticks on their deadline; commands, services and parameters in between
-            executor.spin_once(timeout_sec=min(node.run_due_tick(), 0.05))
+            # Ticks on their deadline; commands, services and parameters in between, once after
+            # each tick at least. The executor waits until SPIN_MARGIN_S before the deadline (its
+            # own work around the wait takes a good part of a millisecond), time.sleep the rest.
+            wait = node.run_due_tick()
+            if wait > SPIN_MARGIN_S or served != node.ticks:
+                served = node.ticks
+                executor.spin_once(timeout_sec=min(max(0.0, wait - SPIN_MARGIN_S), 0.05))
+            else:
+                time.sleep(wait)
     finally:
         if node is not None:
             node.close()

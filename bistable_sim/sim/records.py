@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from bistable_sim.bag.cdr import STATE_DTYPE, encode_buffer, encode_states
+from bistable_sim.bag.cdr import STATE_DTYPE, encode_buffer, encode_event, encode_states
 from bistable_sim.bag.schemas import STICK_SLIP_EVENT, shared_typestore
 from bistable_sim.core.hybrid import Event, EventKind
 from bistable_sim.core.model import Phase
@@ -140,7 +140,13 @@ def encode_state_rows(rows: np.ndarray) -> list[bytes]:
 
 
 def encode_events(records: Sequence[EventRecord]) -> list[bytes]:
-    """Return the StickSlipEvent CDR payloads (little-endian, as rclpy publishes them) of ``records``."""
+    """Return the StickSlipEvent CDR payloads (little-endian, as rclpy publishes them) of ``records`` (``bag.cdr.encode_event``)."""
+    return [encode_event(e.stamp_ns, FRAME_ID, e.segment, e.kind, e.tau, e.z, e.z_dot, e.contact_force, e.phase_before,
+                         e.phase_after, e.belt_speed, e.normal_load, e.command, e.value) for e in records]
+
+
+def encode_events_reference(records: Sequence[EventRecord]) -> list[bytes]:
+    """Return ``encode_events(records)`` through rosbags' serialiser (the reference the tests compare with)."""
     store = shared_typestore()
     msg_type = store.types[STICK_SLIP_EVENT]
     header_type = store.types["std_msgs/msg/Header"]

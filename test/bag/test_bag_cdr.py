@@ -178,3 +178,37 @@ def test_decode_into_decodes_in_place_and_reports_what_it_declined():
         cdr.decode_into(rows, np.zeros(8, cdr.STATE_DTYPE), start=3)
     with pytest.raises(BagError, match="contiguous rows"):
         cdr.decode_into(rows[:, ::2], np.zeros(9, cdr.STATE_DTYPE))
+
+
+@pytest.mark.parametrize("frame_id", ["belt", "", "a", "abc", "abcdefgh", "gürtel"])
+def test_encode_event_equals_rosbags_serialize(frame_id):
+    import random
+
+    store = schemas.typestore()
+    types = store.types
+    rng = random.Random(len(frame_id))
+    for _ in range(300):
+        command = "".join(rng.choice("abz: ,é€") for _ in range(rng.randint(0, 23))) if rng.random() < 0.6 else ""
+        stamp = rng.randint(-(2**31) * 10**9, (2**31 - 1) * 10**9)
+        fields = {"segment": rng.randint(0, 2**32 - 1), "kind": rng.randint(0, 10),
+                  **{name: rng.choice([rng.gauss(0.0, 10.0), float("nan"), float("-inf"), -0.0])
+                     for name in ("tau", "z", "z_dot", "contact_force", "belt_speed", "normal_load", "value")},
+                  "phase_before": rng.randint(0, 3), "phase_after": rng.randint(0, 3), "command": command}
+        sec, nanosec = divmod(stamp, 10**9)
+        msg = types[schemas.STICK_SLIP_EVENT](header=types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id), **fields)
+        expected = bytes(store.serialize_cdr(msg, schemas.STICK_SLIP_EVENT))
+        assert cdr.encode_event(stamp, frame_id, **fields) == expected
+
+
+def test_encode_time_equals_rosbags_serialize_of_a_clock():
+    store = schemas.typestore()
+    types = store.types
+    for stamp in (0, 1, 999_999_999, 10**9, 1_797_600_000_123_456_789, -1, -(2**31) * 10**9):
+        sec, nanosec = divmod(stamp, 10**9)
+        msg = types[schemas.CLOCK](clock=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec))
+        assert cdr.encode_time(stamp) == bytes(store.serialize_cdr(msg, schemas.CLOCK))
+    with pytest.raises(BagError, match="int32 seconds"):
+        cdr.encode_time(2**31 * 10**9)
+    with pytest.raises(BagError, match="int32 seconds"):
+        cdr.encode_event(2**31 * 10**9, "belt", 0, 0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0, 0.0, "", 0.0)

@@ -317,3 +317,23 @@ def test_write_block_refuses_bad_blocks_and_counts_them(tmp_path):
     status = rec.status()
     assert status["messages_written"] == 10 and status["messages_dropped"] == 40 and status["errors"] == 40
     assert status["messages_queued"] == 0
+
+
+def test_write_queued_writes_in_the_calling_thread_and_flushes_when_due(tmp_path):
+    states = make_states(600)
+    buffer, size = cdr.encode_buffer(states)
+    # flushed when the unflushed messages span half of max_unflushed_ns of log time (not by the wall clock)
+    with BagRecorder(tmp_path / "inline", flush_interval_s=10.0, max_unflushed_ns=200_000_000) as rec:
+        rec.add_topic("/state", schemas.SLIDER_STATE)
+        for start in range(0, 600, 50):
+            rec.write_block("/state", buffer[start * size:(start + 50) * size], size,
+                            states["stamp_ns"][start:start + 50])
+            mark = rec.mark()
+            while not rec.write_queued():  # False only while the writer thread is at work
+                pass
+            status = rec.status()
+            assert status["messages_queued"] == 0 and status["messages_written"] == start + 50
+            # 50 states span 49 ms of log time: a flush is due once the unflushed ones span 100 ms
+            if (start + 50) % 150 == 0:
+                assert rec.in_file(mark) and status["messages_flushed"] == start + 50
+    np.testing.assert_array_equal(reader.read_states(tmp_path / "inline")["z"], states["z"])

@@ -68,3 +68,12 @@ def test_lateness_is_from_the_newest_sample_due_to_its_publication():
     window = pacer.take_window(NS_PER_S)
     assert (window.ticks, window.events, window.lateness_max_ns, window.sim_ns) == (1, 3, lateness, 20_000_000)
     assert pacer.take_window(NS_PER_S).ticks == 0
+
+
+def test_lateness_ends_at_the_publication_when_the_tick_goes_on_after_it():
+    pacer = Pacer(1.0)
+    pacer.anchor(wall_ns=0, sim_ns=0)
+    lateness = pacer.record_tick(start_wall_ns=10_000_000, end_wall_ns=10_900_000, sim_advanced_ns=10_000_000,
+                                 newest_sample_ns=10_000_000, events=0, published_wall_ns=10_300_000)
+    assert lateness == 300_000
+    assert pacer.take_window(NS_PER_S).compute_ns == 900_000
