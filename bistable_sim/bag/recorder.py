@@ -137,14 +137,18 @@ def _message_dtype(size: int) -> np.dtype:
 
 class _ChunkWriter(Writer):
     """
-    mcap's ``Writer`` (mcap 1.6.0) with the chunks built here: message records appended as bytes, blocks at once.
+    mcap's ``Writer`` (mcap 1.6.0) with the chunks built here: messages laid out as records by numpy, many at once.
 
-    ``add_message`` and ``add_block`` (many messages of one channel with data of one size, laid
-    out as records by numpy) append to the open chunk, which is closed, as by mcap's writer,
-    after the message that takes it past ``chunk_size``; schema and channel records go into the
-    open chunk too. Closing a chunk writes the Chunk record and one Message Index per channel
-    and adds the chunk to the summary's index and statistics, which ``finish`` writes. The file
-    is the one mcap's writer makes of the same messages (the conformance tests check it).
+    ``add_message`` and ``add_block`` (many messages of one channel with data of one size) only
+    take note; ``commit`` (which ``flush``, ``finish`` and channel or schema registration call
+    first) lays out every message noted so far as Message records in one buffer and cuts it
+    into chunks: as by mcap's writer, a chunk is closed after the message that takes it past
+    ``chunk_size``. Schema and channel records go into the open chunk. Closing a chunk writes
+    the Chunk record and one Message Index per channel (in the order of their first message in
+    the chunk) and adds the chunk to the summary's index and statistics, which ``finish``
+    writes. The file is the one mcap's writer makes of the same messages (the conformance
+    tests check it); the recorder's tests compare the file written message by message with
+    the one written in blocks, byte for byte.
     """
 
     def __init__(self, stream: Any, *, chunk_size: int, compression: CompressionType,
@@ -153,12 +157,14 @@ class _ChunkWriter(Writer):
         self._stream = stream
         self._chunk_size = chunk_size
         self._compression = compression
-        self._parts: list[bytes] = []
+        self._parts: list[bytes | memoryview] = []
         self._size = 0
         self._count = 0
         self._start = 0
         self._end = 0
         self._index: dict[int, list[np.ndarray]] = {}
+        # noted, not yet laid out: (channel_id, data, size, log time(s), publish time(s), first sequence, count or 0 for one)
+        self._pending: list[tuple[int, Any, int, Any, Any, int, int]] = []
         if compression == CompressionType.ZSTD:
             import zstandard
 
@@ -182,74 +188,121 @@ class _ChunkWriter(Writer):
             self._size += len(data)
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
-        """Register a schema (its record goes into the open chunk)."""
+        """Register a schema (its record goes into the open chunk, after the messages noted so far)."""
+        self.commit()
         schema_id = super().register_schema(name, encoding, data)
         self._take_builder_records()
         return schema_id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int,
                          metadata: dict[str, str] = {}) -> int:  # noqa: B006 - mcap's own signature
-        """Register a channel (its record goes into the open chunk)."""
+        """Register a channel (its record goes into the open chunk, after the messages noted so far)."""
+        self.commit()
         channel_id = super().register_channel(topic, message_encoding, schema_id, metadata)
         self._take_builder_records()
         return channel_id
 
-    def _account(self, channel_id: int, log_first: int, log_min: int, log_max: int, count: int,
-                 entries: np.ndarray) -> None:
-        stats = self._Writer__statistics  # type: ignore[attr-defined]
-        stats.message_start_time = log_min if stats.message_count == 0 else min(log_min, stats.message_start_time)
-        stats.message_end_time = max(log_max, stats.message_end_time)
-        stats.channel_message_counts[channel_id] += count
-        stats.message_count += count
-        self._start = log_min if self._count == 0 else min(self._start, log_min)
-        self._end = max(self._end, log_max)
-        self._count += count
-        self._index.setdefault(channel_id, []).append(entries)
-
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
-        """Append one message record to the open chunk."""
-        record = _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time)
-        self._account(channel_id, log_time, log_time, log_time, 1,
-                      np.array([[log_time, self._size]], dtype="<u8"))
-        self._parts.append(record)
-        self._parts.append(data)
-        self._size += len(record) + len(data)
-        if self._size > self._chunk_size:
-            self._close_chunk()
+        """Note one message (laid out by the next ``commit``)."""
+        self._pending.append((channel_id, data, len(data), log_time, publish_time, sequence, 0))
 
     def add_block(self, channel_id: int, data: bytes | memoryview, size: int, log_times: np.ndarray,
                   publish_times: np.ndarray, first_sequence: int) -> None:
         """
-        Append ``len(log_times)`` messages of ``channel_id``, message ``i``'s data ``data[i*size:(i+1)*size]``.
+        Note ``len(log_times)`` messages of ``channel_id``, message ``i``'s data ``data[i*size:(i+1)*size]``.
 
         Sequence numbers count on from ``first_sequence``; times are non-negative int64 [ns].
         """
-        n = len(log_times)
-        records = np.empty(n, dtype=_message_dtype(size))
-        records["opcode"] = Opcode.MESSAGE
-        records["length"] = 22 + size
-        records["channel_id"] = channel_id
-        records["sequence"] = np.arange(first_sequence, first_sequence + n, dtype=np.uint32)
-        records["log_time"] = log_times
-        records["publish_time"] = publish_times
-        records["data"] = np.frombuffer(data, dtype=f"V{size}", count=n)
-        width = records.dtype.itemsize
-        i = 0
-        while i < n:
+        if len(log_times):
+            self._pending.append((channel_id, data, size, log_times, publish_times, first_sequence, len(log_times)))
+
+    def commit(self) -> None:
+        """Lay out the messages noted so far as records in the open chunk, closing chunks on the way."""
+        pending, self._pending = self._pending, []
+        if not pending:
+            return
+        counts = np.array([max(1, p[6]) for p in pending], dtype=np.int64)
+        widths = np.array([31 + p[2] for p in pending], dtype=np.int64)
+        item_bytes = counts * widths
+        item_ends = np.cumsum(item_bytes)
+        total = int(item_ends[-1])
+        n = int(counts.sum())
+        out = np.empty(total, dtype=np.uint8)
+        logs = np.empty(n, dtype=np.uint64)
+        channels = np.empty(n, dtype=np.uint16)
+        m = 0
+        offset = 0
+        for (channel_id, data, size, log, pub, sequence, count), nbytes in zip(pending, item_bytes.tolist(),
+                                                                                strict=True):
+            if count == 0:
+                out[offset:offset + 31] = np.frombuffer(
+                    _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + size, channel_id, sequence, log, pub), np.uint8)
+                if size:
+                    out[offset + 31:offset + nbytes] = np.frombuffer(data, np.uint8)
+                logs[m] = log
+                channels[m] = channel_id
+                m += 1
+            else:
+                records = out[offset:offset + nbytes].view(_message_dtype(size))
+                records["opcode"] = Opcode.MESSAGE
+                records["length"] = 22 + size
+                records["channel_id"] = channel_id
+                records["sequence"] = np.arange(sequence, sequence + count, dtype=np.uint32)
+                records["log_time"] = log
+                records["publish_time"] = pub
+                records["data"] = np.frombuffer(data, dtype=f"V{size}", count=count)
+                logs[m:m + count] = log
+                channels[m:m + count] = channel_id
+                m += count
+            offset += nbytes
+        ends = np.cumsum(np.repeat(widths, counts))
+        starts = ends - np.repeat(widths, counts)
+        view = memoryview(out)
+        first, base = 0, 0
+        while first < n:
             # as mcap's writer: the chunk closes after the message that takes it past chunk_size
-            k = n - i if self._size > self._chunk_size else min(n - i, (self._chunk_size - self._size) // width + 1)
-            part = records[i:i + k]
-            entries = np.empty((k, 2), dtype="<u8")
-            entries[:, 0] = part["log_time"]
-            entries[:, 1] = self._size + width * np.arange(k, dtype=np.uint64)
-            logs = log_times[i:i + k]
-            self._account(channel_id, int(logs[0]), int(logs.min()), int(logs.max()), k, entries)
-            self._parts.append(part.tobytes())
-            self._size += width * k
-            i += k
-            if self._size > self._chunk_size:
+            last = max(first, int(np.searchsorted(ends, base + self._chunk_size - self._size, side="right")))
+            stop = min(last + 1, n)
+            end = int(ends[stop - 1])
+            self._take(view[base:end], channels[first:stop], logs[first:stop], starts[first:stop] - base)
+            if last < n:
                 self._close_chunk()
+            first, base = stop, end
+
+    def _take(self, records: memoryview, channels: np.ndarray, logs: np.ndarray, offsets: np.ndarray) -> None:
+        """Append laid-out records to the open chunk: their bytes, index entries (offsets within ``records``) and counts."""
+        stats = self._Writer__statistics  # type: ignore[attr-defined]
+        log_min, log_max = int(logs.min()), int(logs.max())
+        count = len(logs)
+        stats.message_start_time = log_min if stats.message_count == 0 else min(log_min, stats.message_start_time)
+        stats.message_end_time = max(log_max, stats.message_end_time)
+        stats.message_count += count
+        self._start = log_min if self._count == 0 else min(self._start, log_min)
+        self._end = max(self._end, log_max)
+        self._count += count
+        position = offsets.astype(np.uint64) + np.uint64(self._size)
+        if channels[0] == channels[-1] and (count < 3 or bool(np.all(channels == channels[0]))):
+            order: list[int] = [int(channels[0])]
+            masks = None
+        else:
+            ids, firsts = np.unique(channels, return_index=True)
+            order = ids[np.argsort(firsts)].tolist()
+            masks = True
+        for channel_id in order:
+            if masks is None:
+                entries = np.empty((count, 2), dtype="<u8")
+                entries[:, 0] = logs
+                entries[:, 1] = position
+            else:
+                mask = channels == channel_id
+                entries = np.empty((int(np.count_nonzero(mask)), 2), dtype="<u8")
+                entries[:, 0] = logs[mask]
+                entries[:, 1] = position[mask]
+            stats.channel_message_counts[channel_id] += len(entries)
+            self._index.setdefault(channel_id, []).append(entries)
+        self._parts.append(records)
+        self._size += len(records)
 
     def _close_chunk(self) -> None:
         """Write the open chunk (if it holds a message) and its message indexes; add it to the summary."""
@@ -263,21 +316,19 @@ class _ChunkWriter(Writer):
         self._Writer__flush()  # type: ignore[attr-defined]
         stream = self._stream
         chunk_start = stream.tell()
-        stream.write(struct.pack("<BQ", Opcode.CHUNK, body_length) + head + struct.pack("<I", len(name)) + name
-                     + struct.pack("<Q", len(compressed)))
-        stream.write(compressed)
+        out = [struct.pack("<BQ", Opcode.CHUNK, body_length), head, struct.pack("<I", len(name)), name,
+               struct.pack("<Q", len(compressed)), compressed]
         index_start = chunk_start + 9 + body_length
         offsets: dict[int, int] = {}
-        indexes = []
         position = index_start
         if self._Writer__index_types & IndexType.MESSAGE:  # type: ignore[attr-defined]
             for channel_id, entries in self._index.items():
                 table = np.concatenate(entries) if len(entries) > 1 else entries[0]
                 record = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + table.nbytes, channel_id, table.nbytes)
                 offsets[channel_id] = position
-                indexes += [record, table.tobytes()]
+                out += [record, table.tobytes()]
                 position += len(record) + table.nbytes
-            stream.write(b"".join(indexes))
+        stream.write(b"".join(out))  # one write: the chunk and its indexes
         self._Writer__chunk_indices.append(ChunkIndex(  # type: ignore[attr-defined]
             message_start_time=self._start, message_end_time=self._end, chunk_start_offset=chunk_start,
             chunk_length=9 + body_length, message_index_offsets=offsets, message_index_length=position - index_start,
@@ -287,12 +338,14 @@ class _ChunkWriter(Writer):
         self._index = {}
 
     def flush(self) -> None:
-        """Close the open chunk and flush the file (as ``Writer.flush``)."""
+        """Lay out what is noted, close the open chunk and flush the file (as ``Writer.flush``)."""
+        self.commit()
         self._close_chunk()
         super().flush()
 
     def finish(self) -> None:
-        """Close the open chunk, then write the summary and footer (as ``Writer.finish``)."""
+        """Lay out what is noted, close the open chunk, then write the summary and footer (as ``Writer.finish``)."""
+        self.commit()
         self._close_chunk()
         super().finish()
 
@@ -803,6 +856,14 @@ class BagRecorder:
                 self._start_ns = log_ns
             if self._end_ns is None or log_ns > self._end_ns:
                 self._end_ns = log_ns
+        if moved:
+            try:
+                writer.commit()  # the records of all moved here, laid out at once (chunks closed on the way)
+            except Exception as err:  # disk full and other I/O failures: a status, never the caller's crash
+                self._fail(err)
+                with self._count_lock:
+                    self._dropped += moved
+                moved = 0
         with self._count_lock:
             self._written += moved
             self._queued_bytes = max(0, self._queued_bytes - taken_bytes)

@@ -96,6 +96,11 @@ SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliabilit
 # The longest one wait for the recorder's room blocks the executor [s]; then the tick ends and
 # the next one tries again (commands and services are served in between).
 RECORDER_WAIT_S = 0.05
+# The bag's chunk size (uncompressed). What a SIGKILL may lose is bounded by the flushes
+# (recording_queue_s), not by this: at real time a chunk is closed by every flush, long before
+# it fills; faster than real time, a quarter of the chunks of 32 KiB saves ~0.07 ms of CPU per
+# simulated second at 200 Hz (a chunk costs ~0.1 ms beyond its compression).
+RECORDING_CHUNK_BYTES = 128 * 1024
 # Command payloads that are not valid Float64 are kept (optionally) as raw bytes of this type.
 MALFORMED_TYPE = "std_msgs/msg/UInt8MultiArray"
 
@@ -330,7 +335,7 @@ class SimNode(Node):
         if self.scenario is not None:
             custom["bistable_sim.scenario"] = Path(self.scenario.path).name
         try:
-            recorder = BagRecorder(folder, custom_data=custom,
+            recorder = BagRecorder(folder, custom_data=custom, chunk_size=RECORDING_CHUNK_BYTES,
                                    max_queued_bytes=round(self._values["recording_queue_mib"] * 2**20),
                                    max_unflushed_ns=round(self._values["recording_queue_s"] * NS_PER_S))
             for topic, msgtype, qos in self._recorded_topics():

@@ -337,3 +337,58 @@ def test_write_queued_writes_in_the_calling_thread_and_flushes_when_due(tmp_path
             if (start + 50) % 150 == 0:
                 assert rec.in_file(mark) and status["messages_flushed"] == start + 50
     np.testing.assert_array_equal(reader.read_states(tmp_path / "inline")["z"], states["z"])
+
+
+@pytest.mark.parametrize("chunk_size", [1024, 4096, 32 * 1024])
+def test_chunks_and_message_indexes_are_mcaps_writers(tmp_path, chunk_size):
+    # The same schemas, channels and messages through mcap's own Writer: the same chunks (records
+    # inside, boundaries: closed after the message that takes a chunk past chunk_size, even when
+    # the schema records alone already do) and the same message indexes.
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    from bistable_sim.bag.recorder import _INDEX_TYPES
+
+    states = make_states(1200)
+    buffer, size = cdr.encode_buffer(states)
+    payloads = cdr.encode_states(states)
+    store = schemas.typestore()
+    float64 = store.types[schemas.FLOAT64]
+    topics = [("/state", schemas.SLIDER_STATE), ("/events", schemas.STICK_SLIP_EVENT),
+              ("/cmd/belt_speed", schemas.FLOAT64)]
+    commands = {i: bytes(store.serialize_cdr(float64(data=i / 7), schemas.FLOAT64)) for i in range(0, 1200, 97)}
+    with BagRecorder(tmp_path / "own", chunk_size=chunk_size, compression="none", flush_interval_s=10.0) as rec:
+        for topic, msgtype in topics:
+            rec.add_topic(topic, msgtype)
+        for start in range(0, 1200, 97):
+            rec.write("/cmd/belt_speed", commands[start], int(states["stamp_ns"][start]))
+            end = min(1200, start + 97)
+            rec.write_block("/state", buffer[start * size:end * size], size, states["stamp_ns"][start:end])
+    with (tmp_path / "mcap.mcap").open("wb") as f:
+        writer = Writer(f, chunk_size=chunk_size, compression=CompressionType.NONE, index_types=_INDEX_TYPES)
+        writer.start(profile="ros2", library="x")
+        channels = {}
+        for topic, msgtype in topics:
+            schema_id = writer.register_schema(msgtype, schemas.SCHEMA_ENCODING, schemas.mcap_schema(msgtype).encode())
+            channels[topic] = writer.register_channel(topic, schemas.MESSAGE_ENCODING, schema_id, {
+                "offered_qos_profiles": "", "topic_type_hash": schemas.type_hash(msgtype)})
+        counts = {topic: 0 for topic in channels}
+        for start in range(0, 1200, 97):
+            stamp = int(states["stamp_ns"][start])
+            writer.add_message(channels["/cmd/belt_speed"], stamp, commands[start], stamp, counts["/cmd/belt_speed"])
+            counts["/cmd/belt_speed"] += 1
+            for i in range(start, min(1200, start + 97)):
+                stamp = int(states["stamp_ns"][i])
+                writer.add_message(channels["/state"], stamp, payloads[i], stamp, counts["/state"])
+                counts["/state"] += 1
+        writer.finish()
+
+    def chunks(path):
+        with path.open("rb") as f:
+            return [(r.data, r.message_start_time, r.message_end_time) if isinstance(r, Chunk)
+                    else (r.channel_id, r.records) for r in StreamReader(f, emit_chunks=True).records
+                    if isinstance(r, (Chunk, MessageIndex))]
+
+    own, theirs = chunks(tmp_path / "own" / "own_0.mcap"), chunks(tmp_path / "mcap.mcap")
+    assert len(own) == len(theirs) and own == theirs
