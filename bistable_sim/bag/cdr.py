@@ -121,9 +121,10 @@ def encode_buffer(states: np.ndarray, frame_id: str = "belt") -> tuple[bytes, in
         raise BagError(
             f"states must be a 1-d structured array with STATE_DTYPE fields, got {states.dtype} {states.shape}"
         )
-    missing = [name for name in STATE_DTYPE.names if name not in states.dtype.names]
-    if missing:
-        raise BagError(f"states lacks the fields {', '.join(missing)}")
+    if states.dtype != STATE_DTYPE:
+        missing = [name for name in STATE_DTYPE.names if name not in states.dtype.names]
+        if missing:
+            raise BagError(f"states lacks the fields {', '.join(missing)}")
     raw_id = _frame_id_bytes(frame_id)
     dtype = wire_dtype(len(raw_id))
     out = np.zeros(states.shape[0], dtype=dtype)
@@ -137,10 +138,18 @@ def encode_buffer(states: np.ndarray, frame_id: str = "belt") -> tuple[bytes, in
     out["frame_id_len"] = len(raw_id) + 1
     out["frame_id"] = np.frombuffer(raw_id + b"\x00", np.uint8)
     out["segment"] = states["segment"]
-    for name in FLOAT_FIELDS:
-        out[name] = states[name]
-    out["phase"] = states["phase"]
-    out["stick"] = states["stick"].astype(bool)
+    source = _block_offset(states.dtype)
+    if source is not None and states.flags.c_contiguous and states.size:
+        # tau ... normal_load, phase, stick lie one after another in both layouts: one copy of the bytes
+        target = dtype.fields["tau"][1]  # the wire block: ten float64, phase, stick (uint8)
+        rows = states.view(np.uint8).reshape(states.size, states.dtype.itemsize)
+        out.view(np.uint8).reshape(out.size, dtype.itemsize)[:, target:target + _BLOCK_SIZE] = \
+            rows[:, source:source + _BLOCK_SIZE]
+    else:
+        for name in FLOAT_FIELDS:
+            out[name] = states[name]
+        out["phase"] = states["phase"]
+        out["stick"] = states["stick"].astype(bool)
     return out.tobytes(), dtype.itemsize
 
 

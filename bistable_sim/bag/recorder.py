@@ -229,6 +229,7 @@ class _ChunkWriter(Writer):
         total = int(item_ends[-1])
         n = int(counts.sum())
         out = np.empty(total, dtype=np.uint8)
+        raw = memoryview(out)
         logs = np.empty(n, dtype=np.uint64)
         channels = np.empty(n, dtype=np.uint16)
         m = 0
@@ -236,8 +237,7 @@ class _ChunkWriter(Writer):
         for (channel_id, data, size, log, pub, sequence, count), nbytes in zip(pending, item_bytes.tolist(),
                                                                                 strict=True):
             if count == 0:
-                out[offset:offset + 31] = np.frombuffer(
-                    _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + size, channel_id, sequence, log, pub), np.uint8)
+                _MESSAGE_HEAD.pack_into(raw, offset, Opcode.MESSAGE, 22 + size, channel_id, sequence, log, pub)
                 if size:
                     out[offset + 31:offset + nbytes] = np.frombuffer(data, np.uint8)
                 logs[m] = log
@@ -258,14 +258,13 @@ class _ChunkWriter(Writer):
             offset += nbytes
         ends = np.cumsum(np.repeat(widths, counts))
         starts = ends - np.repeat(widths, counts)
-        view = memoryview(out)
         first, base = 0, 0
         while first < n:
             # as mcap's writer: the chunk closes after the message that takes it past chunk_size
             last = max(first, int(np.searchsorted(ends, base + self._chunk_size - self._size, side="right")))
             stop = min(last + 1, n)
             end = int(ends[stop - 1])
-            self._take(view[base:end], channels[first:stop], logs[first:stop], starts[first:stop] - base)
+            self._take(raw[base:end], channels[first:stop], logs[first:stop], starts[first:stop] - base)
             if last < n:
                 self._close_chunk()
             first, base = stop, end

@@ -22,6 +22,8 @@ from bistable_sim.core.params import Params
 from bistable_sim.units import NS_PER_S
 
 FRAME_ID = "belt"
+# Phase values as plain ints: an IntEnum member's attribute lookup costs more than a comparison of a few samples.
+_SLIP, _STICK, _DETACHED = int(Phase.SLIP), int(Phase.STICK), int(Phase.DETACHED)
 
 
 
@@ -97,7 +99,7 @@ def state_rows(samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int, para
     rows["normal_load"] = params.n
     phases = samples[:, 3].astype(np.uint8)
     rows["phase"] = phases
-    rows["stick"] = phases == Phase.STICK
+    rows["stick"] = phases == _STICK
     contact, friction, coefficient = derived_forces(samples[:, 1], samples[:, 2], phases, params)
     rows["contact_force"] = contact
     rows["friction_force"] = friction
@@ -120,7 +122,7 @@ def derived_forces(z: np.ndarray, z_dot: np.ndarray, phases: np.ndarray,
     contact = p.n - spring - p.zeta * z / (zz + 1.0) * z_dot
     mu = p.mu_k + (p.mu_s - p.mu_k) * np.exp(-p.d * np.abs(p.V - z_dot))
     held = p.zeta * zz / (zz + 1.0) * p.V + spring * z
-    stick, detached, slip = phases == Phase.STICK, phases == Phase.DETACHED, phases == Phase.SLIP
+    stick, detached, slip = phases == _STICK, phases == _DETACHED, phases == _SLIP
     # the phases are exclusive: each element is np.select's pick, with fewer temporaries
     kinetic = mu * contact
     friction = np.where(stick, held, np.where(detached, 0.0, np.where(slip, kinetic, -kinetic)))
