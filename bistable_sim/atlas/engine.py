@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from bistable_sim.atlas import store as atlas_store
-from bistable_sim.atlas.block import BlockResult, compute_block
+from bistable_sim.atlas.block import BlockResult, chain_lead, compute_block
 from bistable_sim.atlas.errors import AtlasError
 from bistable_sim.atlas.grid import GridSpec
 from bistable_sim.core.params import Params
@@ -34,6 +34,19 @@ from bistable_sim.core.params import Params
 # progress(points done, points in this run) after each block written
 Progress = Callable[[int, int], None]
 CONNECT_TIMEOUT_S = 10.0
+# Dask's housekeeping turned down for the processes this module starts (the LocalCluster's
+# scheduler, nannies and workers) and its client: on a 2-core machine the defaults (the workers'
+# statistical profiler every 10 ms, event-loop ticks every 20 ms, the system and memory monitors
+# every 0.1-0.5 s) cost ~80 ms CPU per second of an idle 2-worker cluster, ~13 ms with these.
+QUIET_DASK = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.deploy.cluster-repr-interval": "10s",
+}
 
 
 @dataclass(frozen=True)
@@ -65,28 +78,38 @@ class RunSummary:
         }
 
 
-def block_task(points: dict[str, np.ndarray], base: Params, attractors: bool) -> BlockResult:
+def block_task(points: dict[str, np.ndarray], base: Params, attractors: bool, lead: tuple[float, ...] = ()) -> BlockResult:
     """Compute one block: the Dask task (a module-level function, so workers import it by name)."""
-    return compute_block(points, base, attractors=attractors)
+    return compute_block(points, base, attractors=attractors, lead=lead)
+
+
+def block_lead(spec: GridSpec, index: Sequence[int]) -> tuple[float, ...]:
+    """Return the ``V`` values block ``index`` needs before its own to start its slip-cycle chains (``block.chain_lead``)."""
+    if "V" not in spec.names:
+        return ()
+    axis = spec.names.index("V")
+    return chain_lead(spec.axes[axis].values, spec.block_slices(index)[axis].start)
 
 
 def connect(scheduler: str | None, workers: int | None) -> Any:
     """Return a ``distributed.Client``: to ``scheduler``, or to a new ``LocalCluster`` of ``workers`` processes."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is None:
         count = workers if workers is not None else (os.cpu_count() or 1)
         # No dashboard; the scheduler's HTTP routes on a free loopback port (not 8787, which
-        # another cluster on this machine may hold).
-        with _sigint_ignored_by_children():
+        # another cluster on this machine may hold). The nannies hand the config to their workers.
+        with _sigint_ignored_by_children(), dask.config.set(QUIET_DASK):
             cluster = LocalCluster(
                 n_workers=count, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
                 scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, silence_logs=logging.ERROR,
             )
-        return Client(cluster)
+            return Client(cluster)
     _probe(scheduler)
     try:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        with dask.config.set(QUIET_DASK):
+            return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as err:
         raise AtlasError(f"cannot reach the scheduler {scheduler!r}: {' '.join(str(err).split())}") from None
 
@@ -193,7 +216,7 @@ def run_blocks(
         progress(0, total)
     if client is None:
         for index in todo_run:
-            result = block_task(spec.block_points(index), base, attractors)
+            result = block_task(spec.block_points(index), base, attractors, block_lead(spec, index))
             with _interrupt_deferred():
                 writer.write(index, result)
             points_done += sizes[index]
@@ -208,7 +231,9 @@ def run_blocks(
         futures = {}
         for index in todo_run:
             key = f"atlas-block-{token}-{'-'.join(map(str, index))}"
-            future = client.submit(block_task, spec.block_points(index), base, attractors, key=key, pure=False)
+            future = client.submit(
+                block_task, spec.block_points(index), base, attractors, block_lead(spec, index), key=key, pure=False
+            )
             futures[future.key] = (future, index)
         try:
             # as_completed waits in 0.1 s slices, so Ctrl-C is raised here at once (checked: the CLI
