@@ -229,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--full", action="store_true", help="also compute the whole 256 x 256 map on 2 workers")
     parser.add_argument("--full-only", action="store_true", help="only the whole 256 x 256 map on 2 workers")
     parser.add_argument("--no-threads", action="store_true", help="skip the 1-process, 2-thread run")
+    parser.add_argument("--n-stride", type=int, default=N_STRIDE,
+                        help=f"the scaling runs take every N-th n-line of the map (default {N_STRIDE})")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
     full_axes = [Axis("V", tuple(V_AXIS.tolist())), Axis("n", tuple(N_AXIS.tolist()))]
@@ -242,14 +244,14 @@ def main(argv: list[str] | None = None) -> int:
         for label, ms in prof["ms_per_point"].items():
             calls = prof["calls"].get(label)
             print(f"  {label:<62} {ms:8.3f} ms" + (f"  ({calls} calls)" if calls is not None else ""))
-        sub = [full_axes[0], Axis("n", tuple(N_AXIS[::N_STRIDE].tolist()))]
+        sub = [full_axes[0], Axis("n", tuple(N_AXIS[::args.n_stride].tolist()))]
         configs = [(1, 1), (2, 1)] + ([] if args.no_threads else [(1, 2)])
         runs = [time_run(sub, w, CHUNK, t) for w, t in configs]
         _print_runs(runs)
         one, two = runs[0], runs[1]
         scaling = two["points_per_second"] / one["points_per_second"]
         result.update({
-            "subsample": f"every {N_STRIDE}-th n-line, all 256 V ({len(sub[0].values)} x {len(sub[1].values)} points), "
+            "subsample": f"every {args.n_stride}-th n-line, all 256 V ({len(sub[0].values)} x {len(sub[1].values)} points), "
                          f"chunk {CHUNK}",
             "points_per_second_1_worker": one["points_per_second"],
             "points_per_second_2_workers": two["points_per_second"],

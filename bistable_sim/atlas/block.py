@@ -58,7 +58,7 @@ HOPF_CRITICALITY = ("subcritical", "supercritical", "degenerate")  # codes 0, 1,
 _SINKS = (KIND_CODES["spiral_sink"], KIND_CODES["node_sink"])
 _COLUMNS = ("zeta", "alpha", "n", "V", "mu_s", "mu_k", "d")
 # V-grid points per slip-cycle chain (``_slip_cycles``), counted from grid indices that are multiples of it.
-CHAIN_LENGTH = 16
+CHAIN_LENGTH = 32
 
 # The engine's per-start fields (``core.batch.BatchResult``) under their store names.
 _STORE_NAMES = {"equilibrium_z": "attractor_equilibrium_z"}

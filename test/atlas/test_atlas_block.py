@@ -67,7 +67,7 @@ def test_slip_cycles_do_not_depend_on_the_blocks_and_agree_with_find_slip_cycle(
     grid = ["V=0.05:2.0:40", "n=0.6,3.0"]
     fixed = ["alpha=3", "zeta=0.01"]
     whole = _whole(parse_grid(grid, fixed, [40, 2]))
-    # blocks starting between chain anchors (7, 14, ...: CHAIN_LENGTH is 16) run the same chains
+    # blocks starting between chain anchors (7, 14, ...: CHAIN_LENGTH is 32) run the same chains
     cut = _whole(parse_grid(grid, fixed, [7, 1]))
     for name, value in whole.items():
         assert np.array_equal(value, cut[name], equal_nan=True), name
