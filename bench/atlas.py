@@ -90,12 +90,14 @@ def _noop() -> None:
 def _client(workers: int, threads: int):
     if threads == 1:
         return engine.connect(None, workers)
+    import dask
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True, host="127.0.0.1",
-                           dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                           silence_logs=logging.ERROR)
-    return Client(cluster)
+    with dask.config.set(engine.QUIET_DASK):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True, host="127.0.0.1",
+                               dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.ERROR)
+        return Client(cluster)
 
 
 def time_run(axes: list[Axis], workers: int, chunk: list[int], threads: int = 1) -> dict:
