@@ -15,7 +15,7 @@ unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
 .PHONY: setup run test lint paper demo bench clean
 
-setup: $(VENV)/.stamp-package
+setup: $(VENV)/.stamp-kernels
 
 $(VENV)/.stamp-deps: requirements.lock
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -37,6 +37,13 @@ $(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg package.xml
 	ln -sfn $(CURDIR)/package.xml $(SHARE)/package.xml
 	ln -sfn $(CURDIR)/config $(SHARE)/config
 	ln -sfn $(CURDIR)/msg_schemas/msg $(SHARE)/msg_schemas
+	@touch $@
+
+# numba compiles the kernels into its disk cache here, once, rather than in the node before its
+# first tick (or in the first test, paper run or atlas worker). numba itself recompiles a kernel
+# whose source changed, on its first call.
+$(VENV)/.stamp-kernels: $(VENV)/.stamp-package
+	$(PY) scripts/compile_kernels.py
 	@touch $@
 
 run: setup
