@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from bistable_sim.bag.cdr import STATE_DTYPE, encode_buffer, encode_states
+from bistable_sim.bag.cdr import STATE_DTYPE, encode_buffer, encode_event, encode_states
 from bistable_sim.bag.schemas import STICK_SLIP_EVENT, shared_typestore
 from bistable_sim.core.hybrid import Event, EventKind
 from bistable_sim.core.model import Phase
@@ -22,6 +22,8 @@ from bistable_sim.core.params import Params
 from bistable_sim.units import NS_PER_S
 
 FRAME_ID = "belt"
+# Phase values as plain ints: an IntEnum member's attribute lookup costs more than a comparison of a few samples.
+_SLIP, _STICK, _DETACHED = int(Phase.SLIP), int(Phase.STICK), int(Phase.DETACHED)
 
 
 
@@ -97,7 +99,7 @@ def state_rows(samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int, para
     rows["normal_load"] = params.n
     phases = samples[:, 3].astype(np.uint8)
     rows["phase"] = phases
-    rows["stick"] = phases == Phase.STICK
+    rows["stick"] = phases == _STICK
     contact, friction, coefficient = derived_forces(samples[:, 1], samples[:, 2], phases, params)
     rows["contact_force"] = contact
     rows["friction_force"] = friction
@@ -120,7 +122,7 @@ def derived_forces(z: np.ndarray, z_dot: np.ndarray, phases: np.ndarray,
     contact = p.n - spring - p.zeta * z / (zz + 1.0) * z_dot
     mu = p.mu_k + (p.mu_s - p.mu_k) * np.exp(-p.d * np.abs(p.V - z_dot))
     held = p.zeta * zz / (zz + 1.0) * p.V + spring * z
-    stick, detached, slip = phases == Phase.STICK, phases == Phase.DETACHED, phases == Phase.SLIP
+    stick, detached, slip = phases == _STICK, phases == _DETACHED, phases == _SLIP
     # the phases are exclusive: each element is np.select's pick, with fewer temporaries
     kinetic = mu * contact
     friction = np.where(stick, held, np.where(detached, 0.0, np.where(slip, kinetic, -kinetic)))
@@ -140,7 +142,13 @@ def encode_state_rows(rows: np.ndarray) -> list[bytes]:
 
 
 def encode_events(records: Sequence[EventRecord]) -> list[bytes]:
-    """Return the StickSlipEvent CDR payloads (little-endian, as rclpy publishes them) of ``records``."""
+    """Return the StickSlipEvent CDR payloads (little-endian, as rclpy publishes them) of ``records`` (``bag.cdr.encode_event``)."""
+    return [encode_event(e.stamp_ns, FRAME_ID, e.segment, e.kind, e.tau, e.z, e.z_dot, e.contact_force, e.phase_before,
+                         e.phase_after, e.belt_speed, e.normal_load, e.command, e.value) for e in records]
+
+
+def encode_events_reference(records: Sequence[EventRecord]) -> list[bytes]:
+    """Return ``encode_events(records)`` through rosbags' serialiser (the reference the tests compare with)."""
     store = shared_typestore()
     msg_type = store.types[STICK_SLIP_EVENT]
     header_type = store.types["std_msgs/msg/Header"]
