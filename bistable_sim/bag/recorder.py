@@ -654,9 +654,15 @@ class BagRecorder:
                 self._newest_queued_ns = newest
             self._queue.append((topic, data, times, size))
 
-    def _has_room(self) -> bool:
-        """Tell whether the queue is within its bounds in bytes and log time (call with ``_count_lock``)."""
+    def _has_room(self, messages: int = 1) -> bool:
+        """
+        Tell whether ``messages`` more fit the queue's bounds in messages, bytes and log time (call with ``_count_lock``).
+
+        ``messages`` is capped at ``max_queued`` (so an empty queue always has room).
+        """
         if self._queued_bytes >= self.max_queued_bytes:
+            return False
+        if self._queued_messages + min(messages, self.max_queued) > self.max_queued:
             return False
         if self.max_unflushed_ns is None or self._newest_queued_ns is None:
             return True
@@ -670,14 +676,16 @@ class BagRecorder:
                 oldest = int(oldest[0])
         return not (isinstance(oldest, int) and self._newest_queued_ns - oldest >= self.max_unflushed_ns)
 
-    def has_room(self) -> bool:
-        """Tell whether a producer may go on without waiting (the queue is within its bounds)."""
+    def has_room(self, messages: int = 1) -> bool:
+        """Tell whether a producer may queue ``messages`` more without waiting (the queue is within its bounds)."""
         with self._count_lock:
-            return self._has_room() or bool(self._fatal) or self._stopping
+            return self._has_room(messages) or bool(self._fatal) or self._stopping
 
-    def wait_for_room(self, timeout_s: float) -> bool:
+    def wait_for_room(self, timeout_s: float, messages: int = 1) -> bool:
         """
-        Wait until the queue is within its bounds (``max_queued_bytes``, ``max_unflushed_ns``).
+        Wait until ``messages`` more fit the queue's bounds (``max_queued``, ``max_queued_bytes``, ``max_unflushed_ns``).
+
+        ``messages`` is capped at ``max_queued``: a producer writes blocks of at most that many.
 
         When the writer thread is not at work, the caller moves the queue into the file itself
         (and flushes it) instead of waiting for the thread. Returns True when there is room, or
@@ -687,7 +695,7 @@ class BagRecorder:
         """
         deadline = time.monotonic() + max(0.0, timeout_s)
         with self._count_lock:
-            if self._has_room() or self._fatal or self._stopping:
+            if self._has_room(messages) or self._fatal or self._stopping:
                 return True
         if self._lock.acquire(blocking=False):
             # The writer thread is not at work: do its work here (no hand-over between threads,
@@ -698,11 +706,11 @@ class BagRecorder:
             finally:
                 self._lock.release()
             with self._count_lock:
-                if self._has_room() or self._fatal or self._stopping:
+                if self._has_room(messages) or self._fatal or self._stopping:
                     return True
         self._wake.set()
         with self._room:
-            while not (self._has_room() or self._fatal or self._stopping):
+            while not (self._has_room(messages) or self._fatal or self._stopping):
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     return False

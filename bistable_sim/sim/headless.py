@@ -41,21 +41,28 @@ def write_output(recorder: BagRecorder, out: Output, *, state_topic: str = STATE
     """
     Write one ``Output`` to ``recorder``, logged at the header stamps, in the node's order (``encode_output``).
 
-    States go in blocks (``BagRecorder.write_block``) of at most ``ROOM_CHECK`` messages. With
-    backpressure: before each block it waits until the recorder's queue is within its bounds,
-    so a long run never outgrows the queue and nothing is dropped.
+    States go in blocks (``BagRecorder.write_block``) of at most ``ROOM_CHECK`` messages (and at
+    most the recorder's ``max_queued``). With backpressure: before each block and each event it
+    waits until they fit the recorder's queue bounds (messages, bytes, log time), so a long run
+    never outgrows the queue and nothing is dropped, however slow the writer thread is.
     """
     encoded = encode_output(out.states, out.events)
     buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
+    block = min(ROOM_CHECK, recorder.max_queued)
     for lo, hi, payload, stamp in encoded.pieces():
         if payload is not None:
+            _wait_for_room(recorder, 1)
             recorder.write(event_topic, payload, stamp)
             continue
-        for start in range(lo, hi, ROOM_CHECK):
-            end = min(hi, start + ROOM_CHECK)
-            while not recorder.wait_for_room(1.0):
-                pass  # the writer thread is working; wait_for_room returns at once if it failed
+        for start in range(lo, hi, block):
+            end = min(hi, start + block)
+            _wait_for_room(recorder, end - start)
             recorder.write_block(state_topic, buffer[start * size:end * size], size, stamps[start:end])
+
+
+def _wait_for_room(recorder: BagRecorder, messages: int) -> None:
+    while not recorder.wait_for_room(1.0, messages):
+        pass  # the writer thread is working; wait_for_room returns at once if it failed
 
 
 def run(sim: Simulation, *, end_ns: int | None = None, progress: Progress | None = None) -> tuple[np.ndarray, list[EventRecord]]:

@@ -119,7 +119,10 @@ def test_sigkill_as_fast_as_possible_loses_at_most_the_time_bound(tmp_path):
         result = recover_bag(folder, tmp_path / f"rec_{kill_at}")
         z = reader.read_states(result.dst)["z"]
         np.testing.assert_array_equal(z, np.arange(z.size))
-        # Everything up to 0.1 s of log time before the last message written is in the file.
-        lost_s = (kill_at - (z.size - 1)) * STEP_NS * 1e-9
-        assert 0 <= lost_s <= 0.1, lost_s
+        # The messages not in the file (z.size .. kill_at) span at most the bound, 0.1 s of log
+        # time: the recorder's bound runs from the oldest message not yet in the file to the
+        # newest queued (before: measured from the last message in the file, one step more,
+        # which a producer throttled at the bound reached under load: 0.105 s).
+        lost_s = (kill_at - z.size) * STEP_NS * 1e-9
+        assert z.size <= kill_at + 1 and lost_s <= 0.1, (z.size, lost_s)
     assert os.path.isdir(tmp_path)

@@ -141,7 +141,10 @@ def test_sample_rate_change_changes_the_grid(harness):
     h = harness()
     h.more_states(10)
     assert h.set(sample_rate=50.0)[0].successful
-    h.more_states(20)
+    # It applies at the run's frontier, which may be blocks ahead of the states received so far
+    # (more under load): wait for 10 steps on the new grid, however many old ones come first.
+    h.spin_until(lambda: np.count_nonzero(np.diff([stamp(s) for s in h.states]) == 20_000_000) >= 10, 30.0,
+                 "10 states on the 50 Hz grid")
     # the change lands at one instant (the run's next block boundary): 5 ms steps up to it, 20 ms after
     steps = np.diff([stamp(s) for s in h.states])
     first = int(np.flatnonzero(steps == 20_000_000)[0])

@@ -10,13 +10,16 @@ full 4 hours are ``bench/recording.py``.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from bistable_sim.analysis.session import analyze_bag
-from bistable_sim.bag import reader
+from bistable_sim.bag import cdr, reader, schemas
+from bistable_sim.bag.recorder import BagRecorder
 from bistable_sim.core.hybrid import EventKind
-from bistable_sim.sim.headless import run_to_bag
-from bistable_sim.sim.runtime import Action, Simulation
+from bistable_sim.sim.headless import STATE_TOPIC, run_to_bag, write_output
+from bistable_sim.sim.runtime import Action, Output, Simulation
 
 S = 1_000_000_000
 SPEEDS = [0.33, 0.5, 0.1, 0.2, 0.33, 0.5, 0.1, 0.4, 0.33, 0.25, 0.1]
@@ -39,3 +42,51 @@ def test_tiny_queue_bound_loses_nothing(tmp_path):
     analysis = analyze_bag(tmp_path / "tiny", with_model=False)
     assert [seg.segment.params.V for seg in analysis.segments] == [0.1, *SPEEDS]
     assert all(seg.steady.gaps.complete for seg in analysis.segments)
+
+
+def _states(first: int, count: int) -> np.ndarray:
+    states = np.zeros(count, dtype=cdr.STATE_DTYPE)
+    states["stamp_ns"] = (first + np.arange(count, dtype=np.int64)) * 5_000_000
+    states["z"] = first + np.arange(count)
+    return states
+
+
+def test_a_block_waits_for_room_in_messages_while_the_writer_thread_is_busy(tmp_path):
+    """
+    Before: the producer waited for room in bytes only, then queued a block the message bound had no room for: dropped.
+
+    Seen under load in ``test_tiny_queue_bound_loses_nothing`` (741 states dropped). Here the
+    writer thread is held inside its first block, deterministically, with 800 of the
+    recorder's 1,000 messages queued behind it, when the producer writes 500 more states; it is
+    let go once the producer waits (the first wait on the recorder's room condition).
+    """
+    rec = BagRecorder(tmp_path / "held", max_queued=1000, max_queued_bytes=2**20)
+    rec.add_topic(STATE_TOPIC, schemas.SLIDER_STATE)
+    inside, release = threading.Event(), threading.Event()
+    add_block = rec._writer.add_block
+
+    def held_add_block(*args, **kwargs):
+        if threading.current_thread() is rec._thread and not inside.is_set():
+            inside.set()
+            release.wait(120.0)
+        return add_block(*args, **kwargs)
+
+    class ReleasingCondition(threading.Condition):
+        def wait(self, timeout=None):
+            release.set()
+            return super().wait(timeout)
+
+    rec._writer.add_block = held_add_block
+    rec._room = ReleasingCondition(rec._count_lock)
+    try:
+        write_output(rec, Output(states=_states(0, 100)))
+        rec.wake()
+        assert inside.wait(120.0)  # the thread holds the file, the 100 taken
+        write_output(rec, Output(states=_states(100, 800)))
+        assert rec.status()["messages_queued"] == 800
+        write_output(rec, Output(states=_states(900, 500)))  # 800 + 500 > 1000: must wait, not drop
+    finally:
+        release.set()
+    status = rec.close()
+    assert status["messages_dropped"] == 0 and status["errors"] == 0
+    np.testing.assert_array_equal(reader.read_states(tmp_path / "held")["z"], np.arange(1400))
