@@ -222,6 +222,24 @@ def _check_tau_max(tau_max: float) -> None:
 
 
 @dataclass(frozen=True)
+class Sink:
+    """
+    A sink (stable equilibrium) of one parameter set as its caller located it (``find_attractors(sinks=...)``).
+
+    ``name``: ``left`` or ``right`` (a single equilibrium is both, as in ``core.orbits``: pass it
+    twice, once by each name); ``z`` and ``contact_force``: the equilibrium's position and contact
+    force ``R``; ``fence``: the z its slip cycle's turn must not cross, the saddle's z or, with one
+    equilibrium, ``z - 1e3`` for ``right`` and ``z + 1e3`` for ``left`` (``orbits._fence``; the
+    ``fence`` of ``orbits.find_slip_cycles(sinks=...)``).
+    """
+
+    name: str
+    z: float
+    contact_force: float
+    fence: float
+
+
+@dataclass(frozen=True)
 class _Sink:
     """A sink of one parameter set as the kernel sees it (``orbits.attractor_details``'s set-up)."""
 
@@ -237,14 +255,19 @@ def _cached_sinks(p: Params) -> tuple[_Sink, ...]:
     return _locate_sinks(p, None)
 
 
-def _sinks(p: Params, cycles: Mapping[str, Any] | None = None) -> tuple[_Sink, ...]:
+def _sinks(
+    p: Params, cycles: Mapping[str, Any] | None = None, given: Sequence[Sink] | None = None
+) -> tuple[_Sink, ...]:
     """
-    Return the sinks of ``p`` (``orbits._named_equilibria`` order); ``cycles``: its slip cycles by name, precomputed.
+    Return the sinks of ``p`` as the kernel sees them; ``cycles``: its slip cycles by name, precomputed.
 
-    Without ``cycles`` they are located here (``orbits.find_slip_cycle``) and the sinks cached per
-    parameter set (the last 64); with them they are built from them (``orbits.attractor_details``'s
-    ``cycles``).
+    ``given``: its sinks as the caller located them (``Sink``, in the order ``left``, ``right``),
+    else those of ``orbits._named_equilibria`` (in its order). Without ``cycles`` the slip cycles
+    are located here (``orbits.find_slip_cycle``) and, for core's sinks, the result is cached per
+    parameter set (the last 64).
     """
+    if given is not None:
+        return _sinks_of(p, [(s.name, s.z, s.contact_force, s.fence) for s in given], cycles)
     if cycles is None:
         return _cached_sinks(p)
     return _locate_sinks(p, cycles)
@@ -254,17 +277,29 @@ def _locate_sinks(p: Params, cycles: Mapping[str, Any] | None) -> tuple[_Sink, .
     from bistable_sim.core import orbits
 
     named = orbits._named_equilibria(p)
+    found = [
+        (name, eq.z, eq.contact_force, orbits._fence(named, name))
+        for name, eq in named.items()
+        if eq.kind in ("spiral_sink", "node_sink")
+    ]
+    return _sinks_of(p, found, cycles)
+
+
+def _sinks_of(
+    p: Params, found: Sequence[tuple[str, float, float, float]], cycles: Mapping[str, Any] | None
+) -> tuple[_Sink, ...]:
+    """Return ``_Sink``s of ``(name, z, contact force, fence)``: ``orbits.attractor_details``'s radius and cycle of each."""
+    from bistable_sim.core import orbits
+
     out = []
-    for name, eq in named.items():
-        if eq.kind not in ("spiral_sink", "node_sink"):
-            continue
+    for name, z, contact_force, fence in found:
         cycle = orbits._cycle_of(p, name, cycles)
         radius = orbits._SINK_RADIUS
         z_max = math.nan
         if cycle is not None:
             z_max = cycle.z_max
-            radius = min(orbits._SINK_RADIUS, 0.1 * (cycle.z_max - eq.z))
-        out.append(_Sink(eq.z, radius, eq.contact_force, z_max, orbits._fence(named, name)))
+            radius = min(orbits._SINK_RADIUS, 0.1 * (cycle.z_max - z))
+        out.append(_Sink(z, radius, contact_force, z_max, fence))
     return tuple(out)
 
 
@@ -338,6 +373,7 @@ def find_attractors(
     tau_max: float = DEFAULT_TAU_MAX,
     workers: int | None = None,
     cycles: Mapping[Params, Mapping[str, Any]] | None = None,
+    sinks: Mapping[Params, Sequence[Sink]] | None = None,
 ) -> BatchResult:
     """
     Return the attractor reached from each start, as arrays of shape ``(N,)``.
@@ -348,10 +384,15 @@ def find_attractors(
     (``orbits.find_attractor`` uses 30000). ``workers``: threads of the compiled kernel (default:
     numba's, all cores). ``cycles``: per parameter set, its slip cycles by sink name when the caller
     has them already (``orbits.attractor_details``'s ``cycles``; e.g. ``orbits.find_slip_cycles`` over
-    an atlas block), else they are located here. Labels are those of ``orbits.find_attractor`` for the same start; the
-    orbit of each parameter set and hold interval is measured once (``orbits.stick_slip_orbit``
-    from the first start that reached it). Raises ``ValueError`` for bad shapes or values;
-    numerical trouble is ``status``, never an exception.
+    an atlas block), else they are located here. ``sinks``: per parameter set, its sinks (``Sink``,
+    ``left`` then ``right``) when the caller has located them (e.g. an atlas block's vectorised
+    equilibria), so that no ``core.equilibria`` search runs for it; with ``cycles`` for the same sets
+    (by the same names) nothing is located here. The equilibrium results are then the caller's
+    ``z`` and ``contact_force``; a set not in ``sinks`` gets ``orbits._named_equilibria``'s.
+    Labels are those of ``orbits.find_attractor`` for the same start; the orbit of each parameter
+    set and hold interval is measured once (``orbits.stick_slip_orbit``'s figures, from the first
+    start that reached it). Raises ``ValueError`` for bad shapes or values; numerical trouble is
+    ``status``, never an exception.
     """
     from bistable_sim.core import batch_kernel
     from bistable_sim.core.model import stick_contact_force
@@ -368,8 +409,10 @@ def find_attractors(
     index: dict[Params, int] = {}
     pidx = np.array([index.setdefault(p, len(index)) for p in plist], dtype=np.int64)
     unique = list(index)
-    sinks = [_sinks(p, None if cycles is None else cycles.get(p)) for p in unique]
-    packed = _block_arrays(unique, sinks)
+    kernel_sinks = [
+        _sinks(p, None if cycles is None else cycles.get(p), None if sinks is None else sinks.get(p)) for p in unique
+    ]
+    packed = _block_arrays(unique, kernel_sinks)
     import numba
 
     threads = numba.get_num_threads()
@@ -386,7 +429,7 @@ def find_attractors(
     status[outcome == batch_kernel.MULTI_STICK] = BatchStatus.MULTI_STICK
     eq_code, orbit_code = Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code
     for i in np.flatnonzero(outcome == batch_kernel.SINK).tolist():
-        reached = sinks[pidx[i]][sink[i]]
+        reached = kernel_sinks[pidx[i]][sink[i]]
         _fill_rest(out, i, eq_code, reached.z, 0.0, reached.contact_force)
     for i in np.flatnonzero(outcome == batch_kernel.STUCK).tolist():
         z = float(onset_z[i])

@@ -313,17 +313,22 @@ def slip_divergence(z, z_dot, k):
 
 
 @jit
-def properties(z_eq, A, fence, tau_max, k, out):
+def properties(z_eq, A, fence, tau_max, k, out, fd_multiplier=True):
     """
     Write the ``PROPERTY_NAMES`` of the cycle of amplitude ``A`` into ``out`` (``orbits._slip_cycle_properties``).
 
     Returns False when a root of the extremes did not converge (the Python path raises there).
+    ``fd_multiplier`` False: ``floquet_multiplier`` NaN, its two finite-difference turns skipped
+    (the other properties the same, to the bit).
     """
     segs = np.empty((64, SEGMENT_COLUMNS))
     _code, _end, period, v_max, m, segs = turn(z_eq + A, fence, tau_max, k, True, segs)
     delta = FD_STEP * kx.py_max(1.0, A) if A > 1e-3 else 1e-3 * A
-    up = _z1(z_eq + A + delta, fence, tau_max, k, segs)[1]
-    down = _z1(z_eq + A - delta, fence, tau_max, k, segs)[1]
+    up = math.nan
+    down = math.nan
+    if fd_multiplier:
+        up = _z1(z_eq + A + delta, fence, tau_max, k, segs)[1]
+        down = _z1(z_eq + A - delta, fence, tau_max, k, segs)[1]
     ext = kx.new_extremes()
     st = np.empty(kr.STATE_SIZE)
     div = 0.0
@@ -425,7 +430,7 @@ def scan_near(z_eq, fence, hint, width, grid, tau_max, k):
 
 
 @njit_parallel
-def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes, amplitudes, turns, props):
+def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier=True):
     """
     ``scan_near`` and ``properties`` for many parameter sets in parallel: row ``i`` of each array.
 
@@ -435,6 +440,7 @@ def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes,
     a hint takes the previous row's amplitude (found, or still shrinking) as its hint; 0: no
     chaining, every row on its own. Outputs:
     ``codes``, ``amplitudes``, ``turns`` (N,), ``props`` (N, N_PROPERTIES; NaN unless found).
+    ``fd_multiplier`` False: no finite-difference ``floquet_multiplier`` (NaN; ``properties``).
     """
     N = ks.shape[0]
     if runs > 0:
@@ -442,14 +448,18 @@ def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes,
             prev = math.nan
             for i in range((N * r) // runs, (N * (r + 1)) // runs):
                 h = hints[i] if math.isfinite(hints[i]) else prev
-                prev = _locate_row(i, ks, z_eq, fence, look, h, width, grid, tau_max, codes, amplitudes, turns, props)
+                prev = _locate_row(
+                    i, ks, z_eq, fence, look, h, width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier
+                )
     else:
         for i in prange(N):
-            _locate_row(i, ks, z_eq, fence, look, hints[i], width, grid, tau_max, codes, amplitudes, turns, props)
+            _locate_row(
+                i, ks, z_eq, fence, look, hints[i], width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier
+            )
 
 
 @jit
-def _locate_row(i, ks, z_eq, fence, look, hint, width, grid, tau_max, codes, amplitudes, turns, props):
+def _locate_row(i, ks, z_eq, fence, look, hint, width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier):
     # One row of locate_many; returns the amplitude a next row may start from (NaN: none).
     props[i, :] = math.nan
     if not look[i]:
@@ -461,7 +471,7 @@ def _locate_row(i, ks, z_eq, fence, look, hint, width, grid, tau_max, codes, amp
     codes[i] = code
     amplitudes[i] = A
     turns[i] = tc
-    if code == SCAN_FOUND and not properties(z_eq[i], A, fence[i], tau_max, ks[i], props[i]):
+    if code == SCAN_FOUND and not properties(z_eq[i], A, fence[i], tau_max, ks[i], props[i], fd_multiplier):
         codes[i] = SCAN_ROOT_FAILED
         turns[i] = TURN_OK
     if code == SCAN_FOUND or code == SCAN_STILL_SHRINKING:

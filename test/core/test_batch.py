@@ -218,3 +218,30 @@ def test_block_arrays_are_the_per_set_windows_and_cycle_polygons():
             np.testing.assert_array_equal(polys[j, k, :m], poly)
             assert polys[j, k, m].tolist() == [poly[:, 0].min(), poly[:, 0].max()]
             assert polys[j, k, m + 1].tolist() == [poly[:, 1].min(), poly[:, 1].max()]
+
+
+def test_sinks_given_by_the_caller_equal_core_s(monkeypatch):
+    """Sinks passed in as core locates them: the same arrays, with no core equilibria search."""
+    rng = np.random.default_rng(19)
+    plist = [Params(alpha=3.0, zeta=0.01, V=float(v), n=float(n))
+             for v, n in zip(rng.uniform(0.05, 2.0, 16), rng.uniform(0.2, 4.0, 16), strict=True)]
+    plist += [V05, Params(V=0.1)]
+    given, cycles = {}, {}
+    for p in plist:
+        named = orbits._named_equilibria(p)
+        given[p] = [batch.Sink(name, eq.z, eq.contact_force, orbits._fence(named, name))
+                    for name, eq in named.items() if eq.kind in ("spiral_sink", "node_sink")]
+        cycles[p] = {s.name: orbits.find_slip_cycle(p, s.name) for s in given[p]}
+    assert any(len(s) == 2 for s in given.values()) and any(c is not None for cs in cycles.values() for c in cs.values())
+    starts = np.column_stack([rng.uniform(-4.0, 4.5, 3 * len(plist)), np.zeros(3 * len(plist))])
+    per_start = [p for p in plist for _ in range(3)]
+    core = batch.find_attractors(per_start, starts, workers=1, cycles=cycles)
+
+    def no_search(params):
+        raise AssertionError("core equilibria searched")
+
+    monkeypatch.setattr(orbits, "_named_equilibria", no_search)
+    passed = batch.find_attractors(per_start, starts, workers=1, cycles=cycles, sinks=given)
+    assert set(core.attractor.tolist()) >= {Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code}
+    for name, x in core.as_dict().items():
+        np.testing.assert_array_equal(x, getattr(passed, name), err_msg=name)

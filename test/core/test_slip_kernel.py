@@ -184,3 +184,32 @@ def test_chain_run_lengths_chain_each_run_on_its_own():
     for bad, fragment in (([4, 2], "sum to 6"), ([7, 0], ">= 1"), ([3.5, 3.5], "integers")):
         with pytest.raises(ValueError, match=fragment):
             orbits.find_slip_cycles(ps, "right", chain=bad)
+
+
+def test_locate_many_without_the_fd_multiplier_skips_only_it():
+    """fd_multiplier=False: floquet_multiplier NaN, every other property and outcome the same bits."""
+    from bistable_sim.core import slip_kernel as sk
+
+    ps = [PAPER.replace(V=V) for V in (0.1, 0.33, 0.5, 0.8)] + [PAPER.replace(V=1.2, n=2.0)]
+    for around in ("left", "right"):
+        N = len(ps)
+        ks = np.array([sk.param_vector(p) for p in ps])
+        setups = [orbits._sink_setup(p, around) for p in ps]
+        look = np.array([eq is not None for eq, _f, _r in setups])
+        z_eq = np.array([eq.z if eq is not None else 0.0 for eq, _f, _r in setups])
+        fence = np.array([f if eq is not None else 0.0 for eq, f, _r in setups])
+        runs = []
+        for flag in (True, False):
+            out = (np.empty(N, dtype=np.int64), np.empty(N), np.empty(N, dtype=np.int64), np.empty((N, sk.N_PROPERTIES)))
+            sk.locate_many(ks, z_eq, fence, look, np.full(N, np.nan), 0.05, 0, orbits._amplitude_grid(None),
+                           sk.TAU_MAX, *out, flag)
+            runs.append(out)
+        (codes, amps, turns, props), (codes_f, amps_f, turns_f, props_f) = runs
+        assert np.any(codes == sk.SCAN_FOUND)
+        np.testing.assert_array_equal(codes, codes_f)
+        np.testing.assert_array_equal(amps, amps_f)
+        np.testing.assert_array_equal(turns, turns_f)
+        fm = sk.PROPERTY_NAMES.index("floquet_multiplier")
+        assert np.all(np.isnan(props_f[:, fm]))
+        rest = [i for i in range(sk.N_PROPERTIES) if i != fm]
+        np.testing.assert_array_equal(props[:, rest], props_f[:, rest])
