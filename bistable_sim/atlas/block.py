@@ -22,6 +22,8 @@ Starts (``STARTS``, the store's ``start`` coordinate), all at rest (``z_dot = 0`
 * ``far``: ``z = -B`` with ``B = alpha + mu(V)*(n + 1) + 1``, the bound beyond which there is no
   equilibrium: a large excursion left of everything.
 
+Nothing is located in ``core.equilibria``: the slip cycles and the attractor engine get the sinks
+from the block's vectorised equilibria (``_sink_sites``, ``_engine_sinks``).
 ``attractors_from_starts`` is the one place that runs the attractor engine,
 ``core.batch.find_attractors`` (all starts of the block in one call), so the engine behind that
 interface (per-start ``orbits.attractor_details`` today, the compiled kernel next) can change
@@ -38,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from bistable_sim.atlas import hopf as atlas_hopf
-from bistable_sim.atlas.equilibria import KIND_CODES, SLOTS, find_block_equilibria
+from bistable_sim.atlas.equilibria import KIND_CODES, SLOTS, BlockEquilibria, find_block_equilibria
 from bistable_sim.atlas.regimes import Regime, classify_regimes
 from bistable_sim.core import batch, orbits
 from bistable_sim.core.attractors import Attractor
@@ -169,7 +171,10 @@ def _params_list(points: Mapping[str, np.ndarray], base: Params) -> list[Params]
 
 
 def attractors_from_starts(
-    params: Sequence[Params], starts: np.ndarray, cycles: Mapping[Params, Mapping[str, Any]] | None = None
+    params: Sequence[Params],
+    starts: np.ndarray,
+    cycles: Mapping[Params, Mapping[str, Any]] | None = None,
+    sinks: Mapping[Params, Sequence[batch.Sink]] | None = None,
 ) -> dict[str, np.ndarray]:
     """
     Return the attractor reached from each start and its figures; the one call into the engine.
@@ -179,9 +184,12 @@ def attractors_from_starts(
     of the cluster). Returns arrays of shape (m,): its fields, with ``overshoot`` and
     ``detachment`` as int8 1/0 (-1 where not converged), and ``at_rest`` (bool: an equilibrium
     with stick fraction 1, the slider held by static friction with the belt stopped). ``cycles``:
-    the points' slip cycles (``_slip_cycles``), passed on so that the engine finds none itself.
+    the points' slip cycles (``_slip_cycles``), passed on so that the engine finds none itself;
+    ``sinks``: their sinks (``_engine_sinks``), so that it locates no equilibria either.
     """
-    result = batch.find_attractors(list(params), np.asarray(starts, dtype=float), workers=1, cycles=cycles)
+    result = batch.find_attractors(
+        list(params), np.asarray(starts, dtype=float), workers=1, cycles=cycles, sinks=sinks
+    )
     out = result.as_dict()
     failed = out["attractor"] == Attractor.NOT_CONVERGED.code
     for key, value in out.items():
@@ -221,8 +229,42 @@ def _wanted(count: np.ndarray, sink: np.ndarray) -> dict[str, np.ndarray]:
     return {"left": np.where(single, any_sink, sink[:, 0]), "right": np.where(single, any_sink, sink[:, 2])}
 
 
+def _sink_sites(eq: BlockEquilibria) -> dict[str, np.ndarray]:
+    """
+    Return, per side, ``(z, fence)`` rows of each point's sink there (``orbits._sink_setup``'s, from the block's equilibria).
+
+    ``fence``: the saddle's ``z``, or ``z -+ 1e3`` with one equilibrium (or two, exactly at a
+    fold), as ``orbits._fence``. Shape (k, 2); rows without a sink there are not used.
+    """
+    single = eq.count == 1
+    z_single = np.where(np.isfinite(eq.z[:, 2]), eq.z[:, 2], eq.z[:, 0])
+    saddle = np.isfinite(eq.z[:, 1]) & ~single
+    out = {}
+    for side, slot, away in (("left", 0, 1e3), ("right", 2, -1e3)):
+        z = np.where(single, z_single, eq.z[:, slot])
+        out[side] = np.stack([z, np.where(saddle, eq.z[:, 1], z + away)], axis=1)
+    return out
+
+
+def _engine_sinks(params: Sequence[Params], eq: BlockEquilibria) -> dict[Params, list[batch.Sink]]:
+    """Return each point's sinks for ``batch.find_attractors(sinks=...)``: ``left`` then ``right``, from the block's equilibria."""
+    wanted = _wanted(eq.count, np.isin(eq.kind, _SINKS))
+    sites = _sink_sites(eq)
+    single = eq.count == 1
+    slot_of = {"left": np.where(single & ~np.isfinite(eq.z[:, 0]), 2, 0),
+               "right": np.where(single & ~np.isfinite(eq.z[:, 2]), 0, 2)}
+    out: dict[Params, list[batch.Sink]] = {}
+    for i, p in enumerate(params):
+        out[p] = [
+            batch.Sink(side, float(sites[side][i, 0]), float(eq.contact_force[i, slot_of[side][i]]),
+                       float(sites[side][i, 1]))
+            for side in ("left", "right") if wanted[side][i]
+        ]
+    return out
+
+
 def _slip_cycles(
-    params: Sequence[Params], count: np.ndarray, sink: np.ndarray, lead: Sequence[float] = ()
+    params: Sequence[Params], eq: BlockEquilibria, lead: Sequence[float] = ()
 ) -> dict[Params, dict[str, Any]]:
     """
     Return ``{params: {"left": cycle | None, "right": ...}}``: the slip cycle around each sink of the block.
@@ -232,24 +274,28 @@ def _slip_cycles(
     other parameter form a ``V``-line (in increasing ``V``, after the ``lead`` points, see
     ``chain_lead``); it is cut into runs of ``CHAIN_LENGTH`` points from its start, and at each
     point without a sink on that side; in a run each cycle search starts from the previous point's
-    amplitude (``chain``). Each run's first cycle is ``find_slip_cycle``'s to the bit, the others
-    agree with it to the scan's tolerances (amplitude 1e-13 absolute, the no-cycle limit 1e-10
-    relative, the finite-difference multiplier ~1e-8 relative); the results depend on the grid
-    only, not on the block or the worker. A single equilibrium is named ``left`` and ``right``
+    amplitude (``chain``). The sinks and their fences are the block's equilibria (``_sink_sites``;
+    within a few ulps of ``core.equilibria``'s), and the cycles' finite-difference Floquet
+    multiplier is not computed (NaN; the atlas stores none). So each cycle agrees with
+    ``find_slip_cycle``'s to the scan's tolerances (amplitude 1e-13 absolute, the no-cycle limit
+    1e-10 relative); the results depend on the grid only, not on the block or the worker. A single equilibrium is named ``left`` and ``right``
     alike in ``core.orbits``; both are computed (``core.batch``'s set-up looks up both). These are
     passed on to ``batch.find_attractors(cycles=...)``, which therefore finds none itself.
     """
     k = len(params)
     everyone = list(params)
-    wanted = _wanted(count, sink)
+    wanted = _wanted(eq.count, np.isin(eq.kind, _SINKS))
+    sites = _sink_sites(eq)
     if lead:
         lead_params = _lead_params(params, lead)
         if lead_params:
             cols = {name: np.array([getattr(p, name) for p in lead_params], dtype=float) for name in _COLUMNS}
-            eq = find_block_equilibria(**cols)
-            lead_wanted = _wanted(eq.count, np.isin(eq.kind, _SINKS))
+            lead_eq = find_block_equilibria(**cols)
+            lead_wanted = _wanted(lead_eq.count, np.isin(lead_eq.kind, _SINKS))
+            lead_sites = _sink_sites(lead_eq)
             everyone += lead_params
             wanted = {side: np.concatenate([wanted[side], lead_wanted[side]]) for side in wanted}
+            sites = {side: np.concatenate([sites[side], lead_sites[side]]) for side in sites}
     lines: dict[tuple[float, ...], list[int]] = {}
     for i, p in enumerate(everyone):
         lines.setdefault(tuple(v for name, v in p.__dict__.items() if name != "V"), []).append(i)
@@ -272,7 +318,10 @@ def _slip_cycles(
                 previous = True
         if not rows:
             continue
-        found = orbits.find_slip_cycles([everyone[i] for i in rows], around, chain=runs, workers=1)
+        sinks = [(z, fence) for z, fence in sites[around][rows].tolist()]
+        found = orbits.find_slip_cycles(
+            [everyone[i] for i in rows], around, chain=runs, sinks=sinks, fd_multiplier=False, workers=1
+        )
         for i, (cycle, _reason) in zip(rows, found, strict=True):
             if i < k:
                 cycles[everyone[i]][around] = cycle
@@ -347,7 +396,7 @@ def _compute(params: list[Params], attractors: bool, lead: Sequence[float] = ())
     eq = find_block_equilibria(**cols)
     hopf_V, hopf_crit = _hopf_columns(params, eq.z, eq.count)
     sink = np.isin(eq.kind, _SINKS)
-    cycles = _slip_cycles(params, eq.count, sink, lead)
+    cycles = _slip_cycles(params, eq, lead)
     cycle_amplitude = np.full((k, 3), np.nan)
     reach_right = np.zeros(k)
     reach_left = np.zeros(k)
@@ -385,7 +434,8 @@ def _compute(params: list[Params], attractors: bool, lead: Sequence[float] = ())
     figures: dict[str, np.ndarray]
     if attractors:
         flat = attractors_from_starts(
-            [p for p in params for _ in STARTS], np.stack([start_z.ravel(), start_z_dot.ravel()], axis=1), cycles
+            [p for p in params for _ in STARTS], np.stack([start_z.ravel(), start_z_dot.ravel()], axis=1), cycles,
+            _engine_sinks(params, eq),
         )
         figures = {key: value.reshape(k, len(STARTS)) for key, value in flat.items()}
         regime = classify_regimes(

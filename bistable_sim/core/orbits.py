@@ -669,6 +669,7 @@ def find_slip_cycles(
     width: float = 0.05,
     chain: bool | Sequence[int] = False,
     sinks: Sequence[tuple[float, float] | None] | None = None,
+    fd_multiplier: bool = True,
     workers: int | None = None,
 ) -> list[tuple[SlipCycle | None, str]]:
     """
@@ -690,6 +691,8 @@ def find_slip_cycles(
     the sink when the caller has located it already (``fence``: the saddle's z, or ``z -+ 1e3``
     with one equilibrium, as ``_fence``), None where there is no sink (reason ``"not a sink"``);
     default: ``find_equilibria`` per set, the reasons as ``slip_cycle_or_reason``'s.
+    ``fd_multiplier`` False: the cycles' ``floquet_multiplier`` is None (not computed: its two
+    finite-difference turns skipped, ``slip_kernel.properties``; every other figure the same bits).
     ``workers``: numba threads (default all cores).
     """
     from bistable_sim.core import slip_kernel as sk
@@ -734,11 +737,12 @@ def find_slip_cycles(
     try:
         if isinstance(chain, bool):
             runs = min(N, 8 * numba.get_num_threads()) if chain else 0
-            sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props)
+            sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props,
+                           bool(fd_multiplier))
         else:
             for run in _runs(chain, N):
                 sk.locate_many(ks[run], z_eq[run], fence[run], look[run], h[run], float(width), 1, grid, sk.TAU_MAX,
-                               codes[run], amplitudes[run], turns[run], props[run])
+                               codes[run], amplitudes[run], turns[run], props[run], bool(fd_multiplier))
     finally:
         numba.set_num_threads(threads)
     out: list[tuple[SlipCycle | None, str]] = []

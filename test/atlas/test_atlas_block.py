@@ -89,3 +89,28 @@ def test_slip_cycles_do_not_depend_on_the_blocks_and_agree_with_find_slip_cycle(
             z0, _ = orbits.default_start(p)
             assert abs(whole["start_z"][i, j, 0] - z0) < 1e-12, (V, n)
     assert found >= 30
+
+
+def test_engine_sinks_are_cores_to_a_few_ulps():
+    from bistable_sim.atlas.equilibria import find_block_equilibria
+    from bistable_sim.core import orbits
+
+    # three equilibria with 0, 1 or 2 sinks, one equilibrium (a sink or not), both sides of the n-fold
+    V = np.repeat([0.1, 0.33, 0.5, 1.2, 1.9], 4)
+    n = np.tile([0.3, 1.0, 2.7, 3.9], 5)
+    params = block._params_list({"V": V, "n": n}, Params(alpha=3.0, zeta=0.01))
+    eq = find_block_equilibria(**{name: np.array([getattr(p, name) for p in params]) for name in block._COLUMNS})
+    assert set(eq.count.tolist()) == {1, 3}
+    given = block._engine_sinks(params, eq)
+    counts = set()
+    for p in params:
+        named = orbits._named_equilibria(p)
+        expected = [(name, named[name]) for name in ("left", "right")
+                    if name in named and named[name].kind in ("spiral_sink", "node_sink")]
+        got = given[p]
+        counts.add((len(named), len(got)))
+        assert [s.name for s in got] == [name for name, _ in expected], p
+        for sink, (name, e) in zip(got, expected, strict=True):
+            assert abs(sink.z - e.z) < 1e-12 and abs(sink.contact_force - e.contact_force) < 1e-12, p
+            assert abs(sink.fence - orbits._fence(named, name)) < 1e-12, p
+    assert len({got for _, got in counts}) >= 3  # points with 0, 1 and 2 sinks

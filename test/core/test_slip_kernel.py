@@ -10,6 +10,7 @@ paper's belt speeds, other loads, single-equilibrium cases and cases without a c
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -213,3 +214,15 @@ def test_locate_many_without_the_fd_multiplier_skips_only_it():
         assert np.all(np.isnan(props_f[:, fm]))
         rest = [i for i in range(sk.N_PROPERTIES) if i != fm]
         np.testing.assert_array_equal(props[:, rest], props_f[:, rest])
+
+
+def test_cycles_without_the_fd_multiplier_are_the_same_otherwise():
+    ps = [PAPER.replace(V=float(V)) for V in np.linspace(0.3, 0.9, 5)]
+    for around in ("left", "right"):
+        full = orbits.find_slip_cycles(ps, around, chain=[5])
+        lean = orbits.find_slip_cycles(ps, around, chain=[5], fd_multiplier=False)
+        for (c, reason), (c_lean, reason_lean) in zip(full, lean, strict=True):
+            assert reason_lean == reason and (c is None) == (c_lean is None)
+            if c is not None:
+                assert c_lean.floquet_multiplier is None and c.floquet_multiplier is not None
+                assert c_lean == dataclasses.replace(c, floquet_multiplier=None)
