@@ -670,6 +670,7 @@ def find_slip_cycles(
     chain: bool | Sequence[int] = False,
     sinks: Sequence[tuple[float, float] | None] | None = None,
     workers: int | None = None,
+    fd_multiplier: bool = True,
 ) -> list[tuple[SlipCycle | None, str]]:
     """
     Return ``slip_cycle_or_reason(p, around)`` for each parameter set ``p``, computed in parallel.
@@ -690,7 +691,9 @@ def find_slip_cycles(
     the sink when the caller has located it already (``fence``: the saddle's z, or ``z -+ 1e3``
     with one equilibrium, as ``_fence``), None where there is no sink (reason ``"not a sink"``);
     default: ``find_equilibria`` per set, the reasons as ``slip_cycle_or_reason``'s.
-    ``workers``: numba threads (default all cores).
+    ``workers``: numba threads (default all cores). ``fd_multiplier`` False: each cycle's
+    ``floquet_multiplier`` is None, its two finite-difference turns skipped (the other figures and
+    every reason the same, to the bit).
     """
     from bistable_sim.core import slip_kernel as sk
 
@@ -734,11 +737,12 @@ def find_slip_cycles(
     try:
         if isinstance(chain, bool):
             runs = min(N, 8 * numba.get_num_threads()) if chain else 0
-            sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props)
+            sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props,
+                           bool(fd_multiplier))
         else:
             for run in _runs(chain, N):
                 sk.locate_many(ks[run], z_eq[run], fence[run], look[run], h[run], float(width), 1, grid, sk.TAU_MAX,
-                               codes[run], amplitudes[run], turns[run], props[run])
+                               codes[run], amplitudes[run], turns[run], props[run], bool(fd_multiplier))
     finally:
         numba.set_num_threads(threads)
     out: list[tuple[SlipCycle | None, str]] = []

@@ -213,3 +213,19 @@ def test_locate_many_without_the_fd_multiplier_skips_only_it():
         assert np.all(np.isnan(props_f[:, fm]))
         rest = [i for i in range(sk.N_PROPERTIES) if i != fm]
         np.testing.assert_array_equal(props[:, rest], props_f[:, rest])
+
+
+def test_find_slip_cycles_without_the_fd_multiplier():
+    ps = [PAPER.replace(V=V) for V in (0.1, 0.33, 0.5)] + [PAPER.replace(V=1.2, n=2.0)]
+    for around in ("left", "right"):
+        for chain in (False, [2, 2]):
+            full = orbits.find_slip_cycles(ps, around, chain=chain, workers=1)
+            light = orbits.find_slip_cycles(ps, around, chain=chain, workers=1, fd_multiplier=False)
+            assert any(c is not None for c, _ in full)
+            for (c, reason), (c_light, reason_light) in zip(full, light, strict=True):
+                assert reason_light == reason
+                if c is None:
+                    assert c_light is None
+                    continue
+                assert c_light.floquet_multiplier is None
+                assert c_light.as_dict() == {**c.as_dict(), "floquet_multiplier": None}
