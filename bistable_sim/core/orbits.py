@@ -669,8 +669,8 @@ def find_slip_cycles(
     width: float = 0.05,
     chain: bool | Sequence[int] = False,
     sinks: Sequence[tuple[float, float] | None] | None = None,
-    fd_multiplier: bool = True,
     workers: int | None = None,
+    fd_multiplier: bool = True,
 ) -> list[tuple[SlipCycle | None, str]]:
     """
     Return ``slip_cycle_or_reason(p, around)`` for each parameter set ``p``, computed in parallel.
@@ -691,9 +691,9 @@ def find_slip_cycles(
     the sink when the caller has located it already (``fence``: the saddle's z, or ``z -+ 1e3``
     with one equilibrium, as ``_fence``), None where there is no sink (reason ``"not a sink"``);
     default: ``find_equilibria`` per set, the reasons as ``slip_cycle_or_reason``'s.
-    ``fd_multiplier`` False: the cycles' ``floquet_multiplier`` is None (not computed: its two
-    finite-difference turns skipped, ``slip_kernel.properties``; every other figure the same bits).
-    ``workers``: numba threads (default all cores).
+    ``workers``: numba threads (default all cores). ``fd_multiplier`` False: each cycle's
+    ``floquet_multiplier`` is None, its two finite-difference turns skipped (the other figures and
+    every reason the same, to the bit).
     """
     from bistable_sim.core import slip_kernel as sk
 

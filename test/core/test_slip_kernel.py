@@ -10,7 +10,6 @@ paper's belt speeds, other loads, single-equilibrium cases and cases without a c
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -216,13 +215,17 @@ def test_locate_many_without_the_fd_multiplier_skips_only_it():
         np.testing.assert_array_equal(props[:, rest], props_f[:, rest])
 
 
-def test_cycles_without_the_fd_multiplier_are_the_same_otherwise():
-    ps = [PAPER.replace(V=float(V)) for V in np.linspace(0.3, 0.9, 5)]
+def test_find_slip_cycles_without_the_fd_multiplier():
+    ps = [PAPER.replace(V=V) for V in (0.1, 0.33, 0.5)] + [PAPER.replace(V=1.2, n=2.0)]
     for around in ("left", "right"):
-        full = orbits.find_slip_cycles(ps, around, chain=[5])
-        lean = orbits.find_slip_cycles(ps, around, chain=[5], fd_multiplier=False)
-        for (c, reason), (c_lean, reason_lean) in zip(full, lean, strict=True):
-            assert reason_lean == reason and (c is None) == (c_lean is None)
-            if c is not None:
-                assert c_lean.floquet_multiplier is None and c.floquet_multiplier is not None
-                assert c_lean == dataclasses.replace(c, floquet_multiplier=None)
+        for chain in (False, [2, 2]):
+            full = orbits.find_slip_cycles(ps, around, chain=chain, workers=1)
+            light = orbits.find_slip_cycles(ps, around, chain=chain, workers=1, fd_multiplier=False)
+            assert any(c is not None for c, _ in full)
+            for (c, reason), (c_light, reason_light) in zip(full, light, strict=True):
+                assert reason_light == reason
+                if c is None:
+                    assert c_light is None
+                    continue
+                assert c_light.floquet_multiplier is None
+                assert c_light.as_dict() == {**c.as_dict(), "floquet_multiplier": None}
