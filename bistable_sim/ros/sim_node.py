@@ -72,6 +72,12 @@ from bistable_sim.sim.scenario import Scenario, ScenarioError, load_scenario
 NODE_NAME = "bistable_sim"
 TICK_PERIOD_S = 0.01
 TICK_PERIOD_NS = round(TICK_PERIOD_S * 1e9)
+# Beyond this real-time factor, main()'s ticks come less often (up to MAX_TICK_PERIOD_S apart, in
+# proportion to the factor): what a tick costs whatever its length (the executor's wait set, the
+# bookkeeping of the run, the recorder's flush, /clock) is spread over more simulated time. At
+# 1000x a tick still advances 50 s of simulated time and commands are served as they come.
+FAST_FACTOR = 100.0
+MAX_TICK_PERIOD_S = 0.05
 # Computing time one tick may take while catching up or running as fast as possible.
 TICK_BUDGET_S = 0.02
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -196,7 +202,10 @@ class SimNode(Node):
         now = time.monotonic_ns()
         self._pacer.anchor(now, self.sim.t_ns)
         self._diag_wall_ns = now
-        self._next_tick_ns = now + TICK_PERIOD_NS
+        self._paced_by_caller = paced_by_caller
+        self._tick_period_ns = TICK_PERIOD_NS
+        self._set_tick_period()
+        self._next_tick_ns = now + self._tick_period_ns
         # Ticks come from a timer of the executor, or, with paced_by_caller, from the caller's
         # loop (``run_due_tick``: main()). Diagnostics go out after a tick (never in its way),
         # or from their own timer while no tick runs (paused, finished).
@@ -285,6 +294,7 @@ class SimNode(Node):
         if "real_time_factor" in changed:
             now = time.monotonic_ns()
             self._pacer.set_real_time_factor(changed["real_time_factor"], now, self.sim.t_ns)
+            self._set_tick_period()
             self._anchor(now)
         if "publish_clock" in changed:
             if changed["publish_clock"]:
@@ -498,7 +508,7 @@ class SimNode(Node):
         """
         Run the tick if it is due (``paced_by_caller``); return the seconds until the next one is due.
 
-        Ticks are due every ``TICK_PERIOD_S`` on the steady clock from the anchor of the pacing
+        Ticks are due every ``TICK_PERIOD_S`` (longer beyond ``FAST_FACTOR``) on the steady clock from the anchor of the pacing
         (start, resume, factor change), so at real time each is due when a sample is: a caller
         that waits that long (e.g. ``spin_once(timeout_sec=...)``) runs it on time.
         """
@@ -507,17 +517,32 @@ class SimNode(Node):
             self.ticks += 1
             # the next tick a period on; one that is already due (this one ran late or long) runs
             # at once, and the ticks after it fall on the same phase again
-            self._next_tick_ns += TICK_PERIOD_NS
+            self._next_tick_ns += self._tick_period_ns
             self._on_tick()
             now = time.monotonic_ns()
             if self._next_tick_ns <= now:
-                self._next_tick_ns += (now - self._next_tick_ns) // TICK_PERIOD_NS * TICK_PERIOD_NS
+                period = self._tick_period_ns
+                self._next_tick_ns += (now - self._next_tick_ns) // period * period
         return max(0.0, (self._next_tick_ns - now) / NS_PER_S)
+
+    def _set_tick_period(self) -> None:
+        """
+        Set the tick period for the real-time factor (``FAST_FACTOR``; ``run_due_tick`` only) and the pacer's budget with it.
+
+        A tick may compute for two periods (at least ``TICK_BUDGET_S``), so that one keeping pace
+        is never cut short by the budget.
+        """
+        factor = self._pacer.real_time_factor
+        period = TICK_PERIOD_NS
+        if self._paced_by_caller and factor > FAST_FACTOR:
+            period = min(round(MAX_TICK_PERIOD_S * NS_PER_S), round(TICK_PERIOD_NS * factor / FAST_FACTOR))
+        self._tick_period_ns = period
+        self._pacer.tick_budget_ns = max(round(TICK_BUDGET_S * NS_PER_S), 2 * period)
 
     def _anchor(self, wall_ns: int) -> None:
         """Anchor the pacing at ``wall_ns`` and the ticks with it (a tick a period later, on the sample grid)."""
         self._pacer.anchor(wall_ns, self.sim.t_ns)
-        self._next_tick_ns = wall_ns + TICK_PERIOD_NS
+        self._next_tick_ns = wall_ns + self._tick_period_ns
         if self._tick_timer is not None:
             self._tick_timer.reset()
 
@@ -670,7 +695,7 @@ class SimNode(Node):
     def _on_diagnostics_timer(self) -> None:
         """Publish diagnostics when due and no tick has run for a while (paused, finished, halted)."""
         now = time.monotonic_ns()
-        if now - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S and now - self._last_tick_ns > 2 * TICK_PERIOD_NS:
+        if now - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S and now - self._last_tick_ns > 2 * self._tick_period_ns:
             self._on_diagnostics()
 
     def _on_diagnostics(self) -> None:

@@ -29,9 +29,11 @@ def sim_node_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "bistable_sim.ros.sim_node"]
 
 
-def test_node_at_factor_20_records_what_the_headless_run_records(tmp_path):
+@pytest.mark.parametrize("factor", [20.0, 1000.0])
+def test_node_at_factor_20_records_what_the_headless_run_records(tmp_path, factor):
+    # at 1000x main()'s ticks come 50 ms apart (FAST_FACTOR) and each is written before it is published
     args = [*sim_node_command(), "--ros-args", "-p", f"scenario:={SCENARIO}", "-p", "exit_at_end:=true",
-            "-p", "real_time_factor:=20.0", "-p", "sample_rate:=200.0", "-p", f"bag_dir:={tmp_path}",
+            "-p", f"real_time_factor:={factor}", "-p", "sample_rate:=200.0", "-p", f"bag_dir:={tmp_path}",
             "-p", "bag_name:=live", "-p", "publish_clock:=false"]
     # 150 s simulated at 20x is 7.5 s of wall time; the bound only guards against a hang
     done = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=tmp_path)
