@@ -50,24 +50,31 @@ def original(tmp_path_factory):
     return folder
 
 
-def chunk_layout(mcap: Path) -> list[tuple[int, int]]:
-    """Return (end offset, message count) of every chunk of a complete MCAP file, in file order."""
+def chunk_layout(mcap: Path) -> list[tuple[int, int, int]]:
+    """
+    Return (end offset, message count, /cmd/normal_load messages) of every chunk of a complete MCAP file, in file order.
+
+    Where chunks end depends on the recorder's flushes, which run on wall time as well as on
+    size (``flush_interval_s``): an event may land in the chunk after its state's, so the
+    recovered counts per topic are read from the layout, not assumed.
+    """
+    from mcap.data_stream import ReadDataStream
+
     layout = []
     with mcap.open("rb") as f:
         summary = SeekingReader(f).get_summary()
+        cmd = {cid for cid, ch in summary.channels.items() if ch.topic == "/cmd/normal_load"}
         for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             f.seek(index.chunk_start_offset + 9)
-            from mcap.data_stream import ReadDataStream
-
-            chunk = Chunk.read(ReadDataStream(f))
-            count = sum(isinstance(r, Message) for r in breakup_chunk(chunk))
-            layout.append((index.chunk_start_offset + index.chunk_length, count))
+            messages = [r for r in breakup_chunk(Chunk.read(ReadDataStream(f))) if isinstance(r, Message)]
+            layout.append((index.chunk_start_offset + index.chunk_length, len(messages),
+                           sum(m.channel_id in cmd for m in messages)))
     return layout
 
 
 def cut_positions(original: Path) -> list[int]:
     size = (original / "run_0.mcap").stat().st_size
-    ends = [end for end, _ in chunk_layout(original / "run_0.mcap")]
+    ends = [end for end, _, _ in chunk_layout(original / "run_0.mcap")]
     rng = np.random.default_rng(42)
     return sorted({*rng.integers(200, size - 1, 5).tolist(), ends[3], ends[3] - 1, ends[3] + 1, 9, size - 30})
 
@@ -90,7 +97,8 @@ def test_truncated_bags_are_refused_then_recovered(original, tmp_path):
             AnyReader([bag / f"cut_{cut}_0.mcap"]).open()
 
         result = recover_bag(bag)
-        expected = sum(count for end, count in layout if end <= cut)
+        expected = sum(count for end, count, _ in layout if end <= cut)
+        events = sum(cmds for end, _, cmds in layout if end <= cut)
         assert result.dst == tmp_path / f"cut_{cut}_recovered"
         assert result.messages == expected, cut
         if expected == 0:
@@ -100,7 +108,6 @@ def test_truncated_bags_are_refused_then_recovered(original, tmp_path):
                 reader.read_states(result.dst)
             continue
         states = reader.read_states(result.dst)
-        events = sum(1 for i in range(N) if i % 1000 == 500 and i < states.size)
         assert states.size + result.topics.get("/cmd/normal_load", 0) == expected
         assert result.topics.get("/cmd/normal_load", 0) == events
         np.testing.assert_array_equal(states, full[: states.size])
