@@ -50,24 +50,26 @@ def original(tmp_path_factory):
     return folder
 
 
-def chunk_layout(mcap: Path) -> list[tuple[int, int]]:
-    """Return (end offset, message count) of every chunk of a complete MCAP file, in file order."""
+def chunk_layout(mcap: Path, topic: str = "/cmd/normal_load") -> list[tuple[int, int, int]]:
+    """Return (end offset, message count, messages of ``topic``) of every chunk of a complete MCAP file, in file order."""
     layout = []
     with mcap.open("rb") as f:
         summary = SeekingReader(f).get_summary()
+        ids = {c.id for c in summary.channels.values() if c.topic == topic}
         for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             f.seek(index.chunk_start_offset + 9)
             from mcap.data_stream import ReadDataStream
 
             chunk = Chunk.read(ReadDataStream(f))
-            count = sum(isinstance(r, Message) for r in breakup_chunk(chunk))
-            layout.append((index.chunk_start_offset + index.chunk_length, count))
+            messages = [r for r in breakup_chunk(chunk) if isinstance(r, Message)]
+            layout.append((index.chunk_start_offset + index.chunk_length, len(messages),
+                           sum(m.channel_id in ids for m in messages)))
     return layout
 
 
 def cut_positions(original: Path) -> list[int]:
     size = (original / "run_0.mcap").stat().st_size
-    ends = [end for end, _ in chunk_layout(original / "run_0.mcap")]
+    ends = [end for end, _, _ in chunk_layout(original / "run_0.mcap")]
     rng = np.random.default_rng(42)
     return sorted({*rng.integers(200, size - 1, 5).tolist(), ends[3], ends[3] - 1, ends[3] + 1, 9, size - 30})
 
@@ -90,7 +92,7 @@ def test_truncated_bags_are_refused_then_recovered(original, tmp_path):
             AnyReader([bag / f"cut_{cut}_0.mcap"]).open()
 
         result = recover_bag(bag)
-        expected = sum(count for end, count in layout if end <= cut)
+        expected = sum(count for end, count, _ in layout if end <= cut)
         assert result.dst == tmp_path / f"cut_{cut}_recovered"
         assert result.messages == expected, cut
         if expected == 0:
@@ -100,7 +102,9 @@ def test_truncated_bags_are_refused_then_recovered(original, tmp_path):
                 reader.read_states(result.dst)
             continue
         states = reader.read_states(result.dst)
-        events = sum(1 for i in range(N) if i % 1000 == 500 and i < states.size)
+        # every event of the complete chunks (a flush by the wall clock may close a chunk between a
+        # state and the event written after it: the event then is in the next chunk)
+        events = sum(count for end, _, count in layout if end <= cut)
         assert states.size + result.topics.get("/cmd/normal_load", 0) == expected
         assert result.topics.get("/cmd/normal_load", 0) == events
         np.testing.assert_array_equal(states, full[: states.size])
