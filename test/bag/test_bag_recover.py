@@ -50,20 +50,25 @@ def original(tmp_path_factory):
     return folder
 
 
-def chunk_layout(mcap: Path, topic: str = "/cmd/normal_load") -> list[tuple[int, int, int]]:
-    """Return (end offset, message count, messages of ``topic``) of every chunk of a complete MCAP file, in file order."""
+def chunk_layout(mcap: Path) -> list[tuple[int, int, int]]:
+    """
+    Return (end offset, message count, /cmd/normal_load messages) of every chunk of a complete MCAP file, in file order.
+
+    Where chunks end depends on the recorder's flushes, which run on wall time as well as on
+    size (``flush_interval_s``): an event may land in the chunk after its state's, so the
+    recovered counts per topic are read from the layout, not assumed.
+    """
+    from mcap.data_stream import ReadDataStream
+
     layout = []
     with mcap.open("rb") as f:
         summary = SeekingReader(f).get_summary()
-        ids = {c.id for c in summary.channels.values() if c.topic == topic}
+        cmd = {cid for cid, ch in summary.channels.items() if ch.topic == "/cmd/normal_load"}
         for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             f.seek(index.chunk_start_offset + 9)
-            from mcap.data_stream import ReadDataStream
-
-            chunk = Chunk.read(ReadDataStream(f))
-            messages = [r for r in breakup_chunk(chunk) if isinstance(r, Message)]
+            messages = [r for r in breakup_chunk(Chunk.read(ReadDataStream(f))) if isinstance(r, Message)]
             layout.append((index.chunk_start_offset + index.chunk_length, len(messages),
-                           sum(m.channel_id in ids for m in messages)))
+                           sum(m.channel_id in cmd for m in messages)))
     return layout
 
 
@@ -93,6 +98,7 @@ def test_truncated_bags_are_refused_then_recovered(original, tmp_path):
 
         result = recover_bag(bag)
         expected = sum(count for end, count, _ in layout if end <= cut)
+        events = sum(cmds for end, _, cmds in layout if end <= cut)
         assert result.dst == tmp_path / f"cut_{cut}_recovered"
         assert result.messages == expected, cut
         if expected == 0:
@@ -102,9 +108,6 @@ def test_truncated_bags_are_refused_then_recovered(original, tmp_path):
                 reader.read_states(result.dst)
             continue
         states = reader.read_states(result.dst)
-        # every event of the complete chunks (a flush by the wall clock may close a chunk between a
-        # state and the event written after it: the event then is in the next chunk)
-        events = sum(count for end, _, count in layout if end <= cut)
         assert states.size + result.topics.get("/cmd/normal_load", 0) == expected
         assert result.topics.get("/cmd/normal_load", 0) == events
         np.testing.assert_array_equal(states, full[: states.size])
