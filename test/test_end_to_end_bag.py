@@ -92,6 +92,11 @@ class Listener:
     def applied(self, value: float) -> bool:
         return any(e.kind == StickSlipEvent.KIND_COMMAND_APPLIED and e.value == value for e in self.events)
 
+    def applied_at_s(self, value: float) -> float:
+        """Return the simulated time at which ``belt_speed = value`` was applied (its COMMAND_APPLIED event)."""
+        event = next(e for e in self.events if e.kind == StickSlipEvent.KIND_COMMAND_APPLIED and e.value == value)
+        return event.header.stamp.sec + event.header.stamp.nanosec * 1e-9
+
     def command_after_stick_to_slip(self, value: float, timeout: float) -> None:
         """
         Send ``belt_speed = value`` as soon as a stick-to-slip event arrives.
@@ -149,10 +154,15 @@ def test_session_at_three_belt_speeds_is_classified_as_the_model_predicts(tmp_pa
     proc = start_node(tmp_path, "session")
     try:
         listener.spin_until(lambda: listener.sim_time_s() >= SEGMENT_S, 60.0, f"{SEGMENT_S} s of simulated time")
+        # Each later segment lasts SEGMENT_S of simulated time from its command's COMMAND_APPLIED
+        # event: under load the listener lags the node, and a command can apply well after the
+        # listener sent it (before: a third segment of 2.84 s, too short to settle, at load 5).
         listener.command_after_stick_to_slip(0.33, 30.0)
-        listener.spin_until(lambda: listener.sim_time_s() >= 2 * SEGMENT_S, 60.0, "the second segment")
+        second = listener.applied_at_s(0.33) + SEGMENT_S
+        listener.spin_until(lambda: listener.sim_time_s() >= second, 60.0, "the second segment")
         listener.command_after_stick_to_slip(0.5, 30.0)
-        listener.spin_until(lambda: listener.sim_time_s() >= 3 * SEGMENT_S, 60.0, "the third segment")
+        third = listener.applied_at_s(0.5) + SEGMENT_S
+        listener.spin_until(lambda: listener.sim_time_s() >= third, 60.0, "the third segment")
         assert stop(proc, signal.SIGINT, listener) == 0
     finally:
         if proc.poll() is None:
