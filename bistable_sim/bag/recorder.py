@@ -456,7 +456,10 @@ class BagRecorder:
     open chunk stays in memory; ``max_queued`` the queue length beyond which ``write`` drops
     messages (counted in ``status()``) rather than grow without bound; ``max_queued_bytes``
     and ``max_unflushed_ns`` (None: no bound in time) the bounds ``wait_for_room`` waits for
-    (see the module docstring).
+    (see the module docstring). ``producer_writes``: the producer calls ``write_queued`` after
+    each of its steps and the queue goes into the file when a flush is due, several steps' records
+    at once (the thread looks in once per ``flush_interval_s``, or when woken); the file holds the
+    same records, flushed at the same instants: what a SIGKILL may lose is bounded as without it.
 
     Use it as a context manager or call ``close()``; without it the file has no footer and
     needs ``recover_bag``, exactly as after SIGKILL.
@@ -473,8 +476,10 @@ class BagRecorder:
         max_queued: int = 1_000_000,
         max_queued_bytes: int = 64 * 1024 * 1024,
         max_unflushed_ns: int | None = None,
+        producer_writes: bool = False,
     ) -> None:
         self.folder = Path(folder)
+        self.producer_writes = bool(producer_writes)
         if compression not in _COMPRESSIONS:
             raise BagError(f"compression must be one of {', '.join(_COMPRESSIONS)}, got {compression!r}")
         if not 1024 <= chunk_size <= 64 * 1024 * 1024:
@@ -538,6 +543,7 @@ class BagRecorder:
         self._newest_queued_ns: int | None = None
         self._unflushed_from_ns: int | None = None
         self._last_flush = time.monotonic()
+        self._producer_seen = 0.0
         self._thread = threading.Thread(
             target=self._run, name=f"BagRecorder({self.folder.name})", daemon=True
         )
@@ -912,11 +918,21 @@ class BagRecorder:
         return first
 
     def _flush_due(self) -> bool:
-        """Tell whether the messages not yet in the file span ``max_unflushed_ns``/2 of log time."""
-        if self.max_unflushed_ns is None or self._unflushed_from_ns is None or self._end_ns is None:
+        """Tell whether the messages not yet in the file (in the writer, else still queued) span ``max_unflushed_ns``/2 of log time."""
+        if self.max_unflushed_ns is None:
             return False
+        oldest = self._unflushed_from_ns
+        if oldest is None:
+            try:
+                oldest = self._queue[0][2]
+            except IndexError:
+                return False
+            if isinstance(oldest, np.ndarray):
+                oldest = int(oldest[0])
+            elif not isinstance(oldest, int):
+                return False
         newest = self._newest_queued_ns if self._newest_queued_ns is not None else self._end_ns
-        return newest - self._unflushed_from_ns >= self.max_unflushed_ns // 2
+        return newest is not None and newest - oldest >= self.max_unflushed_ns // 2
 
     def _write_out(self) -> None:
         """Move the whole queue into the file and flush it, in the calling thread (call with ``_lock``)."""
@@ -937,8 +953,18 @@ class BagRecorder:
             self._room.notify_all()
         self._last_flush = time.monotonic()
 
-    def _write_due(self) -> int:
-        """Move up to a batch of the queue into the writer and flush when due (call with ``_lock``); return how many moved."""
+    def _write_due(self, *, eager: bool = True) -> int:
+        """
+        Move up to a batch of the queue into the writer and flush when due (call with ``_lock``); return how many moved.
+
+        Not ``eager`` (``producer_writes``): only when a flush is due or a batch is waiting; the
+        messages then wait in the queue instead of the open chunk, which is no nearer the file.
+        """
+        if not eager:
+            waiting = self._queued_messages
+            if waiting < _BATCH and not ((waiting or self._flushed != self._written) and (
+                    time.monotonic() - self._last_flush >= self.flush_interval_s or self._flush_due())):
+                return 0
         moved = self._drain(_BATCH)
         now = time.monotonic()
         if self._flushed != self._written and (
@@ -953,25 +979,34 @@ class BagRecorder:
 
         The same work and flush policy as the thread's (``flush_interval_s``, ``max_unflushed_ns``); a
         producer that calls this after each of its steps writes with no hand-over to the thread (whose
-        wake-ups then find nothing to do). Returns False, doing nothing, when the thread is at work.
+        wake-ups then find nothing to do). With ``producer_writes`` the queue goes into the file only
+        when a flush is due (or a batch of ``_BATCH`` messages waits): the records of several steps
+        laid out at once. Returns False, doing nothing, when the thread is at work.
         """
+        self._producer_seen = time.monotonic()
         if not self._lock.acquire(blocking=False):
             return False
         try:
             if not self._closed:
-                while self._write_due() and self._queue:
+                eager = not self.producer_writes
+                while self._write_due(eager=eager) and self._queue:
                     pass
         finally:
             self._lock.release()
         return True
 
     def _run(self) -> None:
+        # With producer_writes the producer does the writing (write_queued): the thread looks in
+        # once per flush interval, for a producer that stopped, and at once when woken (wake, close).
+        period = self.flush_interval_s if self.producer_writes else _WAKE_S
         while True:
-            self._wake.wait(_WAKE_S)
+            eager = self._wake.wait(period) or not self.producer_writes
             self._wake.clear()
+            if not eager and time.monotonic() - self._producer_seen < period:
+                continue  # the producer is at work: it writes
             while True:
                 with self._lock:
-                    moved = self._write_due()
+                    moved = self._write_due(eager=eager)
                     if self._stopping and not self._queue:
                         return
                 if not moved or not self._queue:

@@ -19,6 +19,7 @@ import argparse
 import collections
 import datetime
 import gc
+import os
 import signal
 import sys
 import time
@@ -347,7 +348,8 @@ class SimNode(Node):
         try:
             recorder = BagRecorder(folder, custom_data=custom, chunk_size=RECORDING_CHUNK_BYTES,
                                    max_queued_bytes=round(self._values["recording_queue_mib"] * 2**20),
-                                   max_unflushed_ns=round(self._values["recording_queue_s"] * NS_PER_S))
+                                   max_unflushed_ns=round(self._values["recording_queue_s"] * NS_PER_S),
+                                   producer_writes=True)
             for topic, msgtype, qos in self._recorded_topics():
                 recorder.add_topic(topic, msgtype, qos_profile=_qos_yaml(qos))
         except (BagError, OSError) as err:
@@ -845,6 +847,22 @@ def _parser() -> argparse.ArgumentParser:
     )
 
 
+def _executor() -> Any:
+    """
+    Return the executor main() spins: rclpy's EventsExecutor, or with ``BISTABLE_SIM_EXECUTOR=single`` the SingleThreadedExecutor.
+
+    The same callbacks in the same thread (the loop's), one at a time, but an event-driven
+    ``spin_once``: rclpy's SingleThreadedExecutor builds its wait set in Python on every call
+    (~0.2 ms of CPU with this node's entities hot, ~0.6 ms between real-time ticks, one call per
+    tick), the EventsExecutor (rclpy >= 9, experimental) ~0.02-0.08 ms.
+    """
+    if os.environ.get("BISTABLE_SIM_EXECUTOR") == "single":
+        return SingleThreadedExecutor()
+    from rclpy.experimental.events_executor import EventsExecutor
+
+    return EventsExecutor()
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; ``args`` are the command line (default ``sys.argv``)."""
     argv = list(sys.argv if args is None else args)
@@ -861,13 +879,14 @@ def main(args: Sequence[str] | None = None) -> int:
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    executor = None
     try:
         try:
             node = SimNode(paced_by_caller=True)
         except ScenarioError as err:
             print(f"error: {err}", file=sys.stderr)
             return 1
-        executor = SingleThreadedExecutor()
+        executor = _executor()
         executor.add_node(node)
         # What start-up made (rclpy, the kernel, schemas) stays: the collector no longer walks it
         # on every full collection (a pause of milliseconds in the real-time loop otherwise).
@@ -887,7 +906,11 @@ def main(args: Sequence[str] | None = None) -> int:
     finally:
         if node is not None:
             node.close()
+            if executor is not None:
+                executor.remove_node(node)
             node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -339,6 +339,42 @@ def test_write_queued_writes_in_the_calling_thread_and_flushes_when_due(tmp_path
     np.testing.assert_array_equal(reader.read_states(tmp_path / "inline")["z"], states["z"])
 
 
+def test_producer_writes_waits_for_the_flush_and_writes_the_same_file(tmp_path):
+    # producer_writes: write_queued leaves the queue alone until a flush is due (the unflushed
+    # messages span half of max_unflushed_ns of log time), then writes and flushes it all: the
+    # same file, byte for byte, as writing after every step, with the same messages in the file
+    # after every step.
+    states = make_states(600)
+    buffer, size = cdr.encode_buffer(states)
+    float64 = schemas.typestore().types[schemas.FLOAT64]
+    files, flushed = {}, {}
+    for producer_writes in (False, True):
+        folder = tmp_path / str(producer_writes) / "run"
+        seen = []
+        with BagRecorder(folder, flush_interval_s=10.0, max_unflushed_ns=100_000_000, chunk_size=4096,
+                         producer_writes=producer_writes) as rec:
+            rec.add_topic("/state", schemas.SLIDER_STATE)
+            rec.add_topic("/clock", schemas.FLOAT64)
+            for start in range(0, 600, 5):  # 5 states per step, 4 ms of log time
+                rec.write_block("/state", buffer[start * size:(start + 5) * size], size,
+                                states["stamp_ns"][start:start + 5])
+                stamp = int(states["stamp_ns"][start + 4])
+                rec.write("/clock", bytes(schemas.typestore().serialize_cdr(float64(data=stamp), schemas.FLOAT64)),
+                          stamp)
+                while not rec.write_queued():  # False only while the writer thread is at work
+                    pass
+                status = rec.status()
+                seen.append(status["messages_flushed"])
+                if producer_writes:
+                    assert status["messages_written"] == status["messages_flushed"]
+                    assert status["messages_queued"] == 6 * (start // 5 + 1) - status["messages_flushed"]
+        files[producer_writes] = (folder / "run_0.mcap").read_bytes()
+        flushed[producer_writes] = seen
+    assert files[True] == files[False]
+    assert flushed[True] == flushed[False] and 0 < flushed[True][-1] < 720
+    assert len(set(flushed[True])) > 10  # flushed step after step, not only at the end
+
+
 @pytest.mark.parametrize("chunk_size", [1024, 4096, 32 * 1024])
 def test_chunks_and_message_indexes_are_mcaps_writers(tmp_path, chunk_size):
     # The same schemas, channels and messages through mcap's own Writer: the same chunks (records

@@ -8,6 +8,7 @@ StickSlipEvent arrays; a bad scenario stops the node before it runs, in one line
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -29,14 +30,16 @@ def sim_node_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "bistable_sim.ros.sim_node"]
 
 
-@pytest.mark.parametrize("factor", [20.0, 1000.0])
-def test_node_at_factor_20_records_what_the_headless_run_records(tmp_path, factor):
-    # at 1000x main()'s ticks come 50 ms apart (FAST_FACTOR) and each is written before it is published
+@pytest.mark.parametrize(("factor", "executor"), [(20.0, ""), (1000.0, ""), (20.0, "single")])
+def test_node_at_factor_20_records_what_the_headless_run_records(tmp_path, factor, executor):
+    # at 1000x main()'s ticks come 50 ms apart (FAST_FACTOR) and each is written before it is published;
+    # main() spins rclpy's EventsExecutor, or with BISTABLE_SIM_EXECUTOR=single the SingleThreadedExecutor
     args = [*sim_node_command(), "--ros-args", "-p", f"scenario:={SCENARIO}", "-p", "exit_at_end:=true",
             "-p", f"real_time_factor:={factor}", "-p", "sample_rate:=200.0", "-p", f"bag_dir:={tmp_path}",
             "-p", "bag_name:=live", "-p", "publish_clock:=false"]
+    env = {**os.environ, "BISTABLE_SIM_EXECUTOR": executor}
     # 150 s simulated at 20x is 7.5 s of wall time; the bound only guards against a hang
-    done = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    done = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "scenario finished at t = 150.000000000 s" in done.stdout + done.stderr
     assert run_scenario([str(SCENARIO), "--out", str(tmp_path / "headless"), "--sample-rate", "200"]) == 0
