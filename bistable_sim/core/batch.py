@@ -313,7 +313,8 @@ def _block_arrays(unique: Sequence[Params], sinks: Sequence[tuple[_Sink, ...]]) 
     One compiled call each for the stick exit windows of all sets (``stick_windows.window_arrays_many``,
     row for row ``hybrid._window_arrays``) and for the cycle polygons of all their sinks
     (``slip_kernel.polygons``, each ``orbits.cycle_polygon``), each polygon followed by its bounding box
-    (``batch_kernel.inside_polygon``).
+    (``batch_kernel.inside_polygon``); then the sinks' fences and each set's ``slip_kernel.param_vector``
+    (``batch_kernel.trapped``).
     """
     from bistable_sim.core import slip_kernel, stick_windows
 
@@ -323,14 +324,17 @@ def _block_arrays(unique: Sequence[Params], sinks: Sequence[tuple[_Sink, ...]]) 
     S = max([1] + [len(s) for s in sinks])
     sink_zs = np.zeros((M, S))
     sink_rs = np.zeros((M, S))
+    sink_fs = np.zeros((M, S))
     n_sinks = np.array([len(s) for s in sinks], dtype=np.int64)
     where = []
     for j, set_sinks in enumerate(sinks):
         for k, sink in enumerate(set_sinks):
             sink_zs[j, k] = sink.z
             sink_rs[j, k] = sink.radius
+            sink_fs[j, k] = sink.fence
             if not math.isnan(sink.cycle_z_max):
                 where.append((j, k))
+    kss = np.array([slip_kernel.param_vector(p) for p in unique]).reshape(M, slip_kernel.K_SIZE)
     points = POLYGON_POINTS if where else 0
     polys = np.zeros((M, S, points + 2, 2))
     poly_ns = np.zeros((M, S), dtype=np.int64)
@@ -338,15 +342,14 @@ def _block_arrays(unique: Sequence[Params], sinks: Sequence[tuple[_Sink, ...]]) 
         jj, kk = (np.array(c, dtype=np.int64) for c in zip(*where, strict=True))
         z_maxs = np.array([sinks[j][k].cycle_z_max for j, k in where])
         fences = np.array([sinks[j][k].fence for j, k in where])
-        ks = np.array([slip_kernel.param_vector(unique[j]) for j in jj.tolist()])
-        shapes = slip_kernel.polygons(z_maxs, fences, slip_kernel.TAU_MAX, ks, points)
+        shapes = slip_kernel.polygons(z_maxs, fences, slip_kernel.TAU_MAX, kss[jj], points)
         polys[jj, kk, :points] = shapes
         polys[jj, kk, points, 0] = shapes[:, :, 0].min(axis=1)
         polys[jj, kk, points, 1] = shapes[:, :, 0].max(axis=1)
         polys[jj, kk, points + 1, 0] = shapes[:, :, 1].min(axis=1)
         polys[jj, kk, points + 1, 1] = shapes[:, :, 1].max(axis=1)
         poly_ns[jj, kk] = points
-    return prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns
+    return prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns, sink_fs, kss
 
 
 def _orbit_groups(pidx: np.ndarray, exit_z: np.ndarray, rows: np.ndarray) -> list[np.ndarray]:

@@ -7,7 +7,9 @@ reclassifies its start, begins with the first trial step and stops at the first 
 applies the same tests in the same order after each chunk: settled stick episodes (the last exit
 equals the one before: the stick-slip orbit; an earlier one: a multi-stick cycle), the belt
 stopped with the slider stuck, a slip row inside the unstable cycle around a sink, the chunk's
-end within the sink's radius. ``core.batch`` prepares the per-parameter-set arrays;
+end within the sink's radius; before all that, a start at rest shown to be trapped in the basin
+of a sink with no slip cycle around it (``trapped``) is that sink's at once. ``core.batch``
+prepares the per-parameter-set arrays;
 ``measure_orbits`` measures the orbits found (``orbits.stick_slip_orbit`` compiled, to the bit,
 less its Floquet multiplier).
 
@@ -23,8 +25,8 @@ import math
 import numpy as np
 from numba import prange
 
-from bistable_sim.core import kernel, kernel_extremes
-from bistable_sim.core.kernel_field import jit, njit_parallel
+from bistable_sim.core import kernel, kernel_extremes, slip_kernel
+from bistable_sim.core.kernel_field import contact_force, jit, njit_parallel
 
 ORBIT = 0
 SINK = 1
@@ -36,6 +38,11 @@ MULTI_STICK = 5
 CHUNK = 200.0
 EXIT_TOL = 1e-9
 _STOP_ONSET = 1 << 0  # EventKind.STICK_ONSET
+# ``trapped``: margins on the computed turns (they are accurate to ~1e-12), the linearisation's
+# finite-difference step, and the safety factor on the predicted time to the sink's radius.
+TRAP_MARGIN = 1e-9
+TRAP_FD_STEP = 1e-7
+TRAP_TIME_FACTOR = 4.0
 
 
 @jit
@@ -68,7 +75,80 @@ def _same_point(a, b):
 
 
 @jit
-def follow(z0, v0, prm, ws, we, wn, sink_z, sink_r, n_sinks, polys, poly_n, known_exit, tau_max):
+def _decay_rate(z_eq, kk):
+    """Return ``-Re`` of the slip field's leading eigenvalue at the equilibrium ``(z_eq, 0)`` (finite differences)."""
+    h = TRAP_FD_STEP * (1.0 + abs(z_eq))
+    p = (slip_kernel._accel(z_eq + h, 0.0, kk) - slip_kernel._accel(z_eq - h, 0.0, kk)) / (2.0 * h)
+    q = (slip_kernel._accel(z_eq, h, kk) - slip_kernel._accel(z_eq, -h, kk)) / (2.0 * h)
+    disc = q * q + 4.0 * p  # eigenvalues of [[0, 1], [p, q]]: (q +- sqrt(disc)) / 2
+    if disc < 0.0:
+        return -0.5 * q
+    return -0.5 * (q + math.sqrt(disc))
+
+
+@jit
+def trapped(z0, v0, z_eq, fence, kk, sink_r, tau_max):
+    """
+    Tell whether the start ``(z0, v0)`` is shown to end within ``sink_r`` of the sink ``z_eq`` before ``tau_max``.
+
+    For a sink with no slip-only cycle around it (the caller's cycle search found none: the slip
+    return map ``P`` on the section ``z_dot = 0``, ``z > z_eq``, has no fixed point but the sink).
+    ``kk``: ``slip_kernel.param_vector``; ``fence``: the z the turns must not cross
+    (``slip_kernel.turn``). Only a start at rest (``v0 = 0``, ``V > 0``) on the sink's side of the
+    fence is tried: right of the sink its own turn (``slip_kernel.turn``) is the arc ``C`` from
+    ``(a, 0)`` to ``(P(a), 0)``; left of it, its turn must reach the section slip-only (``z_dot``
+    below ``V`` everywhere, interior maxima included) at ``a > z_eq``, and ``C`` is then the turn from
+    ``(a, 0)``. The start is trapped when ``C`` is slip-only (``TURN_OK``: contact kept and the
+    fence not crossed at every step; ``z_dot < V`` everywhere on it) and shrinks,
+    ``z_eq < P(a) < a``, with ``TRAP_MARGIN`` on each inequality.
+
+    Why this is sound: ``C`` with the section segment ``[P(a), a]`` bounds a region ``D`` around the
+    sink that the flow enters across the segment (``z'' < 0`` there) and cannot leave across ``C``
+    (orbits do not cross); ``D`` lies below ``z_dot = V`` (slip only: no stick, no overshoot), in
+    contact and inside the fence, so its only equilibrium is the sink. By Poincare-Bendixson every
+    orbit in ``D`` tends to the sink or to a periodic orbit in ``D``, which would cross the segment
+    at a fixed point of ``P`` below ``a``: there is none, as the cycle search concluded (the
+    premise of "no slip cycle"). So the trajectory ``follow`` would integrate converges to the
+    sink in slip, and its chunk ends eventually come within ``sink_r``, where ``follow`` labels it
+    that sink; no other test of ``follow`` can fire first (no stick episode in ``D``; the other
+    sinks' cycles lie outside their separatrices). That this happens before ``tau_max`` (else
+    ``follow`` says ``HORIZON``) is checked on the slower of the two contraction rates known, at
+    the sink (the linearisation's leading eigenvalue) and on ``C`` (``ln(a/P(a))`` per its
+    period): ``TRAP_TIME_FACTOR`` times the time to shrink from ``10*a`` to ``sink_r`` at that rate,
+    plus two chunks, must be below ``tau_max``.
+    """
+    V = kk[0]
+    if v0 != 0.0 or not V > 0.0:
+        return False
+    right_side = fence < z_eq
+    if (z0 <= fence) if right_side else (z0 >= fence):
+        return False
+    segs = np.empty((1, kernel.SEGMENT_COLUMNS))
+    v_limit = V - TRAP_MARGIN * (1.0 + V)
+    a = z0
+    if z0 < z_eq:
+        code, a, _period, v_max, _m, segs = slip_kernel.turn(z0, fence, slip_kernel.TAU_MAX, kk, False, segs)
+        if code != slip_kernel.TURN_OK or not v_max < v_limit:
+            return False
+    margin = TRAP_MARGIN * (1.0 + abs(z_eq))
+    if not a > z_eq + margin:
+        return False
+    code, p_a, period, v_max, _m, segs = slip_kernel.turn(a, fence, slip_kernel.TAU_MAX, kk, False, segs)
+    if code != slip_kernel.TURN_OK or not v_max < v_limit or not (z_eq + margin < p_a < a - margin):
+        return False
+    zeta, alpha, n = kk[1], kk[2], kk[3]
+    if not (contact_force(a, 0.0, zeta, alpha, n) > 0.0 and contact_force(p_a, 0.0, zeta, alpha, n) > 0.0):
+        return False
+    rate = kernel_extremes.py_min(_decay_rate(z_eq, kk), math.log((a - z_eq) / (p_a - z_eq)) / period)
+    if not rate > 0.0:
+        return False
+    needed = TRAP_TIME_FACTOR * math.log(10.0 * (a - z_eq) / sink_r) / rate + 2.0 * CHUNK
+    return needed < tau_max
+
+
+@jit
+def follow(z0, v0, prm, ws, we, wn, sink_z, sink_r, n_sinks, polys, poly_n, known_exit, tau_max,
+           sink_f, kk, trap):
     """
     Follow one start; return ``(outcome, sink, onset_z, exit_z, tau)`` (see the module docstring).
 
@@ -77,8 +157,26 @@ def follow(z0, v0, prm, ws, we, wn, sink_z, sink_r, n_sinks, polys, poly_n, know
     bounding box (``inside_polygon``). ``known_exit``: the stick-to-slip point of a stick-slip
     orbit already found for these parameters (NaN: none); a stick onset that rides the belt to it
     is on that orbit, which ``attractor_details`` would confirm one period later (the same label).
+    ``trap``: first try ``trapped`` for each sink with no cycle (``sink_f`` their fences, ``kk``
+    ``slip_kernel.param_vector``); a trapped start is labelled (``tau`` 0) as the radius test
+    would label it, with the first sink at that position (a single equilibrium is passed twice),
+    unless one of them has a cycle. False: the chunks only (the reference).
     """
     zeta, alpha, n, V, mu_s, mu_k, d = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6]
+    if trap:
+        for k in range(n_sinks):
+            if poly_n[k] != 0:
+                continue
+            first = -1
+            for j in range(n_sinks):
+                if sink_z[j] == sink_z[k]:
+                    if poly_n[j] != 0:
+                        first = -2
+                        break
+                    if first == -1:
+                        first = j
+            if first >= 0 and trapped(z0, v0, sink_z[k], sink_f[k], kk, sink_r[k], tau_max):
+                return SINK, first, math.nan, math.nan, 0.0
     t = 0.0
     z = z0
     v = v0
@@ -134,13 +232,15 @@ def follow(z0, v0, prm, ws, we, wn, sink_z, sink_r, n_sinks, polys, poly_n, know
 
 
 @njit_parallel
-def classify(starts, pidx, prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns, known_exits, tau_max):
+def classify(starts, pidx, prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns, sink_fs, kss,
+             known_exits, tau_max, trap=True):
     """
     Follow every start (in parallel); return arrays ``outcome`` (int8), ``sink`` (int8), ``onset_z``, ``exit_z``.
 
     ``starts`` (N, 2); ``pidx`` (N,) the parameter set of each start, indexing the per-set arrays:
     ``prms`` (M, 7), windows ``wss``/``wes`` (M, 3, m), ``wns`` (M, 3), ``sink_zs``/``sink_rs`` (M, 2),
-    ``n_sinks`` (M,), ``polys`` (M, 2, K, 2), ``poly_ns`` (M, 2), ``known_exits`` (M,) (``follow``).
+    ``n_sinks`` (M,), ``polys`` (M, 2, K, 2), ``poly_ns`` (M, 2), ``sink_fs`` (M, 2) the sinks' fences,
+    ``kss`` (M, ``slip_kernel.K_SIZE``), ``known_exits`` (M,) (``follow``; ``trap`` False: without ``trapped``).
     """
     N = starts.shape[0]
     outcome = np.empty(N, dtype=np.int8)
@@ -152,6 +252,7 @@ def classify(starts, pidx, prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys
         o, s, zo, ze, _t = follow(
             starts[i, 0], starts[i, 1], prms[j], wss[j], wes[j], wns[j],
             sink_zs[j], sink_rs[j], n_sinks[j], polys[j], poly_ns[j], known_exits[j], tau_max,
+            sink_fs[j], kss[j], trap,
         )
         outcome[i] = o
         sink[i] = s

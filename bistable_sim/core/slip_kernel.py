@@ -144,12 +144,16 @@ def _store(segs, m, t0, t1, h, z0, v0, fz, fv):
 
 
 @jit
-def turn(z0, z_fence, tau_max, k, keep, segs):
+def turn(z0, z_fence, tau_max, k, keep, segs, track_max=True):
     """
     Follow the slip field from ``(z0, 0)`` to the next downward crossing of ``z_dot = 0`` (``orbits.slip_return``).
 
     Returns ``(code, z1, period, v_max, m, segs)``: ``z1``, ``period`` NaN unless ``TURN_OK``;
     with ``keep`` the first ``m`` rows of ``segs`` (grown as needed) are the dense pieces.
+    ``track_max`` False: the interior maxima of ``z_dot`` are not located (``v_max`` is then the
+    largest step end's); they take no part in the step control or in ``code``, ``z1``, ``period``,
+    which are the same to the bit, except that a maximum whose root find fails (``TURN_ROOT_FAILED``)
+    is then not looked for.
     """
     V, zeta, alpha, n = k[0], k[1], k[2], k[3]
     sd, sdV, smk, sdmu = k[4], k[5], k[6], k[7]
@@ -180,7 +184,7 @@ def turn(z0, z_fence, tau_max, k, keep, segs):
         crossing = left_section and v > 0.0 >= v1
         if v1 < 0.0:
             left_section = True
-        turning = a > 0.0 >= a1
+        turning = track_max and a > 0.0 >= a1
         if keep or crossing or turning:
             _dop853.dense(z, v, z1, v1, h, zeta, alpha, n, sd, sdV, smk, sdmu, kz, kv, fz, fv)
         v_max = kx.py_max(v_max, v1)
@@ -231,7 +235,8 @@ def turn(z0, z_fence, tau_max, k, keep, segs):
 
 @jit
 def _z1(z0, z_fence, tau_max, k, segs):
-    r = turn(z0, z_fence, tau_max, k, False, segs)
+    # The return point only: no interior maximum of z_dot (``turn``'s ``track_max``).
+    r = turn(z0, z_fence, tau_max, k, False, segs, False)
     return r[0], r[1]
 
 

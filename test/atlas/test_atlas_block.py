@@ -114,3 +114,23 @@ def test_engine_sinks_are_cores_to_a_few_ulps():
             assert abs(sink.z - e.z) < 1e-12 and abs(sink.contact_force - e.contact_force) < 1e-12, p
             assert abs(sink.fence - orbits._fence(named, name)) < 1e-12, p
     assert len({got for _, got in counts}) >= 3  # points with 0, 1 and 2 sinks
+
+
+def test_trapped_starts_change_nothing_the_atlas_stores(monkeypatch):
+    """Two whole V-lines of the bench's map with and without the sink trap (``batch_kernel.trapped``): every array equal."""
+    from bistable_sim.core import batch_kernel
+    from bistable_sim.core.attractors import Attractor
+
+    V = np.linspace(0.05, 2.0, 256)
+    points = {"V": np.concatenate([V, V]), "n": np.repeat(np.linspace(0.2, 4.0, 256)[[32, 160]], 256)}
+    base = Params(alpha=3.0, zeta=0.01)
+    fast = block.compute_block(points, base).as_dict()
+    classify = batch_kernel.classify
+    monkeypatch.setattr(batch_kernel, "classify", lambda *args: classify(*args, False))
+    slow = block.compute_block(points, base).as_dict()
+    for name, value in fast.items():
+        assert np.array_equal(value, slow[name], equal_nan=True), name
+    # the left start reaches a left sink with no slip cycle around it (the trap's case) at many points
+    left = block.STARTS.index("left")
+    at_sink = fast["attractor"][:, left] == Attractor.EQUILIBRIUM.code
+    assert np.sum(at_sink & np.isnan(fast["cycle_amplitude"][:, 0])) >= 100

@@ -195,7 +195,7 @@ def test_block_arrays_are_the_per_set_windows_and_cycle_polygons():
               for v, n in zip(rng.uniform(0.05, 2.0, 12), rng.uniform(0.2, 4.0, 12), strict=True)]
     unique += [V05, Params(V=0.1), Params(V=1.5, n=3.0)]
     sinks = [batch._sinks(p) for p in unique]
-    prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns = batch._block_arrays(unique, sinks)
+    prms, wss, wes, wns, sink_zs, sink_rs, n_sinks, polys, poly_ns = batch._block_arrays(unique, sinks)[:9]
     assert any(len(s) == 2 for s in sinks) and any(n > 0 for n in poly_ns.ravel())
     for j, p in enumerate(unique):
         assert prms[j].tolist() == [p.zeta, p.alpha, p.n, p.V, p.mu_s, p.mu_k, p.d]
@@ -245,3 +245,81 @@ def test_sinks_given_by_the_caller_equal_core_s(monkeypatch):
     assert set(core.attractor.tolist()) >= {Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code}
     for name, x in core.as_dict().items():
         np.testing.assert_array_equal(x, getattr(passed, name), err_msg=name)
+
+
+def _atlas_points(seed: int, count: int) -> list[Params]:
+    rng = np.random.default_rng(seed)
+    return [Params(alpha=3.0, zeta=0.01, V=float(v), n=float(n))
+            for v, n in zip(rng.uniform(0.05, 2.0, count), rng.uniform(0.2, 4.0, count), strict=True)]
+
+
+def _classify_both_ways(plist: list[Params], starts: list[list[tuple[float, float]]]):
+    """Return ``batch_kernel.classify`` with and without ``trapped``, and the packed arrays, for ``starts[j]`` of ``plist[j]``."""
+    from bistable_sim.core import batch_kernel
+
+    sinks = [batch._sinks(p) for p in plist]
+    packed = batch._block_arrays(plist, sinks)
+    pidx = np.array([j for j, s in enumerate(starts) for _ in s], dtype=np.int64)
+    arr = np.array([z for s in starts for z in s], dtype=float)
+    known = np.full(len(plist), np.nan)
+    fast = batch_kernel.classify(arr, pidx, *packed, known, batch.DEFAULT_TAU_MAX, True)
+    slow = batch_kernel.classify(arr, pidx, *packed, known, batch.DEFAULT_TAU_MAX, False)
+    return fast, slow, packed, arr, pidx
+
+
+def test_trapped_starts_get_the_labels_of_the_chunked_path():
+    """
+    A few hundred random atlas points, starts at rest near each sink, beyond it and far: the same arrays with the trap as without.
+
+    The trap (``batch_kernel.trapped``) labels a start at rest at once when its slip turns shrink
+    inside the basin of a sink with no slip cycle; the reference follows it chunk by chunk until it
+    comes within the sink's radius (1000-2000 tau at zeta = 0.01).
+    """
+    from bistable_sim.core import batch_kernel
+
+    plist = _atlas_points(23, 200)
+    starts = []
+    for p in plist:
+        rows = [(-(p.alpha + 0.6 * (p.n + 1.0) + 1.0), 0.0), (0.5, 0.0)]
+        for s in batch._sinks(p):
+            rows += [(s.z + dz, 0.0) for dz in (-0.6, -0.3, -0.05, 0.05, 0.3, 0.6)] + [(s.z + 0.05, 0.01)]
+        starts.append(rows)
+    fast, slow, packed, arr, pidx = _classify_both_ways(plist, starts)
+    for a, b, name in zip(fast, slow, ("outcome", "sink", "onset_z", "exit_z"), strict=True):
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    sink_zs, sink_rs, n_sinks, _polys, poly_ns, sink_fs, kss = packed[4:]
+    caught = 0
+    for i, (z0, v0) in enumerate(arr.tolist()):
+        j = pidx[i]
+        for k in range(n_sinks[j]):
+            if poly_ns[j, k] == 0 and batch_kernel.trapped(z0, v0, sink_zs[j, k], sink_fs[j, k], kss[j], sink_rs[j, k],
+                                                           batch.DEFAULT_TAU_MAX):
+                caught += 1
+                assert slow[0][i] == batch_kernel.SINK and sink_zs[j, slow[1][i]] == sink_zs[j, k]
+    assert caught >= 200  # the trap is not vacuous: it labels a good part of the starts
+    assert np.sum(slow[0] == batch_kernel.ORBIT) >= 200 and np.sum(slow[0] == batch_kernel.SINK) >= 400
+
+
+def test_trap_holds_inside_an_unstable_slip_cycle_only():
+    """Around a sink with a slip cycle: a start inside it is trapped, one outside (its turns grow) or moving is not."""
+    from bistable_sim.core import batch_kernel, slip_kernel
+
+    p = V05
+    named = orbits._named_equilibria(p)
+    kk = slip_kernel.param_vector(p)
+    checked = 0
+    for name in ("left", "right"):
+        cycle = orbits.find_slip_cycle(p, name)
+        if cycle is None:
+            continue
+        z_eq, fence = named[name].z, orbits._fence(named, name)
+        A = cycle.z_max - z_eq
+        assert batch_kernel.trapped(z_eq + 0.5 * A, 0.0, z_eq, fence, kk, 1e-3, batch.DEFAULT_TAU_MAX)
+        assert not batch_kernel.trapped(z_eq + 1.02 * A, 0.0, z_eq, fence, kk, 1e-3, batch.DEFAULT_TAU_MAX)
+        assert not batch_kernel.trapped(z_eq + 0.5 * A, 1e-3, z_eq, fence, kk, 1e-3, batch.DEFAULT_TAU_MAX)
+        assert not batch_kernel.trapped(z_eq + 0.5 * A, 0.0, z_eq, fence, kk, 1e-3, 500.0)  # too slow for the horizon
+        checked += 1
+    assert checked
+    far = -(p.alpha + 0.6 * (p.n + 1.0) + 1.0)
+    z_eq, fence = named["left"].z, orbits._fence(named, "left")
+    assert not batch_kernel.trapped(far, 0.0, z_eq, fence, kk, 1e-3, batch.DEFAULT_TAU_MAX)
