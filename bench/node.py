@@ -201,8 +201,14 @@ def bench_capacity(folder: Path, seconds: int, *, record: bool) -> tuple[float, 
     return overall_factor(windows), cpu_per_sim_s(windows)
 
 
-def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str, float]:
-    """Run at ``factor`` with recording until ``sim_seconds`` of simulated time; memory on the way."""
+def bench_sustained(folder: Path, factor: float, sim_seconds: float, min_windows: int) -> dict[str, float]:
+    """
+    Run at ``factor`` with recording until ``sim_seconds`` of simulated time; memory on the way.
+
+    At least ``min_windows`` diagnostics windows (1 s of wall time each) after the first, which
+    holds the start-up: a high factor reaches ``sim_seconds`` in a few seconds, too short to tell
+    a run that keeps pace from one catching up.
+    """
     run = Run(folder, f"sustained_{factor:g}", sample_rate=SAMPLE_RATE, real_time_factor=factor, record=True)
     try:
         windows: list[dict[str, str]] = []
@@ -211,7 +217,7 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
             windows += run.windows(1, 30.0)
             sim_s = float(windows[-1]["sim_time_s"])
             series.append((round(sim_s, 1), round(rss_kib(run.proc.pid) / 1024.0, 2)))
-            if sim_s >= sim_seconds and len(windows) >= 3:
+            if sim_s >= sim_seconds and len(windows) >= max(3, min_windows + 1):
                 break
         rss_end = rss_kib(run.proc.pid)
     finally:
@@ -226,7 +232,10 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float) -> dict[str
         "factor": factor,
         "achieved_overall": overall_factor(windows),
         "achieved_window_min": float(achieved.min()),
+        "achieved_window_max": float(achieved.max()),
+        "steady_windows": len(steady),
         "lag_max_s": float(figure(steady, "lag_s").max()),
+        "lag_last_s": float(figure(steady, "lag_s")[-1]),
         "dropped": float(last["recording_messages_dropped"]),
         "recording_errors": float(last["recording_errors"]),
         "messages_written": float(last["recording_messages_written"]),
@@ -355,9 +364,9 @@ def bag_state_count(bag: Path) -> int:
                if t["topic_metadata"]["type"] == "bistable_sim_msgs/msg/SliderState")
 
 
-def highest_sustained(folder: Path, capacity: float, sim_seconds: float) -> tuple[float, dict, list]:
+def highest_sustained(folder: Path, capacity: float, sim_seconds: float, min_windows: int) -> tuple[float, dict, list]:
     """
-    Return the highest factor that keeps up (``keeps_up``), its run, and every ``(factor, kept up)`` tried.
+    Return the highest factor that keeps up (``keeps_up``), its run, and every ``(factor, kept up, figures)`` tried.
 
     From 0.8 times the capacity (rounded down to tens) upwards by 10 % while runs keep up, or
     downwards by 30 % until one does.
@@ -366,11 +375,12 @@ def highest_sustained(folder: Path, capacity: float, sim_seconds: float) -> tupl
     tried: list[tuple[float, bool]] = []
     best: tuple[float, dict] | None = None
     while True:
-        run = bench_sustained(folder, factor, sim_seconds)
-        tried.append((factor, keeps_up(run)))
+        run = bench_sustained(folder, factor, sim_seconds, min_windows)
+        tried.append((factor, keeps_up(run), {key: run[key] for key in (
+            "achieved_overall", "lag_max_s", "recorder_queue_max", "dropped", "recording_errors")}))
         if tried[-1][1]:
             best = (factor, run)
-            if any(not ok for _, ok in tried):
+            if any(not ok for _, ok, _ in tried):
                 break
             factor = float(int(factor * 1.1 / 10) * 10)
         elif best is not None or factor <= 10:
@@ -508,7 +518,7 @@ def run_parts(
     results["capacity_cpu_s_per_sim_s_no_recording"] = bare_cpu
     print(f"as fast as possible, sample_rate 200: factor {capacity:.1f} recording ({capacity_cpu * 1e3:.3f} ms CPU "
           f"per simulated s), {bare:.1f} not recording ({bare_cpu * 1e3:.3f} ms)", flush=True)
-    factor, sustained, tried = highest_sustained(folder, capacity, sim_seconds)
+    factor, sustained, tried = highest_sustained(folder, capacity, sim_seconds, 2 * window_s)
     results["sustained_rtf_sample_rate_200_recording"] = factor
     results["sustained_factors_tried"] = tried
     results["sustained_run"] = sustained
@@ -516,7 +526,7 @@ def run_parts(
     results["rss_after_10min_sim_mib"] = next((mib for sim_s, mib in series if sim_s >= 600.0), None)
     results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_first_window_mib"]
     print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
-          f"{sustained['lag_max_s']:.3f} s, {sustained['dropped']:g} dropped, "
+          f"{sustained['lag_max_s']:.3f} s over {sustained['steady_windows']} windows of 1 s, {sustained['dropped']:g} dropped, "
           f"{sustained['states_in_bag']:g} states in the bag, recorder backlog max "
           f"{sustained['recorder_queue_max']:g}, CPU {sustained['cpu_s_per_sim_s'] * 1e3:.3f} ms per simulated s); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
           f"{sustained['rss_first_window_sim_s']:.0f} s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)

@@ -539,6 +539,11 @@ class SimNode(Node):
         self._tick_period_ns = period
         self._pacer.tick_budget_ns = max(round(TICK_BUDGET_S * NS_PER_S), 2 * period)
 
+    def start_pacing(self) -> None:
+        """Anchor the pacing at this instant (``main``, just before its first tick): the ticks start from here."""
+        self._anchor(time.monotonic_ns())
+        self._diag_wall_ns = time.monotonic_ns()
+
     def _anchor(self, wall_ns: int) -> None:
         """Anchor the pacing at ``wall_ns`` and the ticks with it (a tick a period later, on the sample grid)."""
         self._pacer.anchor(wall_ns, self.sim.t_ns)
@@ -873,6 +878,9 @@ def main(args: Sequence[str] | None = None) -> int:
         # on every full collection (a pause of milliseconds in the real-time loop otherwise).
         gc.collect()
         gc.freeze()
+        # Pacing starts now, not when the node was made: what came between (the executor, the
+        # collection above) would otherwise be lag that the first ticks catch up in a burst.
+        node.start_pacing()
         served = node.ticks
         while not stop and not node.done and rclpy.ok():
             # Ticks on their deadline; commands, services and parameters in between, once after
