@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import collections
 import cProfile
+import gc
 import io
 import json
 import os
@@ -180,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
             timed(sim_node.SimNode, "_record_encoded", "  SimNode._record_encoded")
         # The tail: per tick, how late it started (from its deadline), how long to its publication,
         # what happened in it (a flush, diagnostics) and how long the spin_once before it overran.
-        ticks_seen: list[tuple[float, float, float, bool, bool, float]] = []
+        ticks_seen: list[tuple[float, float, float, bool, bool, float, bool]] = []
         last_spin = [0.0]
         overruns: list[float] = []
         original_run_due_tick = sim_node.SimNode.run_due_tick
@@ -190,13 +191,14 @@ def main(argv: list[str] | None = None) -> int:
             before = self.ticks
             flushed = self._recorder._flushed if self._recorder is not None else 0
             diag = self._diag_wall_ns
+            frontier = self.sim.frontier_ns
             start = time.monotonic_ns()
             wait = original_run_due_tick(self)
             if marks.get("profiling") and self.ticks != before and self._pacer.window.ticks:
                 late = self._lateness[-1] / 1e6 if self._lateness else 0.0
                 ticks_seen.append((late, (start - deadline) / 1e6, (self._sent_wall_ns - start) / 1e6,
                                    self._recorder is not None and self._recorder._flushed != flushed,
-                                   self._diag_wall_ns != diag, last_spin[0]))
+                                   self._diag_wall_ns != diag, last_spin[0], self.sim.frontier_ns != frontier))
             return wait
 
         def overrun_executor(made: object) -> object:
@@ -219,6 +221,17 @@ def main(argv: list[str] | None = None) -> int:
 
         sim_node.SimNode.run_due_tick = run_due_tick  # type: ignore[method-assign]
         wrap_executor(overrun_executor)
+        # The collector: collections per generation and their time (a pause inside a tick is lateness).
+        gc_seen: dict[int, list[float]] = {0: [], 1: [], 2: []}
+        gc_start = [0.0]
+
+        def on_gc(phase: str, info: dict[str, int]) -> None:
+            if phase == "start":
+                gc_start[0] = time.perf_counter()
+            elif marks.get("profiling"):
+                gc_seen[info["generation"]].append((time.perf_counter() - gc_start[0]) * 1e3)
+
+        gc.callbacks.append(on_gc)
         thread = threading.Thread(target=driver, daemon=True)
         thread.start()
         sim_node.main(args)
@@ -253,6 +266,9 @@ def main(argv: list[str] | None = None) -> int:
                 "all_start_delay_p99_ms": float(np.percentile([t[1] for t in ticks_seen], 99)),
                 "all_to_publication_p99_ms": float(np.percentile([t[2] for t in ticks_seen], 99)),
                 "flush_ticks": sum(1 for t in ticks_seen if t[3]),
+                "tail_computing": sum(1 for t in worst if t[6]), "computing_ticks": sum(1 for t in ticks_seen if t[6]),
+                "computing_to_publication_p50_ms": float(np.median([t[2] for t in ticks_seen if t[6]] or [0.0])),
+                "other_to_publication_p50_ms": float(np.median([t[2] for t in ticks_seen if not t[6]] or [0.0])),
                 "spin_overrun_p50_ms": float(np.median(overruns)) if overruns else 0.0,
                 "spin_overrun_p99_ms": float(np.percentile(overruns, 99)) if overruns else 0.0,
                 "spin_overrun_max_ms": float(np.max(overruns)) if overruns else 0.0,
@@ -262,9 +278,16 @@ def main(argv: list[str] | None = None) -> int:
               "published {tail_to_publication_mean_ms:.3f} ms after starting (mean), {tail_after_flush_tick} right "
               "after a flushing tick, {tail_with_diagnostics_before} right after diagnostics, spin_once before "
               "them overran {tail_spin_overrun_mean_ms:.3f} ms; all ticks: start delay p99 "
-              "{all_start_delay_p99_ms:.3f} ms, to publication p99 {all_to_publication_p99_ms:.3f} ms; spin_once "
+              "{all_start_delay_p99_ms:.3f} ms, to publication p99 {all_to_publication_p99_ms:.3f} ms (p50 "
+              "{computing_to_publication_p50_ms:.3f} ms in the {computing_ticks} ticks that computed a block, "
+              "{other_to_publication_p50_ms:.3f} in the others; {tail_computing} of the tail computed one); spin_once "
               "overran its timeout by p50 {spin_overrun_p50_ms:.3f} p99 {spin_overrun_p99_ms:.3f} max "
               "{spin_overrun_max_ms:.3f} ms, {spin_overruns_over_1ms} of {spins} by more than 1 ms".format(**tail))
+    gc.callbacks.remove(on_gc)
+    gc_figures = {f"gen{g}": {"collections": len(v), "ms_total": sum(v), "ms_max": max(v, default=0.0)}
+                  for g, v in gc_seen.items()}
+    print("gc: " + ", ".join(f"{g} {f['collections']} collections ({f['ms_total']:.1f} ms, max {f['ms_max']:.3f} ms)"
+                             for g, f in gc_figures.items()))
     for label, (cpu, calls) in split.items():
         print(f"  {label:32s} {cpu * 1e3 / sim_s:8.1f} ms per simulated s, {calls} calls, "
               f"{cpu * 1e6 / max(calls, 1):7.1f} us per call")
@@ -278,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         "load_average_1min": os.getloadavg()[0], "sim_s": sim_s, "ticks": ticks, "wall_s": wall1 - wall0,
         "cpu_ms_per_sim_s": total * 1e3 / sim_s, "cpu_ms_per_tick": total * 1e3 / max(ticks, 1),
         "threads_ms_per_sim_s": {k: v * 1e3 / sim_s for k, v in per_thread.items() if v > 0},
-        "params": params, "tail": tail, "split_ms_per_sim_s": {k.strip(): v[0] * 1e3 / sim_s for k, v in split.items()},
+        "params": params, "tail": tail, "gc": gc_figures, "split_ms_per_sim_s": {k.strip(): v[0] * 1e3 / sim_s for k, v in split.items()},
     }, sort_keys=True))
     return 0
 

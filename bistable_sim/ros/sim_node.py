@@ -145,7 +145,10 @@ class SimNode(Node):
         self._event_pub = self.create_publisher(StickSlipEvent, "events", EVENT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         self._params_pub = self.create_publisher(RunParameters, run_parameters.TOPIC, run_parameters.QOS)
+        # Topic names asked of rclpy once (each Publisher.topic_name is a call into rcl under the handle's lock).
+        self._state_topic, self._event_topic = self._state_pub.topic_name, self._event_pub.topic_name
         self._clock_pub = None
+        self._clock_topic = ""
         self._command_subs = {
             name: self.create_subscription(Float64, f"cmd/{name}",
                                            lambda data, name=name: self._on_command(name, data),
@@ -424,8 +427,9 @@ class SimNode(Node):
     def _start_clock(self) -> None:
         if self._clock_pub is None:
             self._clock_pub = self.create_publisher(Clock, "/clock", DEFAULT_QOS)
+            self._clock_topic = self._clock_pub.topic_name
             if self._recorder is not None:
-                self._recorder.add_topic(self._clock_pub.topic_name, schemas.CLOCK,
+                self._recorder.add_topic(self._clock_topic, schemas.CLOCK,
                                          qos_profile=_qos_yaml(DEFAULT_QOS))
 
     # -- messages out -----------------------------------------------------------------------
@@ -434,7 +438,7 @@ class SimNode(Node):
         """Publish and record what the run produced, in stamp order (``sim.records.encode_output``)."""
         self._publish_held()
         if out:
-            self._send(out, encode_output(out.states, out.events), record=True)
+            self._send(out, encode_output(out.states, out.events, out.payloads, out.size), record=True)
 
     def _publish_held(self) -> None:
         """Publish a tick's output held back until the file had it (``_advance_with_backpressure``), if any."""
@@ -453,7 +457,7 @@ class SimNode(Node):
         bytes) inside one handle guard per run of states. Everything is published before
         anything is handed on (``_sent_wall_ns``: the instant the last went out).
         """
-        state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
+        state_topic, event_topic = self._state_topic, self._event_topic
         buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
         view, handle = self._view, self._state_pub.handle
         pieces = encoded.pieces()
@@ -462,13 +466,13 @@ class SimNode(Node):
             if payload is not None:
                 self._event_pub.publish(payload)
                 continue
-            payloads = np.frombuffer(buffer, dtype=f"V{size}", count=hi - lo, offset=lo * size).tolist()
+            payloads = [buffer[i:i + size] for i in range(lo * size, hi * size, size)]
             with handle:
                 collections.deque(map(handle.publish_raw, payloads), maxlen=0)
             runs.append(payloads)
         self._sent_wall_ns = time.monotonic_ns()
         if record and self._recorder is not None:
-            self._record_encoded(encoded)
+            self._record_encoded(encoded, pieces)
         if view is not None:
             states = iter(runs)
             for lo, hi, payload, stamp in pieces:
@@ -481,18 +485,19 @@ class SimNode(Node):
         self._published_events += len(out.events)
         if len(out.states):
             self._published_ns = int(stamps[-1])
-        changes = [e.stamp_ns for e in out.events if e.kind in _PARAMETER_KINDS]
-        if changes:
-            self._publish_parameters(max(changes))
+        if out.events:
+            changes = [e.stamp_ns for e in out.events if e.kind in _PARAMETER_KINDS]
+            if changes:
+                self._publish_parameters(max(changes))
         if self.sim.halted and not self._halt_reported:
             self._halt_reported = True
             self.get_logger().error(f"integrator: {self.sim.message}")
 
-    def _record_encoded(self, encoded: EncodedOutput) -> None:
-        """Queue ``encoded`` in the recorder (before it is published: ``_advance_with_backpressure``)."""
+    def _record_encoded(self, encoded: EncodedOutput, pieces: list[tuple[int, int, bytes | None, int]] | None = None) -> None:
+        """Queue ``encoded`` (its ``pieces()``, if given) in the recorder (before it is published: ``_advance_with_backpressure``)."""
         recorder, size, stamps = self._recorder, encoded.size, encoded.stamps_ns
-        state_topic, event_topic = self._state_pub.topic_name, self._event_pub.topic_name
-        for lo, hi, payload, stamp in encoded.pieces():
+        state_topic, event_topic = self._state_topic, self._event_topic
+        for lo, hi, payload, stamp in encoded.pieces() if pieces is None else pieces:
             if payload is not None:
                 recorder.write(event_topic, payload, stamp)
             else:
@@ -571,7 +576,7 @@ class SimNode(Node):
             self._clock_ns = clock_ns
             data = cdr.encode_time(clock_ns)  # = serialize_message(Clock(clock=ros_time(clock_ns)))
             self._clock_pub.publish(data)
-            self._record(self._clock_pub.topic_name, data, clock_ns)
+            self._record(self._clock_topic, data, clock_ns)
         end = time.monotonic_ns()
         lateness = self._pacer.record_tick(
             start_wall_ns=start, end_wall_ns=end, sim_advanced_ns=self.sim.t_ns - was,
@@ -629,7 +634,7 @@ class SimNode(Node):
             newest = int(out.states["stamp_ns"][-1]) if len(out.states) else newest
             return newest, events + len(out.events)
         if out:
-            encoded = encode_output(out.states, out.events)
+            encoded = encode_output(out.states, out.events, out.payloads, out.size)
             self._record_encoded(encoded)
             if recorder.sync(RECORDER_WAIT_S):
                 self._send(out, encoded, record=False)

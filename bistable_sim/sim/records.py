@@ -210,19 +210,33 @@ class EncodedOutput:
         return out
 
 
-def encode_output(states: np.ndarray, events: Sequence[EventRecord]) -> EncodedOutput:
+def encode_state_buffer(rows: np.ndarray) -> tuple[bytes, int]:
+    """Return the SliderState CDR payloads of ``rows`` (``STATE_DTYPE``, frame ``belt``) back to back, and their size."""
+    return encode_buffer(rows, FRAME_ID)
+
+
+_NO_STAMPS = np.zeros(0, dtype=np.int64)
+
+
+def encode_output(states: np.ndarray, events: Sequence[EventRecord], payloads: bytes | None = None,
+                  size: int = 0) -> EncodedOutput:
     """
     Encode state rows (``STATE_DTYPE``, in stamp order) and event records, merged in stamp order.
 
     Events come first on a tie (a sample at an event's time shows the state after it), events
     of one stamp in their given order. The node publishes and records in this order, a
-    headless run records in it.
+    headless run records in it. ``payloads`` (``size`` bytes each): the rows' payloads already
+    encoded (``encode_state_buffer``; ``sim.runtime.Output.payloads``), else they are encoded here.
     """
     if len(states):
-        buffer, size = encode_buffer(states, FRAME_ID)
+        if payloads is None or len(payloads) != len(states) * size:
+            payloads, size = encode_buffer(states, FRAME_ID)
+        buffer = payloads
         stamps = np.asarray(states["stamp_ns"], dtype=np.int64)
     else:
-        buffer, size, stamps = b"", 0, np.zeros(0, dtype=np.int64)
+        buffer, size, stamps = b"", 0, _NO_STAMPS
+    if not events:
+        return EncodedOutput(buffer, size, stamps, [])
     event_stamps = [e.stamp_ns for e in events]
     order = sorted(range(len(events)), key=event_stamps.__getitem__)
     payloads = encode_events(events)

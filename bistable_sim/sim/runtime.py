@@ -38,7 +38,13 @@ from bistable_sim.core.model import Phase, contact_force
 from bistable_sim.core.params import Params, check_value
 from bistable_sim.sim import blocks
 from bistable_sim.sim.parameters import COMMANDED, MODEL_FIELDS, PARAM_SPECS, check_parameter, model_params
-from bistable_sim.sim.records import EventRecord, event_record, instant_record, state_rows
+from bistable_sim.sim.records import (
+    EventRecord,
+    encode_state_buffer,
+    event_record,
+    instant_record,
+    state_rows,
+)
 from bistable_sim.sim.timeline import NS_PER_S, Timeline
 
 BLOCK_NS = 50_000_000
@@ -68,10 +74,17 @@ class Action:
 
 @dataclass
 class Output:
-    """What the run produced over a stretch of time: state rows (``STATE_DTYPE``, (k,)) and events, each in time order."""
+    """
+    What the run produced over a stretch of time: state rows (``STATE_DTYPE``, (k,)) and events, each in time order.
+
+    ``payloads``: the rows' SliderState CDR payloads back to back (``sim.records.encode_state_buffer``,
+    ``size`` bytes each) when the run has them already, else None (``encode_output`` makes them).
+    """
 
     states: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=STATE_DTYPE))
     events: list[EventRecord] = field(default_factory=list)
+    payloads: bytes | None = None
+    size: int = 0
 
     def __bool__(self) -> bool:
         return len(self.states) > 0 or len(self.events) > 0
@@ -79,8 +92,72 @@ class Output:
     def extend(self, other: Output) -> None:
         """Append ``other`` (later in time) to this output."""
         if len(other.states):
-            self.states = np.concatenate([self.states, other.states]) if len(self.states) else other.states
+            if not len(self.states):
+                self.states, self.payloads, self.size = other.states, other.payloads, other.size
+            else:
+                joined = self.payloads is not None and other.payloads is not None and self.size == other.size
+                self.payloads = self.payloads + other.payloads if joined else None
+                self.states = np.concatenate([self.states, other.states])
         self.events.extend(other.events)
+
+
+class _Rows:
+    """
+    Computed samples of one segment and parameter set not yet handed out, built into rows and payloads once.
+
+    The SliderState rows (``state_rows``) and their CDR payloads (``encode_state_buffer``) are
+    built the first time some of them are handed out, for all of them at once (not per
+    ``advance_to``); both are elementwise, so slices of them are what building and encoding
+    the slices would give, bit for bit. Until then more samples may be appended (``extend``).
+    """
+
+    __slots__ = ("params", "payloads", "rows", "samples", "segment", "size", "stamps")
+
+    def __init__(self, stamps: np.ndarray, samples: np.ndarray, segment: int, params: Params) -> None:
+        self.stamps = stamps
+        self.samples = samples
+        self.segment = segment
+        self.params = params
+        self.rows: np.ndarray | None = None
+        self.payloads = b""
+        self.size = 0
+
+    def extend(self, stamps: np.ndarray, samples: np.ndarray, segment: int, params: Params) -> bool:
+        """Append later samples of the same segment and parameters if nothing is built yet; tell whether it did."""
+        if self.rows is not None or segment != self.segment or params is not self.params:
+            return False
+        self.stamps = np.concatenate((self.stamps, stamps))
+        self.samples = np.concatenate((self.samples, samples))
+        return True
+
+    def drop_last(self) -> None:
+        """Forget the last sample (taken again after the actions at its instant)."""
+        self.stamps, self.samples = self.stamps[:-1], self.samples[:-1]
+        if self.rows is not None:
+            self.rows, self.payloads = self.rows[:-1], self.payloads[:-self.size]
+
+    def take(self, count: int) -> tuple[np.ndarray, bytes]:
+        """Hand out the first ``count`` rows and their payloads; the rest stay."""
+        if self.rows is None:
+            self.rows = state_rows(self.samples, self.stamps, segment=self.segment, params=self.params)
+            self.payloads, self.size = encode_state_buffer(self.rows)
+        rows, payloads = self.rows, self.payloads
+        if count < len(rows):
+            cut = count * self.size
+            self.stamps, self.samples = self.stamps[count:], self.samples[count:]
+            self.rows, self.payloads = rows[count:], payloads[cut:]
+            return rows[:count], payloads[:cut]
+        return rows, payloads
+
+
+def _join_rows(parts: list[np.ndarray]) -> np.ndarray:
+    """Return the rows of ``parts`` (``STATE_DTYPE``) in one array (np.concatenate promotes structured dtypes field by field)."""
+    out = np.empty(sum(len(part) for part in parts), dtype=STATE_DTYPE)
+    start = 0
+    for part in parts:
+        out[start:start + len(part)] = part
+        start += len(part)
+    return out
 
 
 class Simulation:
@@ -117,7 +194,7 @@ class Simulation:
         self._frontier = 0
         self._order = itertools.count()
         self._schedule: list[tuple[int, int, Action]] = []
-        self._samples: list[tuple[np.ndarray, np.ndarray, int, Params]] = []
+        self._samples: list[_Rows] = []
         self._events: list[EventRecord] = []
         for action in actions:
             self.schedule(action)
@@ -271,12 +348,14 @@ class Simulation:
 
     def _instant(self, t: int) -> None:
         """At instant ``t`` (the state is there): the actions due, then the sample stamped ``t`` if any."""
-        if self._due(t) and t > self.t_ns and self._samples and int(self._samples[-1][0][-1]) == t:
+        if self._due(t) and t > self.t_ns and self._samples and int(self._samples[-1].stamps[-1]) == t:
             # Live actions arrive after the sample at the frontier was taken; not handed out yet,
             # it is taken again after them, as at every instant.
-            stamps, samples, segment, params = self._samples.pop()
-            if len(stamps) > 1:
-                self._samples.append((stamps[:-1], samples[:-1], segment, params))
+            last = self._samples[-1]
+            if len(last.stamps) > 1:
+                last.drop_last()
+            else:
+                self._samples.pop()
             self.timeline.next_k -= 1
         while self._due(t):
             _, _, action = self._schedule.pop(0)
@@ -284,8 +363,8 @@ class Simulation:
         stamps, _ = self.timeline.take_until(t)
         if len(stamps) and int(stamps[-1]) == t:
             s = self.state
-            self._samples.append((np.array([t], dtype=np.int64), np.array([[s.tau, s.z, s.z_dot, float(s.phase)]]),
-                                  self.segment, self.params))
+            self._add_samples(np.array([t], dtype=np.int64), np.array([[s.tau, s.z, s.z_dot, float(s.phase)]]),
+                              self.segment, self.params)
 
     def _compute(self, goal: int) -> None:
         """Extend the frontier to ``goal`` piece by piece (block grid and action times)."""
@@ -344,7 +423,7 @@ class Simulation:
                 phase_before=int(before), phase_after=int(after), belt_speed=float(params.V),
                 normal_load=float(params.n)))
         if ns:
-            self._samples.append((stamps[:ns], samples[:ns], segment, params))
+            self._add_samples(stamps[:ns], samples[:ns], segment, params)
         self.state = hybrid.State(t, z, v, Phase(phase), h)
         self.status, self.message = hybrid.STATUS_OK, ""
         self._frontier = int(bounds[done - 1])
@@ -368,7 +447,7 @@ class Simulation:
             self._events.append(event_record(event, stamp_ns=stamp, segment=self.segment, params=self.params))
         kept = min(len(result.samples), len(stamps))
         if kept:
-            self._samples.append((stamps[:kept], result.samples[:kept], self.segment, self.params))
+            self._add_samples(stamps[:kept], result.samples[:kept], self.segment, self.params)
         self.state = result.state
         self.status = result.status
         if result.status == hybrid.STATUS_OK and kept == len(stamps):
@@ -389,36 +468,46 @@ class Simulation:
         self.halted, self.status, self.message = True, status, message
         self._emit(EventKind.STATUS, t, self.state.phase, command=message)
 
+    def _add_samples(self, stamps: np.ndarray, samples: np.ndarray, segment: int, params: Params) -> None:
+        """Keep computed samples (later than those kept) until they are handed out."""
+        if not (self._samples and self._samples[-1].extend(stamps, samples, segment, params)):
+            self._samples.append(_Rows(stamps, samples, segment, params))
+
     def _release(self, t: int) -> Output:
-        """Hand out the rows and events stamped up to ``t``."""
+        """Hand out the rows (and their payloads) and events stamped up to ``t``."""
         out = Output()
+        events = self._events
         n_events = 0
-        while n_events < len(self._events) and self._events[n_events].stamp_ns <= t:
+        while n_events < len(events) and events[n_events].stamp_ns <= t:
             n_events += 1
-        out.events = self._events[:n_events]
-        del self._events[:n_events]
-        groups: list[tuple[list[np.ndarray], list[np.ndarray], int, Params]] = []
-        while self._samples:
-            stamps, samples, segment, params = self._samples[0]
-            count = int(np.searchsorted(stamps, t, side="right"))
+        if n_events:
+            out.events = events[:n_events]
+            del events[:n_events]
+        rows: list[np.ndarray] = []
+        payloads: list[bytes] = []
+        size = 0
+        samples = self._samples
+        while samples:
+            head = samples[0]
+            stamps = head.stamps
+            count = len(stamps) if stamps[-1] <= t else int(np.searchsorted(stamps, t, side="right"))
             if count == 0:
                 break
             partial = count < len(stamps)
-            if partial:
-                self._samples[0] = (stamps[count:], samples[count:], segment, params)
-                stamps, samples = stamps[:count], samples[:count]
-            else:
-                self._samples.pop(0)
-            if groups and groups[-1][2] == segment and groups[-1][3] is params:
-                groups[-1][0].append(stamps)
-                groups[-1][1].append(samples)
-            else:
-                groups.append(([stamps], [samples], segment, params))
+            if not partial:
+                samples.pop(0)
+            taken, data = head.take(count)
+            rows.append(taken)
+            payloads.append(data)
+            size = head.size
             if partial:
                 break
-        rows = [state_rows(np.concatenate(s), np.concatenate(k), segment=seg, params=p) for k, s, seg, p in groups]
         if rows:
-            out.states = rows[0] if len(rows) == 1 else np.concatenate(rows)
+            if len(rows) == 1:
+                out.states, out.payloads = rows[0], payloads[0]
+            else:
+                out.states, out.payloads = _join_rows(rows), b"".join(payloads)
+            out.size = size
         return out
 
 

@@ -356,11 +356,12 @@ def test_producer_writes_waits_for_the_flush_and_writes_the_same_file(tmp_path):
             rec.add_topic("/state", schemas.SLIDER_STATE)
             rec.add_topic("/clock", schemas.FLOAT64)
             for start in range(0, 600, 5):  # 5 states per step, 4 ms of log time
-                rec.write_block("/state", buffer[start * size:(start + 5) * size], size,
-                                states["stamp_ns"][start:start + 5])
                 stamp = int(states["stamp_ns"][start + 4])
-                rec.write("/clock", bytes(schemas.typestore().serialize_cdr(float64(data=stamp), schemas.FLOAT64)),
-                          stamp)
+                clock = bytes(schemas.typestore().serialize_cdr(float64(data=stamp), schemas.FLOAT64))
+                with rec._lock:  # a step's messages queued whole: the eager thread never takes half a step
+                    rec.write_block("/state", buffer[start * size:(start + 5) * size], size,
+                                    states["stamp_ns"][start:start + 5])
+                    rec.write("/clock", clock, stamp)
                 while not rec.write_queued():  # False only while the writer thread is at work
                     pass
                 status = rec.status()

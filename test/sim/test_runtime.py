@@ -12,7 +12,7 @@ from bistable_sim.core.hybrid import EventKind
 from bistable_sim.core.model import Phase
 from bistable_sim.sim.headless import run
 from bistable_sim.sim.records import encode_state_rows
-from bistable_sim.sim.runtime import BLOCK_NS, Action, Simulation
+from bistable_sim.sim.runtime import BLOCK_NS, Action, Output, Simulation
 
 S = 1_000_000_000
 ACTIONS = [Action(5 * S, "belt_speed", 0.33), Action(8 * S + 1234, "zeta", 0.02),
@@ -23,6 +23,9 @@ def collect(sim: Simulation, targets) -> tuple[np.ndarray, list]:
     rows, events = [], []
     for t in targets:
         out = sim.advance_to(t)
+        # the payloads the run hands out with the rows (built once per stretch) are the rows' own
+        assert out.payloads == (b"".join(encode_state_rows(out.states)) if len(out.states) else None)
+        assert out.size * len(out.states) == (len(out.payloads) if len(out.states) else 0)
         rows.append(out.states)
         events.extend(out.events)
     return np.concatenate(rows), events
@@ -172,3 +175,13 @@ def test_bad_values_are_refused_where_they_enter():
     sim = Simulation()
     assert "unknown command 'gravity'" in sim.command("gravity", 1.0)
     assert sim.command("mu_k", 0.9) == "mu_k must be in [0, mu_s] = [0, 0.6], got 0.9"
+
+
+def test_extend_keeps_the_payloads_of_the_rows():
+    sim = Simulation({"sample_rate": 500.0})
+    first, second = sim.advance_to(BLOCK_NS + 10_000_000), sim.advance_to(3 * BLOCK_NS)
+    first.extend(second)
+    assert first.payloads == b"".join(encode_state_rows(first.states)) and len(first.states) == 76
+    bare = Output(states=second.states.copy())  # rows without payloads: the joined output has none
+    bare.extend(sim.advance_to(4 * BLOCK_NS))
+    assert bare.payloads is None and len(bare.states) == 45 + 25
