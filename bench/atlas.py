@@ -163,7 +163,8 @@ def profile_block(V: np.ndarray, n: np.ndarray) -> dict:
     parts = [
         (block, "find_block_equilibria", "equilibria (vectorised)"),
         (block, "_hopf_columns", "hopf columns (atlas.hopf, per V-line)"),
-        (orbits, "find_slip_cycles", "slip cycles (orbits.find_slip_cycles, compiled)"),
+        # (the label as before: bench JSON keys stay; the block calls find_slip_cycles' variant that keeps the polygons)
+        (orbits, "find_slip_cycles_and_polygons", "slip cycles (orbits.find_slip_cycles, compiled)"),
         (orbits, "find_slip_cycle", "slip cycles found one by one (should be 0 calls)"),
         (block, "attractors_from_starts", "attractors_from_starts (batch.find_attractors), all of it:"),
         (batch, "_sinks", "  batch._sinks: per parameter set, its sinks"),

@@ -175,6 +175,7 @@ def attractors_from_starts(
     starts: np.ndarray,
     cycles: Mapping[Params, Mapping[str, Any]] | None = None,
     sinks: Mapping[Params, Sequence[batch.Sink]] | None = None,
+    polygons: Mapping[Params, Mapping[str, np.ndarray]] | None = None,
 ) -> dict[str, np.ndarray]:
     """
     Return the attractor reached from each start and its figures; the one call into the engine.
@@ -185,10 +186,11 @@ def attractors_from_starts(
     ``detachment`` as int8 1/0 (-1 where not converged), and ``at_rest`` (bool: an equilibrium
     with stick fraction 1, the slider held by static friction with the belt stopped). ``cycles``:
     the points' slip cycles (``_slip_cycles``), passed on so that the engine finds none itself;
-    ``sinks``: their sinks (``_engine_sinks``), so that it locates no equilibria either.
+    ``sinks``: their sinks (``_engine_sinks``), so that it locates no equilibria either;
+    ``polygons``: the cycles' polygons (``_slip_cycles``), so that it traces none.
     """
     result = batch.find_attractors(
-        list(params), np.asarray(starts, dtype=float), workers=1, cycles=cycles, sinks=sinks
+        list(params), np.asarray(starts, dtype=float), workers=1, cycles=cycles, sinks=sinks, polygons=polygons
     )
     out = result.as_dict()
     failed = out["attractor"] == Attractor.NOT_CONVERGED.code
@@ -265,10 +267,12 @@ def _engine_sinks(params: Sequence[Params], eq: BlockEquilibria) -> dict[Params,
 
 def _slip_cycles(
     params: Sequence[Params], eq: BlockEquilibria, lead: Sequence[float] = ()
-) -> dict[Params, dict[str, Any]]:
+) -> tuple[dict[Params, dict[str, Any]], dict[Params, dict[str, np.ndarray]]]:
     """
-    Return ``{params: {"left": cycle | None, "right": ...}}``: the slip cycle around each sink of the block.
+    Return ``{params: {"left": cycle | None, "right": ...}}``: the slip cycle around each sink of the block, and their polygons.
 
+    The polygons: ``{params: {name: orbits.cycle_polygon of that cycle}}`` for the cycles found, from
+    the turns that measured them (``orbits.find_slip_cycles_and_polygons``, the same arrays).
     ``core.orbits.find_slip_cycles`` (compiled, one call per side for the whole block, ``workers=1``:
     the block is already one task of the cluster), chained along ``V``: the points that share every
     other parameter form a ``V``-line (in increasing ``V``, after the ``lead`` points, see
@@ -300,6 +304,7 @@ def _slip_cycles(
     for i, p in enumerate(everyone):
         lines.setdefault(tuple(v for name, v in p.__dict__.items() if name != "V"), []).append(i)
     cycles: dict[Params, dict[str, Any]] = {p: {} for p in params}
+    polygons: dict[Params, dict[str, np.ndarray]] = {p: {} for p in params}
     for around, mask in wanted.items():
         rows: list[int] = []
         runs: list[int] = []
@@ -319,13 +324,16 @@ def _slip_cycles(
         if not rows:
             continue
         sinks = [(z, fence) for z, fence in sites[around][rows].tolist()]
-        found = orbits.find_slip_cycles(
-            [everyone[i] for i in rows], around, chain=runs, sinks=sinks, fd_multiplier=False, workers=1
+        found, shapes = orbits.find_slip_cycles_and_polygons(
+            [everyone[i] for i in rows], around, chain=runs, sinks=sinks, fd_multiplier=False, workers=1,
+            points=batch.POLYGON_POINTS,
         )
-        for i, (cycle, _reason) in zip(rows, found, strict=True):
+        for i, (cycle, _reason), shape in zip(rows, found, shapes, strict=True):
             if i < k:
                 cycles[everyone[i]][around] = cycle
-    return cycles
+                if shape is not None:
+                    polygons[everyone[i]][around] = shape
+    return cycles, polygons
 
 
 def _lead_params(params: Sequence[Params], lead: Sequence[float]) -> list[Params]:
@@ -396,7 +404,7 @@ def _compute(params: list[Params], attractors: bool, lead: Sequence[float] = ())
     eq = find_block_equilibria(**cols)
     hopf_V, hopf_crit = _hopf_columns(params, eq.z, eq.count)
     sink = np.isin(eq.kind, _SINKS)
-    cycles = _slip_cycles(params, eq, lead)
+    cycles, polygons = _slip_cycles(params, eq, lead)
     cycle_amplitude = np.full((k, 3), np.nan)
     reach_right = np.zeros(k)
     reach_left = np.zeros(k)
@@ -435,7 +443,7 @@ def _compute(params: list[Params], attractors: bool, lead: Sequence[float] = ())
     if attractors:
         flat = attractors_from_starts(
             [p for p in params for _ in STARTS], np.stack([start_z.ravel(), start_z_dot.ravel()], axis=1), cycles,
-            _engine_sinks(params, eq),
+            _engine_sinks(params, eq), polygons,
         )
         figures = {key: value.reshape(k, len(STARTS)) for key, value in flat.items()}
         regime = classify_regimes(

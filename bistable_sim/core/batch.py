@@ -248,6 +248,7 @@ class _Sink:
     contact_force: float
     cycle_z_max: float  # of the unstable slip cycle around it; NaN: none
     fence: float  # the z its cycle's turn must not cross (``orbits._fence``)
+    polygon: np.ndarray | None = dataclasses.field(default=None, compare=False, repr=False)  # the cycle's, if given
 
 
 @functools.lru_cache(maxsize=64)
@@ -256,7 +257,10 @@ def _cached_sinks(p: Params) -> tuple[_Sink, ...]:
 
 
 def _sinks(
-    p: Params, cycles: Mapping[str, Any] | None = None, given: Sequence[Sink] | None = None
+    p: Params,
+    cycles: Mapping[str, Any] | None = None,
+    given: Sequence[Sink] | None = None,
+    polygons: Mapping[str, np.ndarray] | None = None,
 ) -> tuple[_Sink, ...]:
     """
     Return the sinks of ``p`` as the kernel sees them; ``cycles``: its slip cycles by name, precomputed.
@@ -264,13 +268,27 @@ def _sinks(
     ``given``: its sinks as the caller located them (``Sink``, in the order ``left``, ``right``),
     else those of ``orbits._named_equilibria`` (in its order). Without ``cycles`` the slip cycles
     are located here (``orbits.find_slip_cycle``) and, for core's sinks, the result is cached per
-    parameter set (the last 64).
+    parameter set (the last 64). ``polygons``: the cycles' ``orbits.cycle_polygon`` by name, given.
     """
     if given is not None:
-        return _sinks_of(p, [(s.name, s.z, s.contact_force, s.fence) for s in given], cycles)
-    if cycles is None:
+        out = _sinks_of(p, [(s.name, s.z, s.contact_force, s.fence) for s in given], cycles)
+        names = [s.name for s in given]
+    elif cycles is None:
         return _cached_sinks(p)
-    return _locate_sinks(p, cycles)
+    else:
+        out = _locate_sinks(p, cycles)
+        names = None
+    if not polygons:
+        return out
+    if names is None:
+        from bistable_sim.core import orbits
+
+        names = [name for name, eq in orbits._named_equilibria(p).items() if eq.kind in ("spiral_sink", "node_sink")]
+    return tuple(
+        dataclasses.replace(sink, polygon=polygons[name])
+        if name in polygons and not math.isnan(sink.cycle_z_max) else sink
+        for name, sink in zip(names, out, strict=True)
+    )
 
 
 def _locate_sinks(p: Params, cycles: Mapping[str, Any] | None) -> tuple[_Sink, ...]:
@@ -312,8 +330,8 @@ def _block_arrays(unique: Sequence[Params], sinks: Sequence[tuple[_Sink, ...]]) 
 
     One compiled call each for the stick exit windows of all sets (``stick_windows.window_arrays_many``,
     row for row ``hybrid._window_arrays``) and for the cycle polygons of all their sinks
-    (``slip_kernel.polygons``, each ``orbits.cycle_polygon``), each polygon followed by its bounding box
-    (``batch_kernel.inside_polygon``); then the sinks' fences and each set's ``slip_kernel.param_vector``
+    (``slip_kernel.polygons``, each ``orbits.cycle_polygon``; a sink's ``polygon`` when given), each
+    polygon followed by its bounding box (``batch_kernel.inside_polygon``); then the sinks' fences and each set's ``slip_kernel.param_vector``
     (``batch_kernel.trapped``).
     """
     from bistable_sim.core import slip_kernel, stick_windows
@@ -340,9 +358,18 @@ def _block_arrays(unique: Sequence[Params], sinks: Sequence[tuple[_Sink, ...]]) 
     poly_ns = np.zeros((M, S), dtype=np.int64)
     if where:
         jj, kk = (np.array(c, dtype=np.int64) for c in zip(*where, strict=True))
-        z_maxs = np.array([sinks[j][k].cycle_z_max for j, k in where])
-        fences = np.array([sinks[j][k].fence for j, k in where])
-        shapes = slip_kernel.polygons(z_maxs, fences, slip_kernel.TAU_MAX, kss[jj], points)
+        shapes = np.empty((len(where), points, 2))
+        todo = []
+        for row, (j, k) in enumerate(where):
+            given = sinks[j][k].polygon
+            if given is None:
+                todo.append(row)
+            else:
+                shapes[row] = given
+        if todo:
+            z_maxs = np.array([sinks[where[row][0]][where[row][1]].cycle_z_max for row in todo])
+            fences = np.array([sinks[where[row][0]][where[row][1]].fence for row in todo])
+            shapes[todo] = slip_kernel.polygons(z_maxs, fences, slip_kernel.TAU_MAX, kss[jj[todo]], points)
         polys[jj, kk, :points] = shapes
         polys[jj, kk, points, 0] = shapes[:, :, 0].min(axis=1)
         polys[jj, kk, points, 1] = shapes[:, :, 0].max(axis=1)
@@ -377,6 +404,7 @@ def find_attractors(
     workers: int | None = None,
     cycles: Mapping[Params, Mapping[str, Any]] | None = None,
     sinks: Mapping[Params, Sequence[Sink]] | None = None,
+    polygons: Mapping[Params, Mapping[str, np.ndarray]] | None = None,
 ) -> BatchResult:
     """
     Return the attractor reached from each start, as arrays of shape ``(N,)``.
@@ -392,6 +420,9 @@ def find_attractors(
     equilibria), so that no ``core.equilibria`` search runs for it; with ``cycles`` for the same sets
     (by the same names) nothing is located here. The equilibrium results are then the caller's
     ``z`` and ``contact_force``; a set not in ``sinks`` gets ``orbits._named_equilibria``'s.
+    ``polygons``: per parameter set, the ``orbits.cycle_polygon`` (400 points) of its ``cycles`` by
+    sink name when the caller has them (``orbits.find_slip_cycles_and_polygons``), so that they are
+    not traced again; they must be those polygons (the same arrays give the same results).
     Labels are those of ``orbits.find_attractor`` for the same start; the orbit of each parameter
     set and hold interval is measured once (``orbits.stick_slip_orbit``'s figures, from the first
     start that reached it). Raises ``ValueError`` for bad shapes or values; numerical trouble is
@@ -413,7 +444,9 @@ def find_attractors(
     pidx = np.array([index.setdefault(p, len(index)) for p in plist], dtype=np.int64)
     unique = list(index)
     kernel_sinks = [
-        _sinks(p, None if cycles is None else cycles.get(p), None if sinks is None else sinks.get(p)) for p in unique
+        _sinks(p, None if cycles is None else cycles.get(p), None if sinks is None else sinks.get(p),
+               None if polygons is None else polygons.get(p))
+        for p in unique
     ]
     packed = _block_arrays(unique, kernel_sinks)
     import numba

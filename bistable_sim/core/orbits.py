@@ -695,8 +695,37 @@ def find_slip_cycles(
     ``floquet_multiplier`` is None, its two finite-difference turns skipped (the other figures and
     every reason the same, to the bit).
     """
+    return find_slip_cycles_and_polygons(
+        params, around, hints=hints, width=width, chain=chain, sinks=sinks, workers=workers,
+        fd_multiplier=fd_multiplier, points=0,
+    )[0]
+
+
+def find_slip_cycles_and_polygons(
+    params: Sequence[Params],
+    around: str,
+    *,
+    hints: Sequence[float | None] | None = None,
+    width: float = 0.05,
+    chain: bool | Sequence[int] = False,
+    sinks: Sequence[tuple[float, float] | None] | None = None,
+    workers: int | None = None,
+    fd_multiplier: bool = True,
+    points: int = 400,
+) -> tuple[list[tuple[SlipCycle | None, str]], list[np.ndarray | None]]:
+    """
+    Return ``find_slip_cycles``'s list and each cycle's ``cycle_polygon`` (``points`` samples; None: no cycle).
+
+    The polygon comes from the turn that measured the cycle (``slip_kernel.properties_and_polygon``),
+    the very turn ``cycle_polygon`` repeats: the same array to the bit, without that second turn.
+    The fence is the one the cycle was located with (``sinks``, or ``_fence``), as
+    ``cycle_polygon``'s. Arguments as ``find_slip_cycles``'s; ``points`` 0: no polygons (all None).
+    """
     from bistable_sim.core import slip_kernel as sk
 
+    if int(points) != points or points < 0:
+        raise ValueError(f"points must be an integer >= 0, got {points!r}")
+    points = int(points)
     plist = list(params)
     N = len(plist)
     if hints is not None and len(hints) != N:
@@ -729,6 +758,7 @@ def find_slip_cycles(
     amplitudes = np.empty(N)
     turns = np.empty(N, dtype=np.int64)
     props = np.empty((N, sk.N_PROPERTIES))
+    shapes = np.empty((N, points, 2))
     import numba
 
     threads = numba.get_num_threads()
@@ -738,20 +768,22 @@ def find_slip_cycles(
         if isinstance(chain, bool):
             runs = min(N, 8 * numba.get_num_threads()) if chain else 0
             sk.locate_many(ks, z_eq, fence, look, h, float(width), runs, grid, sk.TAU_MAX, codes, amplitudes, turns, props,
-                           bool(fd_multiplier))
+                           shapes, bool(fd_multiplier))
         else:
             for run in _runs(chain, N):
                 sk.locate_many(ks[run], z_eq[run], fence[run], look[run], h[run], float(width), 1, grid, sk.TAU_MAX,
-                               codes[run], amplitudes[run], turns[run], props[run], bool(fd_multiplier))
+                               codes[run], amplitudes[run], turns[run], props[run], shapes[run], bool(fd_multiplier))
     finally:
         numba.set_num_threads(threads)
     out: list[tuple[SlipCycle | None, str]] = []
+    polygons: list[np.ndarray | None] = []
     for i in range(N):
         if not look[i]:
             out.append((None, reasons[i]))
         else:
             out.append(_scan_outcome(int(codes[i]), float(amplitudes[i]), int(turns[i]), props[i], around, grid))
-    return out
+        polygons.append(shapes[i] if points and out[-1][0] is not None else None)
+    return out, polygons
 
 
 def _runs(lengths: Sequence[int], N: int) -> list[slice]:

@@ -12,7 +12,7 @@ generated; ``step_e3`` has ``rk.step``'s error estimate; the field ``core.field`
 - ``scan`` is the amplitude scan and root find of ``orbits.slip_cycle_or_reason``.
 - ``properties`` is ``orbits._slip_cycle_properties`` (extremes of the dense pieces with the
   bounded minimiser for the least contact force, the finite-difference and Liouville multipliers).
-- ``polygon`` is ``orbits.cycle_polygon``; ``locate_many`` the scan (optionally warm-started
+- ``polygon`` is ``orbits.cycle_polygon`` (``properties_and_polygon``: both from one turn); ``locate_many`` the scan (optionally warm-started
   from a neighbour's amplitude, ``scan_near``) and the properties of many parameter sets at once,
   in parallel (``prange``).
 
@@ -326,8 +326,20 @@ def properties(z_eq, A, fence, tau_max, k, out, fd_multiplier=True):
     ``fd_multiplier`` False: ``floquet_multiplier`` NaN, its two finite-difference turns skipped
     (the other properties the same, to the bit).
     """
+    return properties_and_polygon(z_eq, A, fence, tau_max, k, out, fd_multiplier, np.empty((0, 2)))
+
+
+@jit
+def properties_and_polygon(z_eq, A, fence, tau_max, k, out, fd_multiplier, shape):
+    """
+    ``properties``, and the cycle's ``polygon`` (``shape``: (points, 2); 0 rows: none) from the same turn.
+
+    ``polygon(z_eq + A, ...)`` repeats exactly that turn (``z_max`` is ``z_eq + A``), so ``shape``
+    is its result to the bit.
+    """
     segs = np.empty((64, SEGMENT_COLUMNS))
-    _code, _end, period, v_max, m, segs = turn(z_eq + A, fence, tau_max, k, True, segs)
+    code, _end, period, v_max, m, segs = turn(z_eq + A, fence, tau_max, k, True, segs)
+    _sample(code, period, m, segs, shape)
     delta = FD_STEP * kx.py_max(1.0, A) if A > 1e-3 else 1e-3 * A
     up = math.nan
     down = math.nan
@@ -374,9 +386,19 @@ def polygon(z_max, fence, tau_max, k, points):
     segs = np.empty((64, SEGMENT_COLUMNS))
     code, _end, period, _v_max, m, segs = turn(z_max, fence, tau_max, k, True, segs)
     out = np.empty((points, 2))
+    _sample(code, period, m, segs, out)
+    return out
+
+
+@jit
+def _sample(code, period, m, segs, out):
+    # The turn's dense pieces segs[:m] at out.shape[0] equal times over its period (NaN unless TURN_OK).
+    points = out.shape[0]
+    if points == 0:
+        return
     if code != TURN_OK:
         out[:] = math.nan
-        return out
+        return
     step = period / points
     j = 0
     for i in range(points):
@@ -387,7 +409,6 @@ def polygon(z_max, fence, tau_max, k, points):
         zz, vv = dense_eval(segs[j], tau)
         out[i, 0] = zz
         out[i, 1] = vv
-    return out
 
 
 @jit
@@ -435,7 +456,8 @@ def scan_near(z_eq, fence, hint, width, grid, tau_max, k):
 
 
 @njit_parallel
-def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier=True):
+def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes, amplitudes, turns, props, shapes,
+                fd_multiplier=True):
     """
     ``scan_near`` and ``properties`` for many parameter sets in parallel: row ``i`` of each array.
 
@@ -444,8 +466,10 @@ def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes,
     map order, split into that many contiguous runs (parallel tasks), and in a run a row without
     a hint takes the previous row's amplitude (found, or still shrinking) as its hint; 0: no
     chaining, every row on its own. Outputs:
-    ``codes``, ``amplitudes``, ``turns`` (N,), ``props`` (N, N_PROPERTIES; NaN unless found).
+    ``codes``, ``amplitudes``, ``turns`` (N,), ``props`` (N, N_PROPERTIES; NaN unless found), ``shapes``.
     ``fd_multiplier`` False: no finite-difference ``floquet_multiplier`` (NaN; ``properties``).
+    ``shapes`` (N, points, 2), points >= 0: each found cycle's ``polygon`` (from its properties' turn,
+    ``properties_and_polygon``; NaN elsewhere).
     """
     N = ks.shape[0]
     if runs > 0:
@@ -454,19 +478,23 @@ def locate_many(ks, z_eq, fence, look, hints, width, runs, grid, tau_max, codes,
             for i in range((N * r) // runs, (N * (r + 1)) // runs):
                 h = hints[i] if math.isfinite(hints[i]) else prev
                 prev = _locate_row(
-                    i, ks, z_eq, fence, look, h, width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier
+                    i, ks, z_eq, fence, look, h, width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier,
+                    shapes[i],
                 )
     else:
         for i in prange(N):
             _locate_row(
-                i, ks, z_eq, fence, look, hints[i], width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier
+                i, ks, z_eq, fence, look, hints[i], width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier,
+                shapes[i],
             )
 
 
 @jit
-def _locate_row(i, ks, z_eq, fence, look, hint, width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier):
+def _locate_row(i, ks, z_eq, fence, look, hint, width, grid, tau_max, codes, amplitudes, turns, props, fd_multiplier,
+                shape):
     # One row of locate_many; returns the amplitude a next row may start from (NaN: none).
     props[i, :] = math.nan
+    shape[:] = math.nan
     if not look[i]:
         codes[i] = SCAN_NOT_A_SINK
         amplitudes[i] = math.nan
@@ -476,7 +504,8 @@ def _locate_row(i, ks, z_eq, fence, look, hint, width, grid, tau_max, codes, amp
     codes[i] = code
     amplitudes[i] = A
     turns[i] = tc
-    if code == SCAN_FOUND and not properties(z_eq[i], A, fence[i], tau_max, ks[i], props[i], fd_multiplier):
+    if code == SCAN_FOUND and not properties_and_polygon(z_eq[i], A, fence[i], tau_max, ks[i], props[i], fd_multiplier,
+                                                         shape):
         codes[i] = SCAN_ROOT_FAILED
         turns[i] = TURN_OK
     if code == SCAN_FOUND or code == SCAN_STILL_SHRINKING:

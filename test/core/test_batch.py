@@ -323,3 +323,28 @@ def test_trap_holds_inside_an_unstable_slip_cycle_only():
     far = -(p.alpha + 0.6 * (p.n + 1.0) + 1.0)
     z_eq, fence = named["left"].z, orbits._fence(named, "left")
     assert not batch_kernel.trapped(far, 0.0, z_eq, fence, kk, 1e-3, batch.DEFAULT_TAU_MAX)
+
+
+def test_polygons_given_by_the_caller_give_the_same_arrays(monkeypatch):
+    """Cycle polygons passed in (find_slip_cycles_and_polygons): the same arrays, and no polygon traced again."""
+    from bistable_sim.core import slip_kernel
+
+    plist = [*_atlas_points(29, 24), V05, Params(V=0.1)]
+    cycles, polygons = {}, {}
+    for p in plist:
+        cycles[p], polygons[p] = {}, {}
+        for name in ("left", "right"):
+            (found,), (shape,) = orbits.find_slip_cycles_and_polygons([p], name, workers=1)
+            cycles[p][name] = found[0]
+            if shape is not None:
+                polygons[p][name] = shape
+    assert sum(len(v) for v in polygons.values()) >= 10
+    rng = np.random.default_rng(31)
+    per_start = [p for p in plist for _ in range(4)]
+    starts = np.column_stack([rng.uniform(-4.0, 4.5, len(per_start)), rng.uniform(-0.5, 0.2, len(per_start))])
+    traced = batch.find_attractors(per_start, starts, workers=1, cycles=cycles)
+    monkeypatch.setattr(slip_kernel, "polygons", lambda *args: pytest.fail("a polygon traced again"))
+    given = batch.find_attractors(per_start, starts, workers=1, cycles=cycles, polygons=polygons)
+    assert set(traced.attractor.tolist()) >= {Attractor.EQUILIBRIUM.code, Attractor.STICK_SLIP_ORBIT.code}
+    for name, x in traced.as_dict().items():
+        np.testing.assert_array_equal(x, getattr(given, name), err_msg=name)

@@ -202,7 +202,7 @@ def test_locate_many_without_the_fd_multiplier_skips_only_it():
         for flag in (True, False):
             out = (np.empty(N, dtype=np.int64), np.empty(N), np.empty(N, dtype=np.int64), np.empty((N, sk.N_PROPERTIES)))
             sk.locate_many(ks, z_eq, fence, look, np.full(N, np.nan), 0.05, 0, orbits._amplitude_grid(None),
-                           sk.TAU_MAX, *out, flag)
+                           sk.TAU_MAX, *out, np.empty((N, 0, 2)), flag)
             runs.append(out)
         (codes, amps, turns, props), (codes_f, amps_f, turns_f, props_f) = runs
         assert np.any(codes == sk.SCAN_FOUND)
@@ -229,3 +229,21 @@ def test_find_slip_cycles_without_the_fd_multiplier():
                     continue
                 assert c_light.floquet_multiplier is None
                 assert c_light.as_dict() == {**c.as_dict(), "floquet_multiplier": None}
+
+
+def test_polygons_kept_from_the_measuring_turn_are_cycle_polygons_to_the_bit():
+    """find_slip_cycles_and_polygons: find_slip_cycles' list, and each cycle's cycle_polygon from the turn that measured it."""
+    ps = [PAPER.replace(V=float(V), n=n) for n in (1.0, 2.0) for V in np.linspace(0.3, 1.4, 12)]
+    for around in ("left", "right"):
+        for kwargs in ({}, {"chain": [6, 6, 12], "fd_multiplier": False}):
+            found, polygons = orbits.find_slip_cycles_and_polygons(ps, around, workers=1, **kwargs)
+            assert found == orbits.find_slip_cycles(ps, around, workers=1, **kwargs)
+            assert sum(c is not None for c, _ in found) >= 5
+            for p, (cycle, _reason), polygon in zip(ps, found, polygons, strict=True):
+                if cycle is None:
+                    assert polygon is None
+                    continue
+                np.testing.assert_array_equal(polygon, orbits.cycle_polygon(p, around, cycle))
+    assert orbits.find_slip_cycles_and_polygons(ps[:2], "right", points=0)[1] == [None, None]
+    with pytest.raises(ValueError, match="points"):
+        orbits.find_slip_cycles_and_polygons(ps[:2], "right", points=-1)
