@@ -360,11 +360,21 @@ class Simulation:
         while self._due(t):
             _, _, action = self._schedule.pop(0)
             self._apply(action, t)
-        stamps, _ = self.timeline.take_until(t)
-        if len(stamps) and int(stamps[-1]) == t:
-            s = self.state
-            self._add_samples(np.array([t], dtype=np.int64), np.array([[s.tau, s.z, s.z_dot, float(s.phase)]]),
-                              self.segment, self.params)
+        timeline = self.timeline
+        # What timeline.take_until(t) hands out, without its arrays in the usual cases (stamps
+        # grow with the index): nothing (the next sample is later), or just the sample at t.
+        first = timeline.stamp_of(timeline.next_k)
+        if first > t:
+            return
+        if first == t and timeline.stamp_of(timeline.next_k + 1) > t:
+            timeline.next_k += 1
+        else:
+            stamps, _ = timeline.take_until(t)
+            if not (len(stamps) and int(stamps[-1]) == t):
+                return
+        s = self.state
+        self._add_samples(np.array([t], dtype=np.int64), np.array([[s.tau, s.z, s.z_dot, float(s.phase)]]),
+                          self.segment, self.params)
 
     def _compute(self, goal: int) -> None:
         """Extend the frontier to ``goal`` piece by piece (block grid and action times)."""
@@ -393,19 +403,32 @@ class Simulation:
         block; it stops before a block that does not end cleanly and leaves it to ``_piece``.
         """
         bn = self.block_ns
-        bounds = np.append(np.arange((a // bn + 1) * bn, end, bn, dtype=np.int64), np.int64(end))
         timeline = self.timeline
         stamps, taus = timeline.take_until(end - 1)
-        starts = np.empty_like(bounds)
-        starts[0] = a
-        starts[1:] = bounds[:-1]
-        lo = np.searchsorted(stamps, starts, side="right")
-        hi = np.searchsorted(stamps, bounds, side="left")
-        boundary = np.zeros(len(bounds), dtype=bool)
-        inner = hi[:-1] < len(stamps)
-        boundary[:-1][inner] = stamps[hi[:-1][inner]] == bounds[:-1][inner]
-        targets = np.maximum(timeline.tau_at(bounds), np.where(hi > lo, taus[np.maximum(hi - 1, 0)], -math.inf)
-                             if len(taus) else -math.inf)
+        if end <= (a // bn + 1) * bn:
+            # One block (real time: most stretches): the arrays below for one bound, built from scalars.
+            first = int(np.searchsorted(stamps, a, side="right"))
+            last = int(np.searchsorted(stamps, end, side="left"))
+            target = timeline.tau_at(end)
+            if last > first:
+                target = max(target, float(taus[last - 1]))
+            bounds = np.array([end], dtype=np.int64)
+            starts = np.array([a], dtype=np.int64)
+            lo, hi = np.array([first]), np.array([last])
+            boundary = np.zeros(1, dtype=bool)
+            targets = np.array([target])
+        else:
+            bounds = np.append(np.arange((a // bn + 1) * bn, end, bn, dtype=np.int64), np.int64(end))
+            starts = np.empty_like(bounds)
+            starts[0] = a
+            starts[1:] = bounds[:-1]
+            lo = np.searchsorted(stamps, starts, side="right")
+            hi = np.searchsorted(stamps, bounds, side="left")
+            boundary = np.zeros(len(bounds), dtype=bool)
+            inner = hi[:-1] < len(stamps)
+            boundary[:-1][inner] = stamps[hi[:-1][inner]] == bounds[:-1][inner]
+            targets = np.maximum(timeline.tau_at(bounds), np.where(hi > lo, taus[np.maximum(hi - 1, 0)], -math.inf)
+                                 if len(taus) else -math.inf)
         samples = np.empty((len(stamps), 4))
         s = self.state
         done, t, z, v, phase, h, ns, ev, ev_blocks = blocks.run_blocks(
