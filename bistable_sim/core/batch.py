@@ -271,27 +271,15 @@ def _sinks(
     parameter set (the last 64). ``polygons``: the cycles' ``orbits.cycle_polygon`` by name, given.
     """
     if given is not None:
-        out = _sinks_of(p, [(s.name, s.z, s.contact_force, s.fence) for s in given], cycles)
-        names = [s.name for s in given]
-    elif cycles is None:
+        return _sinks_of(p, [(s.name, s.z, s.contact_force, s.fence) for s in given], cycles, polygons)
+    if cycles is None:
         return _cached_sinks(p)
-    else:
-        out = _locate_sinks(p, cycles)
-        names = None
-    if not polygons:
-        return out
-    if names is None:
-        from bistable_sim.core import orbits
-
-        names = [name for name, eq in orbits._named_equilibria(p).items() if eq.kind in ("spiral_sink", "node_sink")]
-    return tuple(
-        dataclasses.replace(sink, polygon=polygons[name])
-        if name in polygons and not math.isnan(sink.cycle_z_max) else sink
-        for name, sink in zip(names, out, strict=True)
-    )
+    return _locate_sinks(p, cycles, polygons)
 
 
-def _locate_sinks(p: Params, cycles: Mapping[str, Any] | None) -> tuple[_Sink, ...]:
+def _locate_sinks(
+    p: Params, cycles: Mapping[str, Any] | None, polygons: Mapping[str, np.ndarray] | None = None
+) -> tuple[_Sink, ...]:
     from bistable_sim.core import orbits
 
     named = orbits._named_equilibria(p)
@@ -300,13 +288,20 @@ def _locate_sinks(p: Params, cycles: Mapping[str, Any] | None) -> tuple[_Sink, .
         for name, eq in named.items()
         if eq.kind in ("spiral_sink", "node_sink")
     ]
-    return _sinks_of(p, found, cycles)
+    return _sinks_of(p, found, cycles, polygons)
 
 
 def _sinks_of(
-    p: Params, found: Sequence[tuple[str, float, float, float]], cycles: Mapping[str, Any] | None
+    p: Params,
+    found: Sequence[tuple[str, float, float, float]],
+    cycles: Mapping[str, Any] | None,
+    polygons: Mapping[str, np.ndarray] | None = None,
 ) -> tuple[_Sink, ...]:
-    """Return ``_Sink``s of ``(name, z, contact force, fence)``: ``orbits.attractor_details``'s radius and cycle of each."""
+    """
+    Return ``_Sink``s of ``(name, z, contact force, fence)``: ``orbits.attractor_details``'s radius and cycle of each.
+
+    ``polygons``: given cycle polygons by name (``_Sink.polygon``; kept only where there is a cycle).
+    """
     from bistable_sim.core import orbits
 
     out = []
@@ -317,7 +312,8 @@ def _sinks_of(
         if cycle is not None:
             z_max = cycle.z_max
             radius = min(orbits._SINK_RADIUS, 0.1 * (cycle.z_max - z))
-        out.append(_Sink(z, radius, contact_force, z_max, fence))
+        polygon = polygons.get(name) if polygons and cycle is not None else None
+        out.append(_Sink(z, radius, contact_force, z_max, fence, polygon))
     return tuple(out)
 
 
