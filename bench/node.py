@@ -5,7 +5,8 @@ Measures (1) the achieved real-time factor and the tick lateness (p50, p99) at r
 sample_rate 500; (2) the highest real-time factor with recording on at sample_rate 200: the
 capacity (real_time_factor 0, as fast as possible; also without recording, to show what
 recording costs) and then a run at a set factor below it,
-which counts as sustained when it keeps up (lag under 0.1 s, nothing dropped from the bag);
+which counts as sustained when, after its start-up (until it first caught up), it keeps up for
+20 windows of 1 s (lag under 0.1 s, nothing dropped from the bag);
 (3) the command-to-effect latency (publish -> COMMAND_APPLIED event, publish -> first state
 with the new belt speed) at real time; (4) the resident memory of the node over 30 minutes of
 simulated time at the sustained factor; (5) next to the node's, the headless speed:
@@ -39,6 +40,7 @@ from bistable_sim.ros import testing
 
 REPO = Path(__file__).resolve().parent.parent
 SAMPLE_RATE = 200.0
+STARTUP_WINDOWS = 10  # bench_sustained: the start-up ends by then, caught up or not
 _lock = None
 
 
@@ -205,24 +207,30 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float, min_windows
     """
     Run at ``factor`` with recording until ``sim_seconds`` of simulated time; memory on the way.
 
-    At least ``min_windows`` diagnostics windows (1 s of wall time each) after the first, which
-    holds the start-up: a high factor reaches ``sim_seconds`` in a few seconds, too short to tell
-    a run that keeps pace from one catching up.
+    The first windows are the start-up: the node starts behind (its first ticks are slow: the
+    first publications, writes and compressions) and catches up. They end with the first window
+    whose lag is 0 (at most ``STARTUP_WINDOWS``; reported as ``startup_windows`` and
+    ``startup_lag_max_s``). The run then goes on for at least ``min_windows`` steady windows (1 s
+    of wall time each): a high factor reaches ``sim_seconds`` in a few seconds, too short to tell
+    a run that keeps pace from one catching up. The figures are the steady windows'.
     """
     run = Run(folder, f"sustained_{factor:g}", sample_rate=SAMPLE_RATE, real_time_factor=factor, record=True)
     try:
         windows: list[dict[str, str]] = []
         series: list[tuple[float, float]] = []
+        startup: int | None = None
         while True:
             windows += run.windows(1, 30.0)
             sim_s = float(windows[-1]["sim_time_s"])
             series.append((round(sim_s, 1), round(rss_kib(run.proc.pid) / 1024.0, 2)))
-            if sim_s >= sim_seconds and len(windows) >= max(3, min_windows + 1):
+            if startup is None and (float(windows[-1]["lag_s"]) == 0.0 or len(windows) == STARTUP_WINDOWS):
+                startup = len(windows)
+            if startup is not None and sim_s >= sim_seconds and len(windows) - startup >= max(2, min_windows):
                 break
         rss_end = rss_kib(run.proc.pid)
     finally:
         last = run.stop()
-    steady = windows[1:] if len(windows) > 2 else windows
+    steady = windows[startup:]
     achieved = figure(steady, "real_time_factor_achieved")
     queued = figure(steady, "recording_messages_queued")
     return {
@@ -230,9 +238,11 @@ def bench_sustained(folder: Path, factor: float, sim_seconds: float, min_windows
         "recorder_queue_last": float(queued[-1]),
         "states_in_bag": float(bag_state_count(folder / f"sustained_{factor:g}")),
         "factor": factor,
-        "achieved_overall": overall_factor(windows),
+        "achieved_overall": overall_factor(steady),
         "achieved_window_min": float(achieved.min()),
         "achieved_window_max": float(achieved.max()),
+        "startup_windows": startup,
+        "startup_lag_max_s": float(figure(windows[:startup], "lag_s").max()),
         "steady_windows": len(steady),
         "lag_max_s": float(figure(steady, "lag_s").max()),
         "lag_last_s": float(figure(steady, "lag_s")[-1]),
@@ -369,7 +379,7 @@ def highest_sustained(folder: Path, capacity: float, sim_seconds: float, min_win
     Return the highest factor that keeps up (``keeps_up``), its run, and every ``(factor, kept up, figures)`` tried.
 
     From 0.8 times the capacity (rounded down to tens) upwards by 10 % while runs keep up, or
-    downwards by 30 % until one does.
+    downwards by 10 % until one does.
     """
     factor = max(1.0, float(int(0.8 * capacity / 10) * 10) or 0.8 * capacity)
     tried: list[tuple[float, bool]] = []
@@ -386,7 +396,7 @@ def highest_sustained(folder: Path, capacity: float, sim_seconds: float, min_win
         elif best is not None or factor <= 10:
             break
         else:
-            factor = float(int(factor * 0.7))
+            factor = float(int(factor * 0.9))
     factor, run = best if best is not None else (factor, run)
     return factor, run, tried
 
@@ -526,7 +536,8 @@ def run_parts(
     results["rss_after_10min_sim_mib"] = next((mib for sim_s, mib in series if sim_s >= 600.0), None)
     results["rss_growth_mib"] = sustained["rss_at_end_mib"] - sustained["rss_first_window_mib"]
     print(f"sustained factor {factor:g} (achieved {sustained['achieved_overall']:.2f}, lag max "
-          f"{sustained['lag_max_s']:.3f} s over {sustained['steady_windows']} windows of 1 s, {sustained['dropped']:g} dropped, "
+          f"{sustained['lag_max_s']:.3f} s over {sustained['steady_windows']} windows of 1 s after a start-up of "
+          f"{sustained['startup_windows']} (lag max {sustained['startup_lag_max_s']:.3f} s), {sustained['dropped']:g} dropped, "
           f"{sustained['states_in_bag']:g} states in the bag, recorder backlog max "
           f"{sustained['recorder_queue_max']:g}, CPU {sustained['cpu_s_per_sim_s'] * 1e3:.3f} ms per simulated s); RSS {sustained['rss_first_window_mib']:.1f} MiB at "
           f"{sustained['rss_first_window_sim_s']:.0f} s simulated, {sustained['rss_at_end_mib']:.1f} MiB at {sustained['sim_time_s']:.0f} s", flush=True)
