@@ -672,15 +672,20 @@ class BagRecorder:
             return False
         if self.max_unflushed_ns is None or self._newest_queued_ns is None:
             return True
+        oldest = self._oldest_unflushed_ns()
+        return oldest is None or self._newest_queued_ns - oldest < self.max_unflushed_ns
+
+    def _oldest_unflushed_ns(self) -> int | None:
+        """Return the log time of the oldest message not yet in the file (in the writer, else the queue's first), or None (call with ``_count_lock``)."""
         oldest = self._unflushed_from_ns
         if oldest is None:
             try:
                 oldest = self._queue[0][2]
             except IndexError:
-                return True
+                return None
             if isinstance(oldest, np.ndarray):
                 oldest = int(oldest[0])
-        return not (isinstance(oldest, int) and self._newest_queued_ns - oldest >= self.max_unflushed_ns)
+        return oldest if isinstance(oldest, int) else None
 
     def has_room(self, messages: int = 1) -> bool:
         """Tell whether a producer may queue ``messages`` more without waiting (the queue is within its bounds)."""
@@ -921,16 +926,9 @@ class BagRecorder:
         """Tell whether the messages not yet in the file (in the writer, else still queued) span ``max_unflushed_ns``/2 of log time."""
         if self.max_unflushed_ns is None:
             return False
-        oldest = self._unflushed_from_ns
+        oldest = self._oldest_unflushed_ns()
         if oldest is None:
-            try:
-                oldest = self._queue[0][2]
-            except IndexError:
-                return False
-            if isinstance(oldest, np.ndarray):
-                oldest = int(oldest[0])
-            elif not isinstance(oldest, int):
-                return False
+            return False
         newest = self._newest_queued_ns if self._newest_queued_ns is not None else self._end_ns
         return newest is not None and newest - oldest >= self.max_unflushed_ns // 2
 
