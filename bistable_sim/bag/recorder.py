@@ -128,6 +128,30 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 """A Message record up to its data: opcode, record length, channel id, sequence, log and publish time."""
 
 
+class _Interleaved:
+    """A queued ``write_interleaved`` item: the block's log times, its events, their counts."""
+
+    __slots__ = (
+        "count",
+        "event_bytes",
+        "event_times",
+        "event_topic",
+        "first_ns",
+        "payloads",
+        "positions",
+        "size",
+        "times",
+    )
+
+    def __init__(self, times: np.ndarray, size: int, event_topic: str, positions: list[int], payloads: list[bytes],
+                 event_times: list[int], first_ns: int) -> None:
+        self.times, self.size, self.event_topic = times, size, event_topic
+        self.positions, self.payloads, self.event_times = positions, payloads, event_times
+        self.first_ns = first_ns
+        self.count = len(times) + len(payloads)
+        self.event_bytes = sum(map(len, payloads))
+
+
 @functools.cache
 def _message_dtype(size: int) -> np.dtype:
     """Return the dtype of one Message record whose data has ``size`` bytes (packed, as the file holds it)."""
@@ -217,11 +241,38 @@ class _ChunkWriter(Writer):
         if len(log_times):
             self._pending.append((channel_id, data, size, log_times, publish_times, first_sequence, len(log_times)))
 
+    def add_interleaved(self, channel_id: int, data: bytes | memoryview, size: int, log_times: np.ndarray,
+                        publish_times: np.ndarray, first_sequence: int, event_channel_id: int,
+                        positions: list[int], payloads: list[bytes], event_log_times: list[int],
+                        event_publish_times: list[int], first_event_sequence: int) -> None:
+        """
+        Note a block (``add_block``) with messages of ``event_channel_id`` between its messages.
+
+        Event ``i`` (``payloads[i]``, sequence ``first_event_sequence + i``) goes after the first
+        ``positions[i]`` messages of the block (non-decreasing positions): the same records as
+        ``add_block`` of each run of the block and ``add_message`` of each event in that order.
+        """
+        self._pending.append((channel_id, data, size, log_times, publish_times, first_sequence, -1,
+                              (event_channel_id, positions, payloads, event_log_times, event_publish_times,
+                               first_event_sequence)))
+
     def commit(self) -> None:
         """Lay out the messages noted so far as records in the open chunk, closing chunks on the way."""
         pending, self._pending = self._pending, []
-        if not pending:
-            return
+        group: list[tuple[Any, ...]] = []
+        for item in pending:
+            if item[6] >= 0:
+                group.append(item)
+                continue
+            if group:
+                self._lay_out(group)
+                group = []
+            self._lay_out_interleaved(item)
+        if group:
+            self._lay_out(group)
+
+    def _lay_out(self, pending: list[tuple[Any, ...]]) -> None:
+        """Lay out noted messages and blocks (``add_message``, ``add_block``) as records in the open chunk."""
         counts = np.array([max(1, p[6]) for p in pending], dtype=np.int64)
         widths = np.array([31 + p[2] for p in pending], dtype=np.int64)
         item_bytes = counts * widths
@@ -256,8 +307,54 @@ class _ChunkWriter(Writer):
                 channels[m:m + count] = channel_id
                 m += count
             offset += nbytes
-        ends = np.cumsum(np.repeat(widths, counts))
-        starts = ends - np.repeat(widths, counts)
+        self._place(raw, channels, logs, np.repeat(widths, counts))
+
+    def _lay_out_interleaved(self, item: tuple[Any, ...]) -> None:
+        """
+        Lay out one ``add_interleaved`` item as records in the open chunk.
+
+        The block's records are built at once (as ``_lay_out`` builds a block's), the events'
+        one by one, and the runs of the block and the events are joined in their order.
+        """
+        channel_id, data, size, log, pub, sequence, _, events = item
+        event_channel, positions, payloads, event_logs, event_pubs, event_sequence = events
+        count = len(log)
+        records = np.empty(count, dtype=_message_dtype(size))
+        records["opcode"] = Opcode.MESSAGE
+        records["length"] = 22 + size
+        records["channel_id"] = channel_id
+        records["sequence"] = np.arange(sequence, sequence + count, dtype=np.uint32)
+        records["log_time"] = log
+        records["publish_time"] = pub
+        records["data"] = np.frombuffer(data, dtype=f"V{size}", count=count)
+        block = memoryview(records.view(np.uint8))
+        width = 31 + size
+        parts: list[bytes | memoryview] = []
+        head = _MESSAGE_HEAD.pack
+        lo = 0
+        for i, position in enumerate(positions):
+            if position > lo:
+                parts.append(block[lo * width:position * width])
+                lo = position
+            payload = payloads[i]
+            parts.append(head(Opcode.MESSAGE, 22 + len(payload), event_channel, event_sequence + i,
+                              event_logs[i], event_pubs[i]))
+            parts.append(payload)
+        if count > lo:
+            parts.append(block[lo * width:])
+        raw = memoryview(b"".join(parts))
+        where = np.asarray(positions, dtype=np.intp)
+        logs = np.insert(np.asarray(log, dtype=np.uint64), where, np.asarray(event_logs, dtype=np.uint64))
+        channels = np.insert(np.full(count, channel_id, dtype=np.uint16), where, np.uint16(event_channel))
+        widths = np.insert(np.full(count, width, dtype=np.int64), where,
+                           np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads)) + 31)
+        self._place(raw, channels, logs, widths)
+
+    def _place(self, raw: memoryview, channels: np.ndarray, logs: np.ndarray, widths: np.ndarray) -> None:
+        """Append laid-out records (``widths`` bytes each) to the open chunk, closing it after the one that takes it past chunk_size."""
+        n = len(widths)
+        ends = np.cumsum(widths)
+        starts = ends - widths
         first, base = 0, 0
         while first < n:
             # as mcap's writer: the chunk closes after the message that takes it past chunk_size
@@ -660,6 +757,71 @@ class BagRecorder:
                 self._newest_queued_ns = newest
             self._queue.append((topic, data, times, size))
 
+    def write_interleaved(self, topic: str, data: bytes, size: int, log_times_ns: np.ndarray, event_topic: str,
+                          events: list[tuple[int, bytes, int]]) -> None:
+        """
+        Queue a block (``write_block``) of ``topic`` with messages of ``event_topic`` between its messages.
+
+        ``events``: ``(position, data, log_time_ns)`` in order, non-decreasing positions, each
+        going after the first ``position`` messages of the block (``sim.records.EncodedOutput``).
+        The same as ``write_block`` of each run of the block and ``write`` of each event, in
+        that order (the same file, byte for byte), taken from the queue and written as one
+        item. Never blocks and never raises; whatever ``write_block`` or ``write`` would drop
+        (a bad block or event, no room) is queued piece by piece, and dropped and counted as
+        they drop it.
+        """
+        count = len(log_times_ns)
+        if not events or not count:
+            self._write_pieces(topic, data, size, log_times_ns, event_topic, events)
+            return
+        total = count + len(events)
+        if (self._stopping or self._fatal or topic not in self._topics or event_topic not in self._topics
+                or self._queued_messages + total > self.max_queued):
+            self._write_pieces(topic, data, size, log_times_ns, event_topic, events)
+            return
+        times = np.asarray(log_times_ns)
+        positions = [e[0] for e in events]
+        payloads = [e[1] for e in events]
+        event_times = [e[2] for e in events]
+        try:
+            stamps = np.array(event_times)
+            ordered = np.array(positions)
+        except (TypeError, ValueError, OverflowError):
+            stamps = ordered = np.zeros(0)
+        if (not isinstance(data, (bytes, bytearray, memoryview)) or not isinstance(size, int) or size < 1
+                or len(data) != count * size or times.dtype.kind not in "iu" or times.ndim != 1
+                or times.min() < 0 or times.max() > 2**63 - 1
+                or stamps.dtype.kind not in "iu" or ordered.dtype.kind not in "iu" or len(stamps) != len(events)
+                or stamps.min() < 0 or stamps.max() > 2**63 - 1
+                or ordered[0] < 0 or ordered[-1] > count or bool(np.any(np.diff(ordered) < 0))
+                or not all(type(p) is bytes for p in payloads)):
+            self._write_pieces(topic, data, size, log_times_ns, event_topic, events)
+            return
+        times = times.astype(np.int64)
+        item = _Interleaved(times, size, event_topic, positions, payloads, event_times,
+                            event_times[0] if positions[0] == 0 else int(times[0]))
+        with self._count_lock:
+            self._queued_messages += total
+            self._accepted += total
+            self._queued_bytes += len(data) + sum(map(len, payloads))
+            newest = max(int(times.max()), int(stamps.max()))
+            if self._newest_queued_ns is None or newest > self._newest_queued_ns:
+                self._newest_queued_ns = newest
+            self._queue.append((topic, data, item, size))
+
+    def _write_pieces(self, topic: str, data: bytes, size: int, log_times_ns: np.ndarray, event_topic: str,
+                      events: list[tuple[int, bytes, int]]) -> None:
+        """``write_interleaved`` piece by piece: ``write_block`` of each run, ``write`` of each event."""
+        view = memoryview(data) if isinstance(data, (bytes, bytearray)) else data
+        lo = 0
+        for position, payload, stamp in events:
+            if position > lo:
+                self.write_block(topic, view[lo * size:position * size], size, log_times_ns[lo:position])
+                lo = position
+            self.write(event_topic, payload, stamp)
+        if len(log_times_ns) > lo:
+            self.write_block(topic, view[lo * size:], size, log_times_ns[lo:])
+
     def _has_room(self, messages: int = 1) -> bool:
         """
         Tell whether ``messages`` more fit the queue's bounds in messages, bytes and log time (call with ``_count_lock``).
@@ -685,6 +847,8 @@ class BagRecorder:
                 return None
             if isinstance(oldest, np.ndarray):
                 oldest = int(oldest[0])
+            elif isinstance(oldest, _Interleaved):
+                oldest = oldest.first_ns
         return oldest if isinstance(oldest, int) else None
 
     def has_room(self, messages: int = 1) -> bool:
@@ -826,6 +990,15 @@ class BagRecorder:
                 topic, data, log_ns, pub_ns = queue.popleft()
             except IndexError:
                 break
+            if isinstance(log_ns, _Interleaved):
+                block = self._drain_interleaved(topic, data, log_ns, pub_ns)
+                taken += log_ns.count
+                taken_bytes += len(data) + log_ns.event_bytes
+                if block is not None:
+                    moved += log_ns.count
+                    if first_ns is None:
+                        first_ns = block
+                continue
             if isinstance(log_ns, np.ndarray):
                 block = self._drain_block(topic, data, log_ns, pub_ns)
                 taken += len(log_ns)
@@ -920,6 +1093,48 @@ class BagRecorder:
             self._start_ns = first
         if self._end_ns is None or last > self._end_ns:
             self._end_ns = last
+        return first
+
+    def _drain_interleaved(self, topic: str, data: bytes, item: _Interleaved, size: int) -> int | None:
+        """Move one ``write_interleaved`` item into the MCAP writer; return its first log time, None if it was not written."""
+        count = item.count
+        with self._count_lock:
+            self._queued_messages -= count
+            self._taken += count
+            if self._fatal:
+                self._dropped += count
+                return None
+        entry, event_entry = self._topics[topic], self._topics[item.event_topic]
+        # As write_block and write: log times never decrease within a channel (retimed), publish
+        # time at most the log time (the original log time).
+        log_ns = item.times
+        logged = np.maximum.accumulate(np.maximum(log_ns, entry.last_log_ns))
+        stamps = np.array(item.event_times, dtype=np.int64)
+        event_logged = np.maximum.accumulate(np.maximum(stamps, event_entry.last_log_ns))
+        retimed = int(np.count_nonzero(logged != log_ns)) + int(np.count_nonzero(event_logged != stamps))
+        events = len(stamps)
+        try:
+            self._writer.add_interleaved(entry.channel_id, data, size, logged, log_ns, entry.count,
+                                         event_entry.channel_id, item.positions, item.payloads,
+                                         event_logged.tolist(), item.event_times, event_entry.count)
+        except Exception as err:  # disk full and other I/O failures: a status, never the caller's crash
+            self._fail(err)
+            with self._count_lock:
+                self._dropped += count
+            return None
+        self._retimed += retimed
+        entry.count += count - events
+        event_entry.count += events
+        entry.last_log_ns = int(logged[-1])
+        event_entry.last_log_ns = int(event_logged[-1])
+        self._bytes += len(data) + item.event_bytes
+        first = int(event_logged[0]) if item.positions[0] == 0 else int(logged[0])
+        low = min(int(logged.min()), int(event_logged.min()))
+        high = max(int(logged[-1]), int(event_logged[-1]))
+        if self._start_ns is None or low < self._start_ns:
+            self._start_ns = low
+        if self._end_ns is None or high > self._end_ns:
+            self._end_ns = high
         return first
 
     def _flush_due(self) -> bool:

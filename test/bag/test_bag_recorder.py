@@ -429,3 +429,80 @@ def test_chunks_and_message_indexes_are_mcaps_writers(tmp_path, chunk_size):
 
     own, theirs = chunks(tmp_path / "own" / "own_0.mcap"), chunks(tmp_path / "mcap.mcap")
     assert len(own) == len(theirs) and own == theirs
+
+
+def _events_between(states: np.ndarray, positions: list[int]) -> list[tuple[int, bytes, int]]:
+    """StickSlipEvent payloads going after the first ``positions[i]`` states, of varying sizes."""
+    from bistable_sim.sim.records import EventRecord, encode_events
+
+    stamps = [int(states["stamp_ns"][min(p, len(states) - 1)]) for p in positions]
+    records = [EventRecord(stamp_ns=s, segment=0, kind=i % 5, tau=i * 0.1, z=0.5, z_dot=-0.25, contact_force=1.0,
+                           phase_before=0, phase_after=1, belt_speed=0.5, normal_load=1.0,
+                           command="belt_speed" * (i % 3), value=i / 3)
+               for i, s in enumerate(stamps)]
+    return [(p, payload, s) for p, payload, s in zip(positions, encode_events(records), stamps, strict=True)]
+
+
+@pytest.mark.parametrize("compression", ["zstd", "none"])
+def test_write_interleaved_writes_the_file_of_blocks_and_messages(tmp_path, compression):
+    # A block with events between its messages (at the start, together, at the end, retimed
+    # ones), as the node records a tick: the same file, byte for byte, as write_block of each
+    # run and write of each event, in chunks closed on the way and at flushes.
+    from bistable_sim.bag.conformance import check_rosbag2
+
+    states = make_states(N_STATES)
+    buffer, size = cdr.encode_buffer(states)
+    log = 10**9 + states["stamp_ns"]
+    log[1500:1510] = log[1490]
+    log[2000:2003] -= 2 * 10**6
+    steps = [(0, 700, [0, 0, 5, 333, 700]), (700, 1400, [0, 250, 251, 251]), (1400, 2100, [100, 600, 610]),
+             (2100, 2100 + 1, [1]), (2101, N_STATES, [])]
+    files, statuses = {}, {}
+    for mode in ("pieces", "interleaved"):
+        folder = tmp_path / mode / "run"
+        with BagRecorder(folder, chunk_size=4096, compression=compression, flush_interval_s=10.0) as rec:
+            rec.add_topic("/state", schemas.SLIDER_STATE)
+            rec.add_topic("/events", schemas.STICK_SLIP_EVENT)
+            for lo, hi, positions in steps:
+                events = _events_between(states[lo:hi], positions)
+                if lo == 1400:
+                    events[1] = (events[1][0], events[1][1], events[0][2] - 5)  # earlier than the last: retimed
+                with rec._lock:  # a step queued whole
+                    if mode == "pieces":
+                        rec._write_pieces("/state", buffer[lo * size:hi * size], size, log[lo:hi], "/events", events)
+                    else:
+                        rec.write_interleaved("/state", buffer[lo * size:hi * size], size, log[lo:hi], "/events",
+                                              events)
+                    if mode == "interleaved" and positions and hi - lo > 1:
+                        assert len(rec._queue) == 1  # one item, not a block per run and a message per event
+                assert rec.sync(30.0)
+        statuses[mode] = {k: v for k, v in rec.status().items() if k != "path"}
+        assert check_rosbag2(folder) == []
+        files[mode] = (folder / "run_0.mcap").read_bytes()
+    assert statuses["pieces"] == statuses["interleaved"]
+    assert statuses["interleaved"]["messages_written"] == N_STATES + 13 and statuses["interleaved"]["messages_retimed"] == 12
+    assert files["pieces"] == files["interleaved"]
+    got = reader.read_states(tmp_path / "interleaved" / "run")
+    np.testing.assert_array_equal(got["z"], states["z"])
+
+
+def test_write_interleaved_drops_what_the_pieces_would(tmp_path):
+    # Anything write_block or write would refuse goes in piece by piece: the good pieces are
+    # written, the bad ones dropped and counted as they would be.
+    states = make_states(100)
+    buffer, size = cdr.encode_buffer(states)
+    good = _events_between(states, [10, 50])
+    cases = [
+        ("/state", buffer, [good[0], (50, "not bytes", good[1][2])], 101, 1),
+        ("/state", buffer, [good[0], (50, good[1][1], -1)], 101, 1),
+        ("/state", buffer[:-1], good, 52, 50),  # only the last run is short
+        ("/nowhere", buffer, good, 2, 100),
+    ]
+    for k, (topic, data, events, written, dropped) in enumerate(cases):
+        with BagRecorder(tmp_path / f"bad{k}") as rec:
+            rec.add_topic("/state", schemas.SLIDER_STATE)
+            rec.add_topic("/events", schemas.STICK_SLIP_EVENT)
+            rec.write_interleaved(topic, data, size, states["stamp_ns"], "/events", events)
+        status = rec.status()
+        assert (status["messages_written"], status["messages_dropped"]) == (written, dropped), k
+        assert status["errors"] == dropped and status["messages_queued"] == 0
