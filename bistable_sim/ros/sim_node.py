@@ -176,9 +176,9 @@ class SimNode(Node):
         self._published_ns = 0
         self._sent_wall_ns = 0
         self._clock_ns = 0
-        # A tick's output queued in the recorder, published once the file has it: (Output, EncodedOutput).
-        self._held: tuple[Output, EncodedOutput] | None = None
-        self._held_mark = 0
+        # Ticks' outputs queued in the recorder, published once the file has them, oldest first:
+        # (Output, EncodedOutput, the recorder's mark after them).
+        self._held: collections.deque[tuple[Output, EncodedOutput, int]] = collections.deque()
         self._recorder: BagRecorder | None = None
         self._recorder_final: dict[str, Any] | None = None
         if self._values["publish_clock"]:
@@ -311,6 +311,7 @@ class SimNode(Node):
                 self._start_recording()
             elif not changed["record"]:
                 self._stop_recording()
+                self._publish_held(0.0)  # the closed recorder wrote them
         if self._paused:
             self._publish_output(self.sim.flush())
         self.get_logger().info(f"parameters set: {changed} (the run applies them at t = "
@@ -435,51 +436,77 @@ class SimNode(Node):
     # -- messages out -----------------------------------------------------------------------
 
     def _publish_output(self, out: Output) -> None:
-        """Publish and record what the run produced, in stamp order (``sim.records.encode_output``)."""
-        self._publish_held()
-        if out:
-            self._send(out, encode_output(out.states, out.events, out.payloads, out.size), record=True)
+        """
+        Publish and record what the run produced, in stamp order (``sim.records.encode_output``).
 
-    def _publish_held(self) -> None:
-        """Publish a tick's output held back until the file had it (``_advance_with_backpressure``), if any."""
-        if self._held is not None:
-            out, encoded = self._held
-            self._held = None
+        Held outputs go first (``_publish_held``, waiting ``RECORDER_WAIT_S`` for the file);
+        if one is still held, so is this one, queued in the recorder behind it.
+        """
+        self._publish_held(RECORDER_WAIT_S)
+        if not out:
+            return
+        encoded = encode_output(out.states, out.events, out.payloads, out.size)
+        if self._held and self._recorder is not None:
+            self._record_encoded(encoded)
+            self._held.append((out, encoded, self._recorder.mark()))
+            return
+        self._send(out, encoded, record=True)
+
+    def _publish_held(self, timeout_s: float, *, keep: int = 0) -> tuple[int | None, int]:
+        """
+        Publish the held outputs (``_advance_with_backpressure``) the file has, oldest first, all but the last ``keep``.
+
+        For one the file does not have yet, waits at most ``timeout_s`` (``BagRecorder.sync``);
+        still lacking it, it stays held with those after it. Returns the newest stamp and the
+        number of events published (None, 0 for none).
+        """
+        recorder, held = self._recorder, self._held
+        newest, events = None, 0
+        while len(held) > keep:
+            out, encoded, mark = held[0]
+            if recorder is not None and not recorder.in_file(mark) and not recorder.sync(timeout_s):
+                break
+            held.popleft()
             self._send(out, encoded, record=False)
+            if len(out.states):
+                newest = self._published_ns
+            events += len(out.events)
+        return newest, events
 
     def _send(self, out: Output, encoded: EncodedOutput, *, record: bool) -> None:
         """
         Publish ``encoded`` (``out`` encoded), and with ``record`` then hand the same bytes to the recorder.
 
         The states are one buffer; each payload published is a slice of it and the recorder
-        gets the same bytes as blocks (``BagRecorder.write_block``). States are published
-        through the publisher's handle (``publish_raw``, what ``Publisher.publish`` does with
-        bytes) inside one handle guard per run of states. Everything is published before
-        anything is handed on (``_sent_wall_ns``: the instant the last went out).
+        gets the same bytes in one item (``BagRecorder.write_interleaved``). States and events
+        are published through their publishers' handles (``publish_raw``, what
+        ``Publisher.publish`` does with bytes) inside one guard of each handle, in the order of
+        ``encoded.events``. Everything is published before anything is handed on
+        (``_sent_wall_ns``: the instant the last went out).
         """
-        state_topic, event_topic = self._state_topic, self._event_topic
         buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
-        view, handle = self._view, self._state_pub.handle
-        pieces = encoded.pieces()
-        runs = []
-        for lo, hi, payload, _stamp in pieces:
-            if payload is not None:
-                self._event_pub.publish(payload)
-                continue
-            payloads = [buffer[i:i + size] for i in range(lo * size, hi * size, size)]
-            with handle:
-                collections.deque(map(handle.publish_raw, payloads), maxlen=0)
-            runs.append(payloads)
+        view, handle, event_handle = self._view, self._state_pub.handle, self._event_pub.handle
+        payloads = [buffer[i:i + size] for i in range(0, len(buffer), size)]
+        publish, publish_event = handle.publish_raw, event_handle.publish_raw
+        with handle, event_handle:
+            lo = 0
+            for position, payload, _stamp in encoded.events:
+                if position > lo:
+                    collections.deque(map(publish, payloads[lo:position]), maxlen=0)
+                    lo = position
+                publish_event(payload)
+            if len(payloads) > lo:
+                collections.deque(map(publish, payloads[lo:] if lo else payloads), maxlen=0)
         self._sent_wall_ns = time.monotonic_ns()
         if record and self._recorder is not None:
-            self._record_encoded(encoded, pieces)
+            self._record_encoded(encoded)
         if view is not None:
-            states = iter(runs)
-            for lo, hi, payload, stamp in pieces:
+            state_topic, event_topic = self._state_topic, self._event_topic
+            for lo, hi, payload, stamp in encoded.pieces():
                 if payload is not None:
                     view.log(event_topic, payload, stamp)
                     continue
-                for payload, stamp in zip(next(states), stamps[lo:hi].tolist(), strict=True):
+                for payload, stamp in zip(payloads[lo:hi], stamps[lo:hi].tolist(), strict=True):
                     view.log(state_topic, payload, stamp)
         self._published_states += len(out.states)
         self._published_events += len(out.events)
@@ -493,16 +520,10 @@ class SimNode(Node):
             self._halt_reported = True
             self.get_logger().error(f"integrator: {self.sim.message}")
 
-    def _record_encoded(self, encoded: EncodedOutput, pieces: list[tuple[int, int, bytes | None, int]] | None = None) -> None:
-        """Queue ``encoded`` (its ``pieces()``, if given) in the recorder (before it is published: ``_advance_with_backpressure``)."""
-        recorder, size, stamps = self._recorder, encoded.size, encoded.stamps_ns
-        state_topic, event_topic = self._state_topic, self._event_topic
-        for lo, hi, payload, stamp in encoded.pieces() if pieces is None else pieces:
-            if payload is not None:
-                recorder.write(event_topic, payload, stamp)
-            else:
-                recorder.write_block(state_topic, memoryview(encoded.states)[lo * size:hi * size], size,
-                                     stamps[lo:hi])
+    def _record_encoded(self, encoded: EncodedOutput) -> None:
+        """Queue ``encoded`` in the recorder as one item (``BagRecorder.write_interleaved``; before it is published: ``_advance_with_backpressure``)."""
+        self._recorder.write_interleaved(self._state_topic, encoded.states, encoded.size, encoded.stamps_ns,
+                                         self._event_topic, encoded.events)
 
     def _publish_message(self, publisher: Any, msg: Any, stamp: int) -> None:
         data = serialize_message(msg)
@@ -565,13 +586,13 @@ class SimNode(Node):
         self._last_tick_ns = start
         was = self.sim.t_ns
         target = self._pacer.target(start, was)
-        if target <= was and self._held is None:
+        if target <= was and not self._held:
             return
         newest, events = self._advance_with_backpressure(target, start)
         if self.sim.status != hybrid.STATUS_OK and self.sim.message:
             self.get_logger().warning(f"integrator: {self.sim.message}", throttle_duration_sec=5.0)
         # /clock never runs ahead of the states published (a tick's output may be held for the file)
-        clock_ns = self.sim.t_ns if self._held is None else self._published_ns
+        clock_ns = self.sim.t_ns if not self._held else self._published_ns
         if self._clock_pub is not None and clock_ns > self._clock_ns:
             self._clock_ns = clock_ns
             data = cdr.encode_time(clock_ns)  # = serialize_message(Clock(clock=ros_time(clock_ns)))
@@ -584,15 +605,15 @@ class SimNode(Node):
         self._lateness.append(lateness)
         if end - self._diag_wall_ns >= DIAGNOSTICS_PERIOD_S * NS_PER_S:
             self._on_diagnostics()
-        if self._recorder is not None:
-            self._recorder.write_queued()
+        if self._recorder is not None and not self._held:
+            self._recorder.write_queued()  # held: the recorder's thread is writing them
         if self.sim.finished and self._values["exit_at_end"]:
             self.done = True
             self.get_logger().info(f"scenario finished at t = {self.sim.t_ns / NS_PER_S:.9f} s: stopping")
 
     def _advance_with_backpressure(self, target: int, start_wall_ns: int) -> tuple[int | None, int]:
         """
-        Advance the run towards ``target`` and publish; return the newest sample's stamp and the event count.
+        Advance the run towards ``target`` and publish; return the newest sample's stamp and the event count published.
 
         Without recording: in one piece. With recording, nothing is published that the file
         could lose beyond ``recording_queue_s`` of simulated time (what a SIGKILL may lose), and
@@ -600,48 +621,46 @@ class SimNode(Node):
         A tick shorter than half that bound publishes, then queues its messages; the tick has
         them written after it (``BagRecorder.write_queued``, in this thread: no hand-over to the
         recorder's thread, whose wake-ups would contend for the GIL with the next tick). A
-        longer one (faster than real time) queues its messages, has them written and flushed
-        (``BagRecorder.sync``) and then publishes them. If the recorder's thread holds the file
-        longer than ``RECORDER_WAIT_S``, they are held and published by the next tick, once the
-        file has them (``BagRecorder.in_file``, or ``sync`` again). When the recorder has no
-        room, or the file not the held messages, after ``RECORDER_WAIT_S`` the tick ends there
-        (counted in ``recording_backpressure_waits``) and the run stands.
+        longer one (faster than real time) queues its messages and holds them: the recorder's
+        thread writes and flushes them while this thread publishes the previous tick's output,
+        which the file has by then (``BagRecorder.in_file``; else ``sync``, waiting at most
+        ``RECORDER_WAIT_S``). So the writing, most of it compression and file I/O outside the
+        GIL, runs beside the publishing, and each tick's output goes out with the next tick.
+        When the recorder has no room, or the file not a held output a short tick must publish
+        first, after ``RECORDER_WAIT_S`` the tick ends there (counted in
+        ``recording_backpressure_waits``) and the run stands.
         """
         recorder = self._recorder
         if recorder is None:
             out = self.sim.advance_to(target)
             self._publish_output(out)
             return (int(out.states["stamp_ns"][-1]) if len(out.states) else None), len(out.events)
-        newest, events = None, 0
-        if self._held is not None:
-            held, mark = self._held[0], self._held_mark
-            if not recorder.in_file(mark) and not recorder.sync(RECORDER_WAIT_S):
-                self._backpressure_waits += 1
-                return None, 0
-            self._publish_held()
-            newest = int(held.states["stamp_ns"][-1]) if len(held.states) else None
-            events = len(held.events)
-        if target <= self.sim.t_ns:
-            return newest, events
-        if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
-            self._backpressure_waits += 1
-            return newest, events
         piece = max(1, round(self._values["recording_queue_s"] * NS_PER_S) // 2)
         short = target - self.sim.t_ns < piece
+        if target <= self.sim.t_ns or short:
+            newest, events = self._publish_held(RECORDER_WAIT_S)
+            if self._held:
+                self._backpressure_waits += 1
+                return newest, events
+            if target <= self.sim.t_ns:
+                return newest, events
+        if not recorder.has_room() and not recorder.wait_for_room(RECORDER_WAIT_S):
+            self._backpressure_waits += 1
+            return self._publish_held(0.0)
         out = self.sim.advance_to(target)
         if short:
             self._publish_output(out)
-            newest = int(out.states["stamp_ns"][-1]) if len(out.states) else newest
-            return newest, events + len(out.events)
+            return (int(out.states["stamp_ns"][-1]) if len(out.states) else None), len(out.events)
+        keep = 0
         if out:
             encoded = encode_output(out.states, out.events, out.payloads, out.size)
             self._record_encoded(encoded)
-            if recorder.sync(RECORDER_WAIT_S):
-                self._send(out, encoded, record=False)
-                newest = int(out.states["stamp_ns"][-1]) if len(out.states) else newest
-                return newest, events + len(out.events)
-            self._held, self._held_mark = (out, encoded), recorder.mark()
+            self._held.append((out, encoded, recorder.mark()))
             recorder.wake()
+            keep = 1
+        newest, events = self._publish_held(RECORDER_WAIT_S, keep=keep)
+        if len(self._held) > keep:
+            self._backpressure_waits += 1
         return newest, events
 
     # -- commands and services --------------------------------------------------------------
@@ -816,7 +835,10 @@ class SimNode(Node):
 
         Closing the bag writes metadata.yaml with the true counts; call this once spinning stopped.
         """
-        self._publish_held()
+        self._publish_held(ACK_TIMEOUT_S)
+        if self._held:
+            self.get_logger().error(f"{sum(len(out.states) for out, _, _ in self._held)} states not published: "
+                                    f"the recorder did not put them into the file within {ACK_TIMEOUT_S} s")
         for publisher in (self._state_pub, self._event_pub, self._diag_pub):
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._stop_recording()

@@ -410,6 +410,31 @@ def test_sigterm_finishes_and_writes_metadata(tmp_path):
         probe.close()
 
 
+def test_sigkill_faster_than_real_time_loses_nothing_that_was_published(tmp_path):
+    # Faster than real time each tick's output is held until the recorder's thread has put it
+    # into the file: whatever a subscriber received is in the recovered bag, byte for byte.
+    proc = start_node(tmp_path, "killfast", "real_time_factor:=10.0", "sample_rate:=200.0")
+    probe = Probe()
+    try:
+        probe.spin_until(lambda: len(probe.states) >= 3000, 60.0, "15 s of states")
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        last_received = stamp_ns(probe.states[-1][1])
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        probe.close()
+    result = recover_bag(tmp_path / "killfast")
+    bag = read_bag(result.dst)
+    stamps = bag["states"]["stamp_ns"]
+    assert np.all(np.diff(stamps) == 5_000_000), "the recovered states are the complete run up to the cut"
+    assert stamps[-1] >= last_received, f"published up to {last_received}, the file has up to {stamps[-1]}"
+    recorded = dict(zip(stamps.tolist(), bag["states"]["z"].tolist(), strict=True))
+    received = [(stamp_ns(m), m.z) for _, m in probe.states]
+    assert all(recorded[t] == z for t, z in received)
+
+
 def test_sigkill_loses_at_most_the_last_tenth_of_a_second_and_recovers(tmp_path):
     proc = start_node(tmp_path, "kill", "real_time_factor:=1.0", "sample_rate:=500.0")
     probe = Probe()
