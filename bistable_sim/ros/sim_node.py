@@ -486,7 +486,8 @@ class SimNode(Node):
         """
         buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
         view, handle, event_handle = self._view, self._state_pub.handle, self._event_pub.handle
-        payloads = [buffer[i:i + size] for i in range(0, len(buffer), size)]
+        # the payloads as bytes, one per state (numpy's tolist of void items: a fifth of slicing's cost)
+        payloads = np.frombuffer(buffer, dtype=f"V{size}").tolist() if buffer else []
         publish, publish_event = handle.publish_raw, event_handle.publish_raw
         with handle, event_handle:
             lo = 0
@@ -582,6 +583,8 @@ class SimNode(Node):
     def _on_tick(self) -> None:
         start = time.monotonic_ns()
         if self._paused or self.done:
+            if self._held and not self.done:  # held at the pause for a file that was slow to take them
+                self._publish_held(0.0)
             return
         self._last_tick_ns = start
         was = self.sim.t_ns
