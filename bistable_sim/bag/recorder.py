@@ -1182,8 +1182,7 @@ class BagRecorder:
         now = time.monotonic()
         if self._flushed != self._written and (
                 now - self._last_flush >= self.flush_interval_s or self._flush_due()):
-            self._flush()
-            self._last_flush = now
+            self._flush()  # sets _last_flush
         return moved
 
     def write_queued(self) -> bool:

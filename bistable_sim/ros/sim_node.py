@@ -570,8 +570,9 @@ class SimNode(Node):
 
     def start_pacing(self) -> None:
         """Anchor the pacing at this instant (``main``, just before its first tick): the ticks start from here."""
-        self._anchor(time.monotonic_ns())
-        self._diag_wall_ns = time.monotonic_ns()
+        now = time.monotonic_ns()
+        self._anchor(now)
+        self._diag_wall_ns = now
 
     def _anchor(self, wall_ns: int) -> None:
         """Anchor the pacing at ``wall_ns`` and the ticks with it (a tick a period later, on the sample grid)."""
