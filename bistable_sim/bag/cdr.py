@@ -15,7 +15,7 @@ segment`` aligned to 4, ten ``float64`` aligned to 8 (``tau`` ... ``normal_load`
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from functools import cache
 
 import numpy as np
@@ -117,6 +117,42 @@ def encode_buffer(states: np.ndarray, frame_id: str = "belt") -> tuple[bytes, in
     raises ``BagError``.
     """
     states = np.asarray(states)
+    size = payload_size(frame_id)
+    out = np.empty((states.shape[0] if states.ndim == 1 else 0, size), dtype=np.uint8)
+    encode_into(states, out, frame_id)
+    return out.tobytes(), size
+
+
+def payload_size(frame_id: str = "belt") -> int:
+    """Return the size [bytes] of one SliderState payload with this ``frame_id``."""
+    return wire_dtype(len(_frame_id_bytes(frame_id))).itemsize
+
+
+@cache
+def _wire_head(frame_id: bytes) -> tuple[int, int, int, np.ndarray]:
+    """
+    Return the constant parts of a payload's first 24 bytes for ``frame_id`` (at most 3 bytes, a 24-byte head).
+
+    ``(word0, word1, word2, rest)``: the little-endian uint64 words at bytes 0, 8, 16 without
+    ``sec`` (bits 32-63 of word 0) and ``nanosec`` (bits 0-31 of word 1), and for longer
+    frame_ids ``rest``, the bytes from 16 up to ``segment`` (frame_id, NUL, padding).
+    """
+    pos = 12 + len(frame_id) + 1
+    tail = np.frombuffer(frame_id + b"\x00" * (_align(pos, 4) - pos + 1), np.uint8)
+    word0 = int.from_bytes(ENCAPSULATION_LE, "little")
+    word1 = (len(frame_id) + 1) << 32
+    padded = tail.tobytes() + b"\x00" * 8
+    return word0, word1, int.from_bytes(padded[:8], "little"), tail
+
+
+def encode_into(states: np.ndarray, out: np.ndarray, frame_id: str = "belt") -> None:
+    """
+    Write the SliderState CDR payloads of ``states`` (shape (n,), fields of ``STATE_DTYPE``) into ``out``.
+
+    ``out`` is an (n, ``payload_size(frame_id)``) uint8 array with contiguous rows; every byte
+    of it is written (padding zero), so it may come from ``np.empty`` or be reused. The bytes
+    are ``encode_buffer``'s, and so rosbags' ``serialize_cdr``'s; errors as ``encode_buffer``.
+    """
     if states.ndim != 1 or states.dtype.names is None:
         raise BagError(
             f"states must be a 1-d structured array with STATE_DTYPE fields, got {states.dtype} {states.shape}"
@@ -127,30 +163,45 @@ def encode_buffer(states: np.ndarray, frame_id: str = "belt") -> tuple[bytes, in
             raise BagError(f"states lacks the fields {', '.join(missing)}")
     raw_id = _frame_id_bytes(frame_id)
     dtype = wire_dtype(len(raw_id))
-    out = np.zeros(states.shape[0], dtype=dtype)
+    n = states.shape[0]
+    if out.dtype != np.uint8 or out.shape != (n, dtype.itemsize) or (n and out.strides[1] != 1):
+        raise BagError(f"out must be a ({n}, {dtype.itemsize}) uint8 array with contiguous rows, got "
+                       f"{out.dtype} {out.shape}")
+    if not n:
+        return
     stamp = states["stamp_ns"].astype(np.int64)
     sec, nanosec = np.divmod(stamp, NS_PER_S)
-    if sec.size and (sec.min() < _INT32[0] or sec.max() > _INT32[1]):
+    if sec.min() < _INT32[0] or sec.max() > _INT32[1]:
         raise BagError(f"stamp_ns must be within int32 seconds, got range [{stamp.min()}, {stamp.max()}] ns")
-    out["encapsulation"] = np.frombuffer(ENCAPSULATION_LE, np.uint8)
-    out["sec"] = sec
-    out["nanosec"] = nanosec
-    out["frame_id_len"] = len(raw_id) + 1
-    out["frame_id"] = np.frombuffer(raw_id + b"\x00", np.uint8)
-    out["segment"] = states["segment"]
-    source = _block_offset(states.dtype)
-    if source is not None and states.flags.c_contiguous and states.size:
-        # tau ... normal_load, phase, stick lie one after another in both layouts: one copy of the bytes
-        target = dtype.fields["tau"][1]  # the wire block: ten float64, phase, stick (uint8)
-        rows = states.view(np.uint8).reshape(states.size, states.dtype.itemsize)
-        out.view(np.uint8).reshape(out.size, dtype.itemsize)[:, target:target + _BLOCK_SIZE] = \
-            rows[:, source:source + _BLOCK_SIZE]
+    word0, word1, word2, tail = _wire_head(raw_id)
+    # the head as little-endian words: encapsulation | sec << 32, nanosec | frame_id length << 32, frame_id ...
+    np.bitwise_or(sec.view(np.uint64) << np.uint64(32), np.uint64(word0), out=_column(out, 0, "<u8"))
+    np.bitwise_or(nanosec.view(np.uint64), np.uint64(word1), out=_column(out, 8, "<u8"))
+    segment_at = dtype.fields["segment"][1]
+    segment = states["segment"]
+    if segment_at == 24 and segment.dtype == np.uint32 and segment[0] == segment[-1] and np.all(segment == segment[0]):
+        # frame_id, NUL, padding and the one segment of them all: twelve constant bytes
+        head = word2.to_bytes(8, "little") + int(segment[0]).to_bytes(4, "little")
+        _column(out, 16, "V12")[:] = np.void(head)
     else:
+        out[:, 16:segment_at] = tail
+        _column(out, segment_at, "<u4")[:] = segment
+    target = dtype.fields["tau"][1]  # the wire block: ten float64, phase, stick (uint8)
+    if target > segment_at + 4:
+        out[:, segment_at + 4:target] = 0
+    source = _block_offset(states.dtype)
+    if source is not None and states.flags.c_contiguous:
+        # tau ... normal_load, phase, stick lie one after another in both layouts: one copy of the bytes
+        rows = states.view(np.uint8).reshape(n, states.dtype.itemsize)
+        _column(out, target, f"V{_BLOCK_SIZE}")[:] = _column(rows, source, f"V{_BLOCK_SIZE}")
+    else:
+        fields = out.view(dtype)[:, 0]
         for name in FLOAT_FIELDS:
-            out[name] = states[name]
-        out["phase"] = states["phase"]
-        out["stick"] = states["stick"].astype(bool)
-    return out.tobytes(), dtype.itemsize
+            fields[name] = states[name]
+        fields["phase"] = states["phase"]
+        fields["stick"] = states["stick"].astype(bool)
+    if dtype.itemsize > target + _BLOCK_SIZE:
+        out[:, target + _BLOCK_SIZE:] = 0
 
 
 def encode_states(states: np.ndarray, frame_id: str = "belt") -> list[bytes]:
@@ -208,6 +259,43 @@ def encode_event(stamp_ns: int, frame_id: str, segment: int, kind: int, tau: flo
     return (head.pack(ENCAPSULATION_LE, sec, nanosec, len(raw_id) + 1, raw_id, segment, kind, tau, z, z_dot,
                       contact_force, phase_before, phase_after, belt_speed, normal_load, len(text) + 1)
             + _event_tail(len(text), head.size - 4).pack(text, value))
+
+
+def encode_event_rows(rows: Iterable[tuple], frame_id: str = "belt") -> list[bytes]:
+    """
+    Return ``encode_event`` of each row (its arguments after ``frame_id``, in order), one ``frame_id`` for all.
+
+    A row is ``(stamp_ns, segment, kind, tau, z, z_dot, contact_force, phase_before, phase_after,
+    belt_speed, normal_load, command, value)``; an empty command (the integrator's events) is
+    packed by one struct. The same bytes as ``encode_event``, row by row.
+    """
+    raw_id = _frame_id_bytes(frame_id)
+    head = _event_head(len(raw_id))
+    empty = _event_without_command(len(raw_id))
+    offset = head.size - 4
+    id_len = len(raw_id) + 1
+    low, high = _INT32
+    out = []
+    for stamp_ns, segment, kind, tau, z, z_dot, force, before, after, speed, load, command, value in rows:
+        sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+        if not low <= sec <= high:
+            raise BagError(f"stamp_ns must be within int32 seconds, got {stamp_ns} ns")
+        if command:
+            text = command.encode("utf-8")
+            out.append(head.pack(ENCAPSULATION_LE, sec, nanosec, id_len, raw_id, segment, kind, tau, z, z_dot, force,
+                                 before, after, speed, load, len(text) + 1)
+                       + _event_tail(len(text), offset).pack(text, value))
+        else:
+            out.append(empty.pack(ENCAPSULATION_LE, sec, nanosec, id_len, raw_id, segment, kind, tau, z, z_dot, force,
+                                  before, after, speed, load, 1, b"", value))
+    return out
+
+
+@cache
+def _event_without_command(frame_id_size: int) -> struct.Struct:
+    """Return the struct of a whole StickSlipEvent payload with an empty command (``_event_head`` and ``_event_tail``)."""
+    head = _event_head(frame_id_size)
+    return struct.Struct(head.format + _event_tail(0, head.size - 4).format.lstrip("<"))
 
 
 def encode_time(stamp_ns: int) -> bytes:

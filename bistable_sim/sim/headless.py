@@ -46,7 +46,7 @@ def write_output(recorder: BagRecorder, out: Output, *, state_topic: str = STATE
     waits until they fit the recorder's queue bounds (messages, bytes, log time), so a long run
     never outgrows the queue and nothing is dropped, however slow the writer thread is.
     """
-    encoded = encode_output(out.states, out.events)
+    encoded = encode_output(out.states, out.events, out.payloads, out.size)
     buffer, size, stamps = encoded.states, encoded.size, encoded.stamps_ns
     block = min(ROOM_CHECK, recorder.max_queued)
     for lo, hi, payload, stamp in encoded.pieces():

@@ -9,12 +9,23 @@ headless run publish and record the same bytes.
 
 from __future__ import annotations
 
+import itertools
+import operator
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from bistable_sim.bag.cdr import STATE_DTYPE, encode_buffer, encode_event, encode_states
+from bistable_sim.bag.cdr import (
+    FLOAT_FIELDS,
+    STATE_DTYPE,
+    encode_buffer,
+    encode_event,
+    encode_event_rows,
+    encode_into,
+    encode_states,
+    payload_size,
+)
 from bistable_sim.bag.schemas import STICK_SLIP_EVENT, shared_typestore
 from bistable_sim.core.hybrid import Event, EventKind
 from bistable_sim.core.model import Phase
@@ -22,6 +33,8 @@ from bistable_sim.core.params import Params
 from bistable_sim.units import NS_PER_S
 
 FRAME_ID = "belt"
+STATE_SIZE = payload_size(FRAME_ID)
+"""The size [bytes] of one SliderState payload of frame ``belt``."""
 # Phase values as plain ints: an IntEnum member's attribute lookup costs more than a comparison of a few samples.
 _SLIP, _STICK, _DETACHED = int(Phase.SLIP), int(Phase.STICK), int(Phase.DETACHED)
 
@@ -53,6 +66,32 @@ class EventRecord:
     def as_dict(self) -> dict[str, object]:
         """Return the fields as a dict (the keys of ``analysis.series.EVENT_FIELDS`` plus ``command``)."""
         return asdict(self)
+
+
+_FIELD_NAMES = tuple(field.name for field in fields(EventRecord))
+_EVENT_FIELDS = operator.attrgetter(*_FIELD_NAMES)
+
+
+def located_records(stamps_ns: list[int], kinds: list[int], taus: list[float], z: list[float], z_dot: list[float],
+                    contact_force: list[float], phase_before: list[int], phase_after: list[int], *, segment: int,
+                    params: Params) -> list[EventRecord]:
+    """
+    Return the records of events the integrator located, from their fields as lists of Python numbers, in order.
+
+    Equal to ``EventRecord(...)`` of each (``event_record``'s values). A frozen dataclass sets
+    its fields one ``object.__setattr__`` at a time (some microseconds for thirteen): these
+    are made with their ``__dict__`` filled at once instead.
+    """
+    new, names = object.__new__, _FIELD_NAMES
+    speed, load = float(params.V), float(params.n)
+    out = []
+    for row in zip(stamps_ns, itertools.repeat(int(segment)), kinds, taus, z, z_dot, contact_force, phase_before,
+                   phase_after, itertools.repeat(speed), itertools.repeat(load), itertools.repeat(""),
+                   itertools.repeat(0.0)):
+        record = new(EventRecord)
+        record.__dict__.update(zip(names, row, strict=True))
+        out.append(record)
+    return out
 
 
 def event_record(event: Event, *, stamp_ns: int, segment: int, params: Params) -> EventRecord:
@@ -88,6 +127,70 @@ def state_rows(samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int, para
     """
     samples = np.asarray(samples, dtype=np.float64).reshape(-1, 4)
     rows = np.zeros(samples.shape[0], dtype=STATE_DTYPE)
+    fill_state_rows(rows, samples, stamps_ns, segment=segment, params=params)
+    return rows
+
+
+# STATE_DTYPE as 13 eight-byte words: stamp_ns, segment (and padding), the ten float64, phase and stick (and padding).
+_WORDS = STATE_DTYPE.itemsize // 8
+_LAYOUT = [(name, STATE_DTYPE.fields[name][1]) for name in STATE_DTYPE.names]
+_WORD_LAYOUT = _WORDS * 8 == STATE_DTYPE.itemsize and _LAYOUT == [
+    ("stamp_ns", 0), ("segment", 8), *((name, 16 + 8 * i) for i, name in enumerate(FLOAT_FIELDS)),
+    ("phase", 96), ("stick", 97)]
+
+
+def fill_state_rows(rows: np.ndarray, samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int,
+                    params: Params) -> None:
+    """
+    Write ``state_rows(samples, stamps_ns, ...)`` into ``rows`` (``STATE_DTYPE``, shape (k,), contiguous, e.g. a slice).
+
+    ``samples`` (k, 4) float64 as ``state_rows`` takes them. Every field is written; the
+    padding bytes are zero as well (the rows may come from ``np.empty``).
+    """
+    k = samples.shape[0]
+    if rows.shape != (k,) or rows.dtype != STATE_DTYPE or not rows.flags.c_contiguous:
+        raise ValueError(f"rows must be a contiguous STATE_DTYPE array of shape ({k},), got {rows.dtype} {rows.shape}")
+    if not k:
+        return
+    phases = samples[:, 3].astype(np.uint8)
+    contact, friction, coefficient = derived_forces(samples[:, 1], samples[:, 2], phases, params)
+    if not _WORD_LAYOUT:
+        _fill_fields(rows, samples, stamps_ns, phases, contact, friction, coefficient, segment, params)
+        return
+    # The rows as (k, 13) eight-byte words; the words holding segment and phase/stick are written
+    # whole, so their padding is zero. Runs of bytes go as one void item per row (one copy each).
+    words = rows.view(np.int64).reshape(k, _WORDS)
+    floats = words.view(np.float64)
+    words[:, 0] = stamps_ns
+    words[:, 1] = np.uint32(segment)
+    if samples.flags.c_contiguous:
+        _void_column(words, 2, 3)[:] = _void_column(samples, 0, 3)
+    else:
+        floats[:, 2:5] = samples[:, :3]
+    np.multiply(params.h, samples[:, 1], out=floats[:, 5])
+    np.multiply(params.h * params.omega, samples[:, 2], out=floats[:, 6])
+    floats[:, 7] = contact
+    floats[:, 8] = friction
+    floats[:, 9] = coefficient
+    floats[:, 10] = params.V
+    floats[:, 11] = params.n
+    # little-endian: phase is the word's low byte, stick the next one
+    last = words[:, 12]
+    np.equal(phases, _STICK, out=last, casting="unsafe")
+    last <<= 8
+    last |= phases
+
+
+def _void_column(matrix: np.ndarray, start: int, count: int) -> np.ndarray:
+    """View words ``start`` to ``start + count - 1`` of each row of ``matrix`` ((k, m), 8-byte items, contiguous) as one void item, (k,)."""
+    return matrix[:, start:start + count].view(f"V{8 * count}")[:, 0]
+
+
+def _fill_fields(rows: np.ndarray, samples: np.ndarray, stamps_ns: np.ndarray, phases: np.ndarray,
+                 contact: np.ndarray, friction: np.ndarray, coefficient: np.ndarray, segment: int,
+                 params: Params) -> None:
+    """Write the rows field by field (``fill_state_rows`` for a layout other than the 13 words)."""
+    rows.view(np.uint8)[:] = 0
     rows["stamp_ns"] = stamps_ns
     rows["segment"] = segment
     rows["tau"] = samples[:, 0]
@@ -97,14 +200,11 @@ def state_rows(samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int, para
     rows["x_dot"] = (params.h * params.omega) * samples[:, 2]
     rows["belt_speed"] = params.V
     rows["normal_load"] = params.n
-    phases = samples[:, 3].astype(np.uint8)
     rows["phase"] = phases
     rows["stick"] = phases == _STICK
-    contact, friction, coefficient = derived_forces(samples[:, 1], samples[:, 2], phases, params)
     rows["contact_force"] = contact
     rows["friction_force"] = friction
     rows["friction_coefficient"] = coefficient
-    return rows
 
 
 def derived_forces(z: np.ndarray, z_dot: np.ndarray, phases: np.ndarray,
@@ -117,16 +217,39 @@ def derived_forces(z: np.ndarray, z_dot: np.ndarray, phases: np.ndarray,
     (a test holds them together).
     """
     p = params
-    zz = z * z
-    spring = 1.0 - p.alpha / np.sqrt(zz + 1.0)
-    contact = p.n - spring - p.zeta * z / (zz + 1.0) * z_dot
-    mu = p.mu_k + (p.mu_s - p.mu_k) * np.exp(-p.d * np.abs(p.V - z_dot))
-    held = p.zeta * zz / (zz + 1.0) * p.V + spring * z
-    stick, detached, slip = phases == _STICK, phases == _DETACHED, phases == _SLIP
-    # the phases are exclusive: each element is np.select's pick, with fewer temporaries
-    kinetic = mu * contact
-    friction = np.where(stick, held, np.where(detached, 0.0, np.where(slip, kinetic, -kinetic)))
-    coefficient = np.where(stick, p.mu_s, np.where(detached, 0.0, mu))
+    # The expressions of the docstring's functions, operation for operation, in as few buffers:
+    # zz = z*z; spring = 1 - alpha/sqrt(zz + 1); contact = (n - spring) - zeta*z/(zz + 1)*z_dot;
+    # mu = mu_k + (mu_s - mu_k)*exp(-d*|V - z_dot|); held = zeta*zz/(zz + 1)*V + spring*z.
+    zz = np.multiply(z, z)
+    zz1 = np.add(zz, 1.0)
+    spring = np.sqrt(zz1)
+    np.divide(p.alpha, spring, out=spring)
+    np.subtract(1.0, spring, out=spring)
+    contact = np.multiply(p.zeta, z)
+    np.divide(contact, zz1, out=contact)
+    np.multiply(contact, z_dot, out=contact)
+    np.subtract(np.subtract(p.n, spring), contact, out=contact)
+    mu = np.subtract(p.V, z_dot)
+    np.abs(mu, out=mu)
+    np.multiply(-p.d, mu, out=mu)
+    np.exp(mu, out=mu)
+    np.multiply(p.mu_s - p.mu_k, mu, out=mu)
+    np.add(p.mu_k, mu, out=mu)
+    held = np.multiply(p.zeta, zz, out=zz)
+    np.divide(held, zz1, out=held)
+    np.multiply(held, p.V, out=held)
+    np.add(held, np.multiply(spring, z, out=zz1), out=held)
+    # the phases are exclusive: stick holds, detached is free, slip is kinetic friction, overshoot its opposite
+    stick, detached = phases == _STICK, phases == _DETACHED
+    friction = np.multiply(mu, contact)
+    kinetic = phases == _SLIP
+    if not kinetic.all():
+        np.negative(friction, out=friction, where=~kinetic)
+    np.copyto(friction, 0.0, where=detached)
+    np.copyto(friction, held, where=stick)
+    coefficient = mu.copy()
+    np.copyto(coefficient, 0.0, where=detached)
+    np.copyto(coefficient, p.mu_s, where=stick)
     return contact, friction, coefficient
 
 
@@ -143,6 +266,11 @@ def encode_state_rows(rows: np.ndarray) -> list[bytes]:
 
 def encode_events(records: Sequence[EventRecord]) -> list[bytes]:
     """Return the StickSlipEvent CDR payloads (little-endian, as rclpy publishes them) of ``records`` (``bag.cdr.encode_event``)."""
+    return encode_event_rows(map(_EVENT_FIELDS, records), FRAME_ID)
+
+
+def encode_events_one_by_one(records: Sequence[EventRecord]) -> list[bytes]:
+    """Return ``encode_events(records)`` through ``bag.cdr.encode_event``, one call per record (what tests compare with)."""
     return [encode_event(e.stamp_ns, FRAME_ID, e.segment, e.kind, e.tau, e.z, e.z_dot, e.contact_force, e.phase_before,
                          e.phase_after, e.belt_speed, e.normal_load, e.command, e.value) for e in records]
 
@@ -213,6 +341,11 @@ class EncodedOutput:
 def encode_state_buffer(rows: np.ndarray) -> tuple[bytes, int]:
     """Return the SliderState CDR payloads of ``rows`` (``STATE_DTYPE``, frame ``belt``) back to back, and their size."""
     return encode_buffer(rows, FRAME_ID)
+
+
+def encode_state_into(rows: np.ndarray, out: np.ndarray) -> None:
+    """Write the SliderState CDR payloads of ``rows`` (``STATE_DTYPE``, (k,), frame ``belt``) into ``out`` ((k, ``STATE_SIZE``) uint8)."""
+    encode_into(rows, out, FRAME_ID)
 
 
 _NO_STAMPS = np.zeros(0, dtype=np.int64)

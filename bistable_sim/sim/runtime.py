@@ -39,11 +39,13 @@ from bistable_sim.core.params import Params, check_value
 from bistable_sim.sim import blocks
 from bistable_sim.sim.parameters import COMMANDED, MODEL_FIELDS, PARAM_SPECS, check_parameter, model_params
 from bistable_sim.sim.records import (
+    STATE_SIZE,
     EventRecord,
-    encode_state_buffer,
+    encode_state_into,
     event_record,
+    fill_state_rows,
     instant_record,
-    state_rows,
+    located_records,
 )
 from bistable_sim.sim.timeline import NS_PER_S, Timeline
 
@@ -105,13 +107,15 @@ class _Rows:
     """
     Computed samples of one segment and parameter set not yet handed out, built into rows and payloads once.
 
-    The SliderState rows (``state_rows``) and their CDR payloads (``encode_state_buffer``) are
-    built the first time some of them are handed out, for all of them at once (not per
-    ``advance_to``); both are elementwise, so slices of them are what building and encoding
-    the slices would give, bit for bit. Until then more samples may be appended (``extend``).
+    The SliderState rows (``fill_state_rows``) and their CDR payloads (``encode_state_into``) of
+    the samples handed out are built straight into the output (``take_into``); those of the
+    samples left over are built then too, once, into the part's own arrays (``rows``; ``wire``,
+    (k, ``STATE_SIZE``) uint8) and copied out later. Both are elementwise, so parts of them are
+    what building and encoding the parts would give, bit for bit. Until then more samples may
+    be appended (``extend``).
     """
 
-    __slots__ = ("params", "payloads", "rows", "samples", "segment", "size", "stamps")
+    __slots__ = ("params", "rows", "samples", "segment", "stamps", "wire")
 
     def __init__(self, stamps: np.ndarray, samples: np.ndarray, segment: int, params: Params) -> None:
         self.stamps = stamps
@@ -119,8 +123,7 @@ class _Rows:
         self.segment = segment
         self.params = params
         self.rows: np.ndarray | None = None
-        self.payloads = b""
-        self.size = 0
+        self.wire: np.ndarray | None = None
 
     def extend(self, stamps: np.ndarray, samples: np.ndarray, segment: int, params: Params) -> bool:
         """Append later samples of the same segment and parameters if nothing is built yet; tell whether it did."""
@@ -134,30 +137,42 @@ class _Rows:
         """Forget the last sample (taken again after the actions at its instant)."""
         self.stamps, self.samples = self.stamps[:-1], self.samples[:-1]
         if self.rows is not None:
-            self.rows, self.payloads = self.rows[:-1], self.payloads[:-self.size]
+            self.rows, self.wire = self.rows[:-1], self.wire[:-1]
 
     def take(self, count: int) -> tuple[np.ndarray, bytes]:
-        """Hand out the first ``count`` rows and their payloads; the rest stay."""
+        """Hand out the first ``count`` rows (a view of those built, building them all first) and their payloads; the rest stay."""
         if self.rows is None:
-            self.rows = state_rows(self.samples, self.stamps, segment=self.segment, params=self.params)
-            self.payloads, self.size = encode_state_buffer(self.rows)
-        rows, payloads = self.rows, self.payloads
-        if count < len(rows):
-            cut = count * self.size
-            self.stamps, self.samples = self.stamps[count:], self.samples[count:]
-            self.rows, self.payloads = rows[count:], payloads[cut:]
-            return rows[:count], payloads[:cut]
+            self.rows, self.wire = self._build(0, len(self.stamps))
+        rows, payloads = self.rows[:count], self.wire[:count].tobytes()
+        self._drop(count)
         return rows, payloads
 
+    def take_into(self, count: int, rows: np.ndarray, wire: np.ndarray) -> None:
+        """Hand out the first ``count`` rows into ``rows`` (``STATE_DTYPE``, (count,)) and their payloads into ``wire``; the rest stay."""
+        if self.rows is None:
+            self._fill(rows, wire, 0, count)
+            if count < len(self.stamps):
+                self.rows, self.wire = self._build(count, len(self.stamps))
+            self.stamps, self.samples = self.stamps[count:], self.samples[count:]
+        else:
+            rows.view(np.uint8)[:] = self.rows[:count].view(np.uint8)  # the bytes: padding too (zero)
+            wire[:] = self.wire[:count]
+            self._drop(count)
 
-def _join_rows(parts: list[np.ndarray]) -> np.ndarray:
-    """Return the rows of ``parts`` (``STATE_DTYPE``) in one array (np.concatenate promotes structured dtypes field by field)."""
-    out = np.empty(sum(len(part) for part in parts), dtype=STATE_DTYPE)
-    start = 0
-    for part in parts:
-        out[start:start + len(part)] = part
-        start += len(part)
-    return out
+    def _drop(self, count: int) -> None:
+        self.stamps, self.samples = self.stamps[count:], self.samples[count:]
+        self.rows, self.wire = self.rows[count:], self.wire[count:]
+
+    def _build(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        rows = np.empty(stop - start, dtype=STATE_DTYPE)
+        wire = np.empty((stop - start, STATE_SIZE), dtype=np.uint8)
+        self._fill(rows, wire, start, stop)
+        return rows, wire
+
+    def _fill(self, rows: np.ndarray, wire: np.ndarray, start: int, stop: int) -> None:
+        fill_state_rows(rows, self.samples[start:stop], self.stamps[start:stop], segment=self.segment,
+                        params=self.params)
+        encode_state_into(rows, wire)
 
 
 class Simulation:
@@ -195,6 +210,7 @@ class Simulation:
         self._order = itertools.count()
         self._schedule: list[tuple[int, int, Action]] = []
         self._samples: list[_Rows] = []
+        self._wire = np.empty((0, STATE_SIZE), dtype=np.uint8)
         self._events: list[EventRecord] = []
         for action in actions:
             self.schedule(action)
@@ -401,10 +417,14 @@ class Simulation:
 
         The same kernel calls, samples and event stamps as ``_piece`` and ``_instant`` block by
         block; it stops before a block that does not end cleanly and leaves it to ``_piece``.
+        With no action due at ``end``, the sample stamped there (if any) is the state at ``end``,
+        taken by the kernel as at the inner block ends (as ``_instant(end)`` takes it).
         """
         bn = self.block_ns
         timeline = self.timeline
-        stamps, taus = timeline.take_until(end - 1)
+        at_end = not self._due(end)
+        stamps, taus = timeline.take_until(end if at_end else end - 1)
+        last_sample = at_end and len(stamps) > 0 and int(stamps[-1]) == end
         if end <= (a // bn + 1) * bn:
             # One block (real time: most stretches): the arrays below for one bound, built from scalars.
             first = int(np.searchsorted(stamps, a, side="right"))
@@ -415,7 +435,7 @@ class Simulation:
             bounds = np.array([end], dtype=np.int64)
             starts = np.array([a], dtype=np.int64)
             lo, hi = np.array([first]), np.array([last])
-            boundary = np.zeros(1, dtype=bool)
+            boundary = np.array([last_sample])
             targets = np.array([target])
         else:
             bounds = np.append(np.arange((a // bn + 1) * bn, end, bn, dtype=np.int64), np.int64(end))
@@ -427,6 +447,7 @@ class Simulation:
             boundary = np.zeros(len(bounds), dtype=bool)
             inner = hi[:-1] < len(stamps)
             boundary[:-1][inner] = stamps[hi[:-1][inner]] == bounds[:-1][inner]
+            boundary[-1] = last_sample
             targets = np.maximum(timeline.tau_at(bounds), np.where(hi > lo, taus[np.maximum(hi - 1, 0)], -math.inf)
                                  if len(taus) else -math.inf)
         samples = np.empty((len(stamps), 4))
@@ -439,12 +460,13 @@ class Simulation:
         if done == 0:
             return False
         params, segment = self.params, self.segment
-        for (kind, tau, ze, ve, force, before, after), j in zip(ev.tolist(), ev_blocks.tolist(), strict=True):
-            stamp = min(max(timeline.ns_at(tau), int(starts[j])), int(bounds[j]))
-            self._events.append(EventRecord(
-                stamp_ns=stamp, segment=segment, kind=int(kind), tau=tau, z=ze, z_dot=ve, contact_force=force,
-                phase_before=int(before), phase_after=int(after), belt_speed=float(params.V),
-                normal_load=float(params.n)))
+        if len(ev):
+            # what _piece stamps them with, for all at once: ns_at(tau) within the event's block
+            stamps_ev = np.minimum(np.maximum(timeline.ns_at(ev[:, 1]), starts[ev_blocks]), bounds[ev_blocks])
+            codes = ev[:, [0, 5, 6]].astype(np.int64).T.tolist()
+            self._events.extend(located_records(
+                stamps_ev.tolist(), codes[0], *ev[:, 1:5].T.tolist(), codes[1], codes[2], segment=segment,
+                params=params))
         if ns:
             self._add_samples(stamps[:ns], samples[:ns], segment, params)
         self.state = hybrid.State(t, z, v, Phase(phase), h)
@@ -506,31 +528,34 @@ class Simulation:
         if n_events:
             out.events = events[:n_events]
             del events[:n_events]
-        rows: list[np.ndarray] = []
-        payloads: list[bytes] = []
-        size = 0
-        samples = self._samples
-        while samples:
-            head = samples[0]
-            stamps = head.stamps
+        counts: list[int] = []
+        for part in self._samples:
+            stamps = part.stamps
             count = len(stamps) if stamps[-1] <= t else int(np.searchsorted(stamps, t, side="right"))
-            if count == 0:
+            if count:
+                counts.append(count)
+            if count < len(stamps):
                 break
-            partial = count < len(stamps)
-            if not partial:
-                samples.pop(0)
-            taken, data = head.take(count)
-            rows.append(taken)
-            payloads.append(data)
-            size = head.size
-            if partial:
-                break
-        if rows:
-            if len(rows) == 1:
-                out.states, out.payloads = rows[0], payloads[0]
-            else:
-                out.states, out.payloads = _join_rows(rows), b"".join(payloads)
-            out.size = size
+        if not counts:
+            return out
+        parts = self._samples[:len(counts)]
+        if len(parts) == 1 and parts[0].rows is not None:
+            # built already (the lookahead of an earlier call): a view of its rows
+            out.states, out.payloads = parts[0].take(counts[0])
+        else:
+            # the rows built in place into one array, their payloads into a buffer kept from call to call
+            total = sum(counts)
+            rows = np.empty(total, dtype=STATE_DTYPE)
+            if len(self._wire) < total:
+                self._wire = np.empty((total + total // 4, STATE_SIZE), dtype=np.uint8)
+            wire = self._wire[:total]
+            start = 0
+            for part, count in zip(parts, counts, strict=True):
+                part.take_into(count, rows[start:start + count], wire[start:start + count])
+                start += count
+            out.states, out.payloads = rows, wire.tobytes()
+        out.size = STATE_SIZE
+        del self._samples[:len(parts) - (len(parts[-1].stamps) > 0)]
         return out
 
 

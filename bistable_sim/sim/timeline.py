@@ -42,8 +42,10 @@ class Timeline:
         """Return ``tau`` at simulated time ``t_ns`` (scalar or array of int64)."""
         return self.base_tau + self.omega * ((t_ns - self.base_ns) * 1e-9)
 
-    def ns_at(self, tau: float) -> int:
-        """Return the simulated time [ns] of ``tau``, rounded to the nearest nanosecond."""
+    def ns_at(self, tau: float | np.ndarray) -> int | np.ndarray:
+        """Return the simulated time [ns] of ``tau`` (scalar or float64 array: int64), rounded to the nearest nanosecond (ties to even)."""
+        if isinstance(tau, np.ndarray):
+            return self.base_ns + np.rint((tau - self.base_tau) / self.omega * NS_PER_S).astype(np.int64)
         return self.base_ns + round((tau - self.base_tau) / self.omega * NS_PER_S)
 
     def stamp_of(self, k: int | np.ndarray) -> int | np.ndarray:

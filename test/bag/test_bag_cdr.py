@@ -212,3 +212,46 @@ def test_encode_time_equals_rosbags_serialize_of_a_clock():
         cdr.encode_time(2**31 * 10**9)
     with pytest.raises(BagError, match="int32 seconds"):
         cdr.encode_event(2**31 * 10**9, "belt", 0, 0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0, 0.0, "", 0.0)
+
+
+@pytest.mark.parametrize("frame_id", ["belt", "", "a", "abc", "abcd", "abcdefgh", "gürtel"])
+@pytest.mark.parametrize("one_segment", [True, False])
+def test_encode_into_writes_every_byte_of_a_reused_buffer(frame_id, one_segment):
+    store = schemas.typestore()
+    states = random_states(60, seed=3)
+    if one_segment:
+        states["segment"] = 123456789
+    size = cdr.payload_size(frame_id)
+    out = np.full((len(states), size), 0xAB, dtype=np.uint8)
+    cdr.encode_into(states, out, frame_id)
+    expected = [bytes(store.serialize_cdr(rosbags_message(store, row, frame_id), schemas.SLIDER_STATE))
+                for row in states]
+    assert out.tobytes() == b"".join(expected) and cdr.encode_buffer(states, frame_id) == (out.tobytes(), size)
+    # a slice of a bigger buffer, and rows that are not STATE_DTYPE (the field-by-field path)
+    big = np.full((len(states) + 5, size), 0xCD, dtype=np.uint8)
+    fields = [(name, states.dtype.fields[name][0]) for name in reversed(cdr.STATE_DTYPE.names)]
+    other = np.zeros(len(states), dtype=fields)
+    for name in cdr.STATE_DTYPE.names:
+        other[name] = states[name]
+    cdr.encode_into(other, big[2:-3], frame_id)
+    assert big[2:-3].tobytes() == out.tobytes() and (big[:2] == 0xCD).all() and (big[-3:] == 0xCD).all()
+    with pytest.raises(BagError, match="must be a"):
+        cdr.encode_into(states, out[:-1], frame_id)
+
+
+@pytest.mark.parametrize("frame_id", ["belt", "", "abc", "gürtel"])
+def test_encode_event_rows_equal_encode_event_one_by_one(frame_id):
+    import random
+
+    rng = random.Random(11)
+    rows = []
+    for _ in range(300):
+        command = "".join(rng.choice("abz: ,é€") for _ in range(rng.randint(0, 23))) if rng.random() < 0.5 else ""
+        rows.append((rng.randint(-(2**31) * 10**9, (2**31 - 1) * 10**9), rng.randint(0, 2**32 - 1),
+                     rng.randint(0, 10), *(rng.choice([rng.gauss(0.0, 10.0), float("nan"), -0.0]) for _ in range(4)),
+                     rng.randint(0, 3), rng.randint(0, 3), rng.gauss(0.0, 1.0), rng.gauss(1.0, 1.0), command,
+                     rng.choice([rng.gauss(0.0, 10.0), float("inf")])))
+    expected = [cdr.encode_event(row[0], frame_id, *row[1:]) for row in rows]
+    assert cdr.encode_event_rows(rows, frame_id) == expected
+    with pytest.raises(BagError, match="int32 seconds"):
+        cdr.encode_event_rows([(2**31 * 10**9, *rows[0][1:])], frame_id)

@@ -9,13 +9,22 @@ import pytest
 from bistable_sim_msgs.msg import SliderState, StickSlipEvent
 from rclpy.serialization import deserialize_message, serialize_message
 
-from bistable_sim.bag.cdr import encode_states
+from bistable_sim.bag.cdr import STATE_DTYPE, encode_states
 from bistable_sim.core import model
-from bistable_sim.core.hybrid import EventKind
+from bistable_sim.core.hybrid import Event, EventKind
 from bistable_sim.core.model import Phase
 from bistable_sim.core.params import Params
 from bistable_sim.ros.sim_node import ros_time
-from bistable_sim.sim.records import EventRecord, derived_forces, encode_events, state_rows
+from bistable_sim.sim.records import (
+    EventRecord,
+    derived_forces,
+    encode_events,
+    encode_events_one_by_one,
+    event_record,
+    fill_state_rows,
+    located_records,
+    state_rows,
+)
 
 
 @pytest.mark.parametrize("params", [Params(), Params(zeta=0.05, alpha=1.5, n=0.2, V=0.5, mu_s=1.0, mu_k=0.1, d=3.0)])
@@ -73,3 +82,69 @@ def test_event_payloads_are_what_rclpy_serialises_and_decodes():
     assert stamp_ns(back.header.stamp) == 1_250_000_000 and ros_time(1_250_000_000).nanosec == 250_000_000
     assert back.header.frame_id == "belt"
     assert len(serialize_message(back)) == len(payload)  # rclpy leaves padding bytes uninitialised
+
+
+def straightforward_state_rows(samples, stamps, *, segment, params):
+    """Build the rows field by field with np.where (the code the in-place build replaced): the reference."""
+    p = params
+    z, z_dot, phases = samples[:, 1], samples[:, 2], samples[:, 3].astype(np.uint8)
+    zz = z * z
+    spring = 1.0 - p.alpha / np.sqrt(zz + 1.0)
+    contact = p.n - spring - p.zeta * z / (zz + 1.0) * z_dot
+    mu = p.mu_k + (p.mu_s - p.mu_k) * np.exp(-p.d * np.abs(p.V - z_dot))
+    held = p.zeta * zz / (zz + 1.0) * p.V + spring * z
+    stick, detached, slip = phases == Phase.STICK, phases == Phase.DETACHED, phases == Phase.SLIP
+    kinetic = mu * contact
+    rows = np.zeros(len(samples), dtype=STATE_DTYPE)
+    rows["stamp_ns"] = stamps
+    rows["segment"] = segment
+    rows["tau"], rows["z"], rows["z_dot"] = samples[:, 0], z, z_dot
+    rows["x"] = p.h * z
+    rows["x_dot"] = (p.h * p.omega) * z_dot
+    rows["belt_speed"], rows["normal_load"] = p.V, p.n
+    rows["phase"] = phases
+    rows["stick"] = stick
+    rows["contact_force"] = contact
+    rows["friction_force"] = np.where(stick, held, np.where(detached, 0.0, np.where(slip, kinetic, -kinetic)))
+    rows["friction_coefficient"] = np.where(stick, p.mu_s, np.where(detached, 0.0, mu))
+    return rows
+
+
+@pytest.mark.parametrize("params", [Params(), Params(zeta=0.05, alpha=1.5, n=0.2, V=0.5, mu_s=1.0, mu_k=0.1, d=3.0)])
+@pytest.mark.parametrize("phases", ["all", "slip and stick"])
+def test_rows_built_in_place_are_the_straightforward_ones_bit_for_bit(params, phases):
+    rng = np.random.default_rng(8)
+    n = 1000
+    samples = np.column_stack([rng.uniform(0, 1e4, n), rng.uniform(-5, 5, n), rng.uniform(-2, 2, n),
+                               rng.integers(0, 4 if phases == "all" else 2, n).astype(float)])
+    samples[samples[:, 3] == Phase.STICK, 2] = params.V
+    stamps = rng.integers(0, 2**62, n)
+    expected = straightforward_state_rows(samples, stamps, segment=7, params=params)
+    # the padding bytes too: zero in both
+    assert state_rows(samples, stamps, segment=7, params=params).tobytes() == expected.tobytes()
+    garbage = np.frombuffer(rng.bytes((n + 9) * STATE_DTYPE.itemsize), dtype=STATE_DTYPE).copy()
+    fill_state_rows(garbage[4:-5], samples, stamps, segment=7, params=params)
+    assert garbage[4:-5].tobytes() == expected.tobytes()
+    fill_state_rows(garbage[:0], samples[:0], stamps[:0], segment=7, params=params)
+    with pytest.raises(ValueError, match="contiguous STATE_DTYPE"):
+        fill_state_rows(garbage[::2][:n], samples, stamps, segment=7, params=params)
+
+
+def test_located_records_and_the_batch_encoder_equal_the_one_by_one_forms():
+    params = Params(V=0.25, n=1.25)
+    rng = np.random.default_rng(2)
+    columns = ([int(s) for s in rng.integers(0, 10**12, 50)], [int(k) for k in rng.integers(0, 3, 50)],
+               *(rng.normal(size=50).tolist() for _ in range(4)), [int(p) for p in rng.integers(0, 4, 50)],
+               [int(p) for p in rng.integers(0, 4, 50)])
+    records = located_records(*columns, segment=3, params=params)
+    expected = [event_record(Event(kind=EventKind(kind), tau=tau, z=z, z_dot=v, contact_force=f, phase_before=b,
+                                   phase_after=a), stamp_ns=stamp, segment=3, params=params)
+                for stamp, kind, tau, z, v, f, b, a in zip(*columns, strict=True)]
+    assert records == expected and [r.as_dict() for r in records] == [e.as_dict() for e in expected]
+    assert [tuple(map(type, r.as_dict().values())) for r in records] == [
+        tuple(map(type, e.as_dict().values())) for e in expected]
+    assert hash(records[0]) == hash(expected[0]) and repr(records) == repr(expected)
+    mixed = [*records[:5], EventRecord(stamp_ns=5, segment=1, kind=int(EventKind.COMMAND_REJECTED), tau=0.0, z=1.0,
+                                       z_dot=0.0, contact_force=0.5, phase_before=0, phase_after=0, belt_speed=0.1,
+                                       normal_load=1.0, command="belt_speed: déjà", value=math.nan), *records[5:]]
+    assert encode_events(mixed) == encode_events_one_by_one(mixed)

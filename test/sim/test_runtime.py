@@ -78,6 +78,41 @@ def test_compiled_stretches_equal_the_block_by_block_path_with_live_commands():
     same_run(make, range(500_000_000, 15 * S + 1, 500_000_000))
 
 
+@pytest.mark.parametrize("step", [57_512_345_678, 4_321_000_001, 50 * BLOCK_NS])
+def test_long_calls_with_lookahead_commands_resets_and_grid_changes_equal_the_block_by_block_path(step):
+    # Calls as the node makes them at high real-time factors (tens of simulated seconds, ending
+    # inside a block): the rows handed out join the lookahead kept from the call before, built
+    # in place, with live commands, resets and sample-rate changes between calls.
+    actions = [*ACTIONS, Action(13 * S, "sample_rate", 50.0), Action(30 * S + 7, "sample_rate", 333.3),
+               Action(41 * S, "reset"), Action(60 * S + 1, "omega", 1.5)]
+
+    def make(reference):
+        sim = Simulation({"sample_rate": 200.0}, actions=actions, end_ns=240 * S, reference=reference)
+        original, calls = sim.advance_to, iter(range(1000))
+
+        def advance_to(t):
+            call = next(calls)
+            if call % 2 == 1:
+                sim.command("belt_speed", 0.1 + call / 100)
+            if call % 3 == 2:
+                sim.reset()
+            if call == 3:
+                sim.command("sample_rate", 500.0, source="parameter")
+            return original(t)
+
+        sim.advance_to = advance_to
+        return sim
+
+    same_run(make, range(step, 240 * S + step, step))
+    sim, count = make(False), 0
+    for t in range(step, 240 * S + step, step):
+        rows = sim.advance_to(t).states
+        padding = rows.view(np.uint8).reshape(len(rows), -1)[:, [*range(12, 16), *range(98, 104)]]
+        assert not padding.any()  # the rows' padding bytes are zero, as np.zeros leaves them
+        count += len(rows)
+    assert count > 40_000
+
+
 def test_compiled_stretches_leave_an_unclean_block_to_the_block_by_block_path(monkeypatch):
     # One event per kernel call at most: most blocks with an event stop at the bound, a STATUS
     # event each; the compiled stretch hands each such block over and both paths agree.
