@@ -139,6 +139,10 @@ _WORD_LAYOUT = _WORDS * 8 == STATE_DTYPE.itemsize and _LAYOUT == [
     ("phase", 96), ("stick", 97)]
 
 
+# The last word for each phase value: phase in its low byte, stick (phase == STICK) in the next (little-endian).
+_PHASE_WORDS = np.arange(256, dtype=np.int64) | (np.arange(256) == _STICK).astype(np.int64) << 8
+
+
 def fill_state_rows(rows: np.ndarray, samples: np.ndarray, stamps_ns: np.ndarray, *, segment: int,
                     params: Params) -> None:
     """
@@ -174,11 +178,7 @@ def fill_state_rows(rows: np.ndarray, samples: np.ndarray, stamps_ns: np.ndarray
     floats[:, 9] = coefficient
     floats[:, 10] = params.V
     floats[:, 11] = params.n
-    # little-endian: phase is the word's low byte, stick the next one
-    last = words[:, 12]
-    np.equal(phases, _STICK, out=last, casting="unsafe")
-    last <<= 8
-    last |= phases
+    np.take(_PHASE_WORDS, phases, out=words[:, 12])
 
 
 def _void_column(matrix: np.ndarray, start: int, count: int) -> np.ndarray:
