@@ -173,6 +173,9 @@ def encode_into(states: np.ndarray, out: np.ndarray, frame_id: str = "belt") -> 
     sec, nanosec = np.divmod(stamp, NS_PER_S)
     if sec.min() < _INT32[0] or sec.max() > _INT32[1]:
         raise BagError(f"stamp_ns must be within int32 seconds, got range [{stamp.min()}, {stamp.max()}] ns")
+    if n < _FEW:
+        _encode_fields(states, out, raw_id, dtype, sec, nanosec)
+        return
     word0, word1, word2, tail = _wire_head(raw_id)
     # the head as little-endian words: encapsulation | sec << 32, nanosec | frame_id length << 32, frame_id ...
     np.bitwise_or(sec.view(np.uint64) << np.uint64(32), np.uint64(word0), out=_column(out, 0, "<u8"))
@@ -202,6 +205,31 @@ def encode_into(states: np.ndarray, out: np.ndarray, frame_id: str = "belt") -> 
         fields["stick"] = states["stick"].astype(bool)
     if dtype.itemsize > target + _BLOCK_SIZE:
         out[:, target + _BLOCK_SIZE:] = 0
+
+
+# Below this many payloads, field by field is faster (fewer numpy calls; each column write is short).
+_FEW = 128
+
+
+def _encode_fields(states: np.ndarray, out: np.ndarray, raw_id: bytes, dtype: np.dtype, sec: np.ndarray,
+                   nanosec: np.ndarray) -> None:
+    """Write the payloads into ``out`` field by field (``encode_into`` for a few of them)."""
+    fields = out.view(dtype)[:, 0]
+    segment_at = dtype.fields["segment"][1]
+    out[:, 16:segment_at] = _wire_head(raw_id)[3]  # frame_id, NUL and padding
+    out[:, segment_at + 4:] = 0  # the padding before tau and after stick, if any
+    fields["encapsulation"] = _ENCAPSULATION
+    fields["sec"] = sec
+    fields["nanosec"] = nanosec
+    fields["frame_id_len"] = len(raw_id) + 1
+    fields["segment"] = states["segment"]
+    for name in FLOAT_FIELDS:
+        fields[name] = states[name]
+    fields["phase"] = states["phase"]
+    fields["stick"] = states["stick"].astype(bool)
+
+
+_ENCAPSULATION = np.frombuffer(ENCAPSULATION_LE, np.uint8)
 
 
 def encode_states(states: np.ndarray, frame_id: str = "belt") -> list[bytes]:

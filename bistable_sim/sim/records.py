@@ -158,7 +158,7 @@ def fill_state_rows(rows: np.ndarray, samples: np.ndarray, stamps_ns: np.ndarray
         return
     phases = samples[:, 3].astype(np.uint8)
     contact, friction, coefficient = derived_forces(samples[:, 1], samples[:, 2], phases, params)
-    if not _WORD_LAYOUT:
+    if not _WORD_LAYOUT or k < _FEW:
         _fill_fields(rows, samples, stamps_ns, phases, contact, friction, coefficient, segment, params)
         return
     # The rows as (k, 13) eight-byte words; the words holding segment and phase/stick are written
@@ -184,6 +184,10 @@ def fill_state_rows(rows: np.ndarray, samples: np.ndarray, stamps_ns: np.ndarray
 def _void_column(matrix: np.ndarray, start: int, count: int) -> np.ndarray:
     """View words ``start`` to ``start + count - 1`` of each row of ``matrix`` ((k, m), 8-byte items, contiguous) as one void item, (k,)."""
     return matrix[:, start:start + count].view(f"V{8 * count}")[:, 0]
+
+
+# Below this many rows, field by field is faster (fewer numpy calls; each column write is short).
+_FEW = 128
 
 
 def _fill_fields(rows: np.ndarray, samples: np.ndarray, stamps_ns: np.ndarray, phases: np.ndarray,

@@ -50,6 +50,8 @@ from bistable_sim.sim.records import (
 from bistable_sim.sim.timeline import NS_PER_S, Timeline
 
 BLOCK_NS = 50_000_000
+# Samples of one part up to which all are built at once when some are handed out (else only those).
+_BUILT_WHOLE = 1024
 RESET = "reset"
 # Parameters the run itself uses; the others (pacing, recording, ...) belong to whoever drives it.
 RUN_PARAMETERS = (*MODEL_FIELDS, *COMMANDED, "sample_rate", "z0", "z_dot0")
@@ -139,10 +141,14 @@ class _Rows:
         if self.rows is not None:
             self.rows, self.wire = self.rows[:-1], self.wire[:-1]
 
-    def take(self, count: int) -> tuple[np.ndarray, bytes]:
-        """Hand out the first ``count`` rows (a view of those built, building them all first) and their payloads; the rest stay."""
+    def build(self) -> None:
+        """Build the rows and payloads of all the samples (if not built yet)."""
         if self.rows is None:
             self.rows, self.wire = self._build(0, len(self.stamps))
+
+    def take(self, count: int) -> tuple[np.ndarray, bytes]:
+        """Hand out the first ``count`` rows (a view of those built, building them all first) and their payloads; the rest stay."""
+        self.build()
         rows, payloads = self.rows[:count], self.wire[:count].tobytes()
         self._drop(count)
         return rows, payloads
@@ -539,6 +545,9 @@ class Simulation:
         if not counts:
             return out
         parts = self._samples[:len(counts)]
+        for part in parts:
+            if part.rows is None and len(part.stamps) <= _BUILT_WHOLE:
+                part.build()  # a few samples (real time): built once, handed out over several calls
         if len(parts) == 1 and parts[0].rows is not None:
             # built already (the lookahead of an earlier call): a view of its rows
             out.states, out.payloads = parts[0].take(counts[0])

@@ -216,9 +216,10 @@ def test_encode_time_equals_rosbags_serialize_of_a_clock():
 
 @pytest.mark.parametrize("frame_id", ["belt", "", "a", "abc", "abcd", "abcdefgh", "gürtel"])
 @pytest.mark.parametrize("one_segment", [True, False])
-def test_encode_into_writes_every_byte_of_a_reused_buffer(frame_id, one_segment):
+@pytest.mark.parametrize("n", [1, 60, 300])  # field by field below cdr._FEW, in columns of bytes above
+def test_encode_into_writes_every_byte_of_a_reused_buffer(frame_id, one_segment, n):
     store = schemas.typestore()
-    states = random_states(60, seed=3)
+    states = random_states(n, seed=3)
     if one_segment:
         states["segment"] = 123456789
     size = cdr.payload_size(frame_id)

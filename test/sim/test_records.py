@@ -112,9 +112,9 @@ def straightforward_state_rows(samples, stamps, *, segment, params):
 
 @pytest.mark.parametrize("params", [Params(), Params(zeta=0.05, alpha=1.5, n=0.2, V=0.5, mu_s=1.0, mu_k=0.1, d=3.0)])
 @pytest.mark.parametrize("phases", ["all", "slip and stick"])
-def test_rows_built_in_place_are_the_straightforward_ones_bit_for_bit(params, phases):
+@pytest.mark.parametrize("n", [1, 10, 1000])  # field by field below records._FEW, in eight-byte words above
+def test_rows_built_in_place_are_the_straightforward_ones_bit_for_bit(params, phases, n):
     rng = np.random.default_rng(8)
-    n = 1000
     samples = np.column_stack([rng.uniform(0, 1e4, n), rng.uniform(-5, 5, n), rng.uniform(-2, 2, n),
                                rng.integers(0, 4 if phases == "all" else 2, n).astype(float)])
     samples[samples[:, 3] == Phase.STICK, 2] = params.V
@@ -127,7 +127,7 @@ def test_rows_built_in_place_are_the_straightforward_ones_bit_for_bit(params, ph
     assert garbage[4:-5].tobytes() == expected.tobytes()
     fill_state_rows(garbage[:0], samples[:0], stamps[:0], segment=7, params=params)
     with pytest.raises(ValueError, match="contiguous STATE_DTYPE"):
-        fill_state_rows(garbage[::2][:n], samples, stamps, segment=7, params=params)
+        fill_state_rows(garbage[:n + 1], samples, stamps, segment=7, params=params)
 
 
 def test_located_records_and_the_batch_encoder_equal_the_one_by_one_forms():
