@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -51,17 +52,16 @@ def check_client(view, client) -> None:
     client.subscribe("/state", 3)
     rows = states(500)
     payloads = cdr.encode_states(rows)
-    # The subscription is served once the server has processed it: log until frames arrive.
+    # The subscription is served once the server has processed it, maybe in the middle of a
+    # burst, and a slow client may miss some of a burst: log bursts until 100 frames arrived.
     deadline = time.monotonic() + TIMEOUT_S
-    while not client.frames:
-        assert time.monotonic() < deadline, "no state reached the client"
+    while len(client.frames) < 100:
+        assert time.monotonic() < deadline, f"{len(client.frames)} of 100 states reached the client"
         for payload, stamp in zip(payloads, rows["stamp_ns"], strict=True):
             view.log("/state", payload, int(stamp))
-        try:
-            client.read(0.5)
-        except TimeoutError:
-            pass
-    client.wait(lambda: len(client.frames) >= 100, "100 states")
+        with contextlib.suppress(TimeoutError):
+            while len(client.frames) < 100:  # what came of this burst, until 0.5 s pass without a frame
+                client.read(0.5)
     sub_ids = {sub for sub, _, _ in client.frames}
     assert sub_ids == {3}
     decoded = cdr.decode_states([payload for _, _, payload in client.frames])
