@@ -9,7 +9,6 @@ headless run publish and record the same bytes.
 
 from __future__ import annotations
 
-import itertools
 import operator
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
@@ -80,16 +79,19 @@ def located_records(stamps_ns: list[int], kinds: list[int], taus: list[float], z
 
     Equal to ``EventRecord(...)`` of each (``event_record``'s values). A frozen dataclass sets
     its fields one ``object.__setattr__`` at a time (some microseconds for thirteen): these
-    are made with their ``__dict__`` filled at once instead.
+    are made with their ``__dict__`` filled directly instead (the fields in their order).
     """
-    new, names = object.__new__, _FIELD_NAMES
-    speed, load = float(params.V), float(params.n)
+    new = object.__new__
+    base = {"stamp_ns": 0, "segment": int(segment), "kind": 0, "tau": 0.0, "z": 0.0, "z_dot": 0.0,
+            "contact_force": 0.0, "phase_before": 0, "phase_after": 0, "belt_speed": float(params.V),
+            "normal_load": float(params.n), "command": "", "value": 0.0}
     out = []
-    for row in zip(stamps_ns, itertools.repeat(int(segment)), kinds, taus, z, z_dot, contact_force, phase_before,
-                   phase_after, itertools.repeat(speed), itertools.repeat(load), itertools.repeat(""),
-                   itertools.repeat(0.0)):
+    for row in zip(stamps_ns, kinds, taus, z, z_dot, contact_force, phase_before, phase_after, strict=True):
         record = new(EventRecord)
-        record.__dict__.update(zip(names, row, strict=True))
+        fields_of = record.__dict__
+        fields_of.update(base)
+        (fields_of["stamp_ns"], fields_of["kind"], fields_of["tau"], fields_of["z"], fields_of["z_dot"],
+         fields_of["contact_force"], fields_of["phase_before"], fields_of["phase_after"]) = row
         out.append(record)
     return out
 

@@ -144,6 +144,7 @@ def test_located_records_and_the_batch_encoder_equal_the_one_by_one_forms():
     assert [tuple(map(type, r.as_dict().values())) for r in records] == [
         tuple(map(type, e.as_dict().values())) for e in expected]
     assert hash(records[0]) == hash(expected[0]) and repr(records) == repr(expected)
+    assert [list(vars(r).items()) for r in records] == [list(vars(e).items()) for e in expected]
     mixed = [*records[:5], EventRecord(stamp_ns=5, segment=1, kind=int(EventKind.COMMAND_REJECTED), tau=0.0, z=1.0,
                                        z_dot=0.0, contact_force=0.5, phase_before=0, phase_after=0, belt_speed=0.1,
                                        normal_load=1.0, command="belt_speed: déjà", value=math.nan), *records[5:]]
