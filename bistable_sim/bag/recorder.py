@@ -128,6 +128,19 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 """A Message record up to its data: opcode, record length, channel id, sequence, log and publish time."""
 
 
+def _fill_records(records: np.ndarray, channel_id: int, data: bytes | memoryview, size: int, log: Any, pub: Any,
+                  sequence: int) -> None:
+    """Fill ``records`` (``_message_dtype(size)``) as the Message records of a block: message ``i``'s data ``data[i*size:(i+1)*size]``."""
+    count = len(records)
+    records["opcode"] = Opcode.MESSAGE
+    records["length"] = 22 + size
+    records["channel_id"] = channel_id
+    records["sequence"] = np.arange(sequence, sequence + count, dtype=np.uint32)
+    records["log_time"] = log
+    records["publish_time"] = pub
+    records["data"] = np.frombuffer(data, dtype=f"V{size}", count=count)
+
+
 class _Interleaved:
     """A queued ``write_interleaved`` item: the block's log times, its events, their counts."""
 
@@ -296,13 +309,7 @@ class _ChunkWriter(Writer):
                 m += 1
             else:
                 records = out[offset:offset + nbytes].view(_message_dtype(size))
-                records["opcode"] = Opcode.MESSAGE
-                records["length"] = 22 + size
-                records["channel_id"] = channel_id
-                records["sequence"] = np.arange(sequence, sequence + count, dtype=np.uint32)
-                records["log_time"] = log
-                records["publish_time"] = pub
-                records["data"] = np.frombuffer(data, dtype=f"V{size}", count=count)
+                _fill_records(records, channel_id, data, size, log, pub, sequence)
                 logs[m:m + count] = log
                 channels[m:m + count] = channel_id
                 m += count
@@ -320,13 +327,7 @@ class _ChunkWriter(Writer):
         event_channel, positions, payloads, event_logs, event_pubs, event_sequence = events
         count = len(log)
         records = np.empty(count, dtype=_message_dtype(size))
-        records["opcode"] = Opcode.MESSAGE
-        records["length"] = 22 + size
-        records["channel_id"] = channel_id
-        records["sequence"] = np.arange(sequence, sequence + count, dtype=np.uint32)
-        records["log_time"] = log
-        records["publish_time"] = pub
-        records["data"] = np.frombuffer(data, dtype=f"V{size}", count=count)
+        _fill_records(records, channel_id, data, size, log, pub, sequence)
         block = memoryview(records.view(np.uint8))
         width = 31 + size
         parts: list[bytes | memoryview] = []
@@ -1063,15 +1064,28 @@ class BagRecorder:
             self._room.notify_all()
         return moved
 
-    def _drain_block(self, topic: str, data: bytes, log_ns: np.ndarray, size: int) -> int | None:
-        """Move one block (``write_block``) into the MCAP writer; return its first log time, None if it was not written."""
-        count = len(log_ns)
+    def _take_queued(self, count: int) -> bool:
+        """Count ``count`` messages taken from the queue; False when they are dropped (counted: the file cannot be written)."""
         with self._count_lock:
             self._queued_messages -= count
             self._taken += count
             if self._fatal:
                 self._dropped += count
-                return None
+                return False
+        return True
+
+    def _note_span(self, first: int, last: int) -> None:
+        """Widen the log-time span of the messages written to ``[first, last]``."""
+        if self._start_ns is None or first < self._start_ns:
+            self._start_ns = first
+        if self._end_ns is None or last > self._end_ns:
+            self._end_ns = last
+
+    def _drain_block(self, topic: str, data: bytes, log_ns: np.ndarray, size: int) -> int | None:
+        """Move one block (``write_block``) into the MCAP writer; return its first log time, None if it was not written."""
+        count = len(log_ns)
+        if not self._take_queued(count):
+            return None
         entry = self._topics[topic]
         # As for single messages: log times never decrease within a channel (retimed), publish
         # time at most the log time (the original log time).
@@ -1089,21 +1103,14 @@ class BagRecorder:
         first, last = int(logged[0]), int(logged[-1])
         entry.last_log_ns = last
         self._bytes += len(data)
-        if self._start_ns is None or first < self._start_ns:
-            self._start_ns = first
-        if self._end_ns is None or last > self._end_ns:
-            self._end_ns = last
+        self._note_span(first, last)
         return first
 
     def _drain_interleaved(self, topic: str, data: bytes, item: _Interleaved, size: int) -> int | None:
         """Move one ``write_interleaved`` item into the MCAP writer; return its first log time, None if it was not written."""
         count = item.count
-        with self._count_lock:
-            self._queued_messages -= count
-            self._taken += count
-            if self._fatal:
-                self._dropped += count
-                return None
+        if not self._take_queued(count):
+            return None
         entry, event_entry = self._topics[topic], self._topics[item.event_topic]
         # As write_block and write: log times never decrease within a channel (retimed), publish
         # time at most the log time (the original log time).
@@ -1131,10 +1138,7 @@ class BagRecorder:
         first = int(event_logged[0]) if item.positions[0] == 0 else int(logged[0])
         low = min(int(logged.min()), int(event_logged.min()))
         high = max(int(logged[-1]), int(event_logged[-1]))
-        if self._start_ns is None or low < self._start_ns:
-            self._start_ns = low
-        if self._end_ns is None or high > self._end_ns:
-            self._end_ns = high
+        self._note_span(low, high)
         return first
 
     def _flush_due(self) -> bool:

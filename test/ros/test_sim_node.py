@@ -410,21 +410,27 @@ def test_sigterm_finishes_and_writes_metadata(tmp_path):
         probe.close()
 
 
-def test_sigkill_faster_than_real_time_loses_nothing_that_was_published(tmp_path):
-    # Faster than real time each tick's output is held until the recorder's thread has put it
-    # into the file: whatever a subscriber received is in the recovered bag, byte for byte.
-    proc = start_node(tmp_path, "killfast", "real_time_factor:=10.0", "sample_rate:=200.0")
+def sigkill_after(folder: Path, name: str, states: int, *params: str) -> Probe:
+    """Start the node recording to ``folder/name``, SIGKILL it once a probe received ``states`` states; return the (closed) probe."""
+    proc = start_node(folder, name, *params)
     probe = Probe()
     try:
-        probe.spin_until(lambda: len(probe.states) >= 3000, 60.0, "15 s of states")
+        probe.spin_until(lambda: len(probe.states) >= states, 60.0, f"{states} states")
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
-        last_received = stamp_ns(probe.states[-1][1])
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
         probe.close()
+    return probe
+
+
+def test_sigkill_faster_than_real_time_loses_nothing_that_was_published(tmp_path):
+    # Faster than real time each tick's output is held until the recorder's thread has put it
+    # into the file: whatever a subscriber received is in the recovered bag, byte for byte.
+    probe = sigkill_after(tmp_path, "killfast", 3000, "real_time_factor:=10.0", "sample_rate:=200.0")
+    last_received = stamp_ns(probe.states[-1][1])
     result = recover_bag(tmp_path / "killfast")
     bag = read_bag(result.dst)
     stamps = bag["states"]["stamp_ns"]
@@ -436,18 +442,8 @@ def test_sigkill_faster_than_real_time_loses_nothing_that_was_published(tmp_path
 
 
 def test_sigkill_loses_at_most_the_last_tenth_of_a_second_and_recovers(tmp_path):
-    proc = start_node(tmp_path, "kill", "real_time_factor:=1.0", "sample_rate:=500.0")
-    probe = Probe()
-    try:
-        probe.spin_until(lambda: len(probe.states) >= 500, 30.0, "1 s of states")
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-        last_received = stamp_ns(probe.states[-1][1])
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-        probe.close()
+    probe = sigkill_after(tmp_path, "kill", 500, "real_time_factor:=1.0", "sample_rate:=500.0")
+    last_received = stamp_ns(probe.states[-1][1])
     assert not (tmp_path / "kill" / "metadata.yaml").exists()
     result = recover_bag(tmp_path / "kill")
     bag = read_bag(result.dst)
