@@ -18,6 +18,7 @@ The tools' ``main(argv) -> int`` functions stay importable and testable on their
 from __future__ import annotations
 
 import errno
+import faulthandler
 import importlib
 import os
 import re
@@ -139,6 +140,9 @@ def _entry(target: str) -> Callable[[], None]:
     module, name = target.split(":")
 
     def entry() -> None:
+        # A fatal signal (a crash in a native library, e.g. a DDS teardown) prints the Python
+        # stack of every thread to stderr, so that such a rare failure says where it happened.
+        faulthandler.enable()
         sys.exit(run(getattr(importlib.import_module(module), name)))
 
     entry.__name__ = entry.__qualname__ = module.rsplit(".", 1)[-1]
